@@ -1,0 +1,64 @@
+"""Build zenoh session configs from doanet settings and the JSON5 files in ``deploy/zenoh/``.
+
+Multicast scouting is always off: peers are found only through explicit
+``connect``/``listen`` endpoints, so nothing leaves the hosts it is told about.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import json5
+import zenoh
+
+from common.config import ConfigError, ServiceConfig
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+DEPLOY_ZENOH = REPO_ROOT / "deploy" / "zenoh"
+
+# A client started before its router keeps retrying this long before giving up.
+CONNECT_TIMEOUT_MS = 30_000
+RETRY = {"period_init_ms": 100, "period_max_ms": 2000, "period_increase_factor": 2}
+
+
+def load_json5(path: str | Path) -> zenoh.Config:
+    """A zenoh config from a JSON5 file, with a ``ConfigError`` naming the file when it is bad."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+        json5.loads(text)  # a readable error before zenoh's
+        return zenoh.Config.from_json5(text)
+    except FileNotFoundError:
+        raise ConfigError(f"zenoh config file {str(path)!r} does not exist") from None
+    except ValueError as exc:
+        raise ConfigError(f"zenoh config file {str(path)!r} is not valid: {exc}") from None
+    except Exception as exc:  # zenoh raises its own error type for unknown keys
+        raise ConfigError(f"zenoh config file {str(path)!r} is not valid: {exc}") from None
+
+
+def session_config(settings: ServiceConfig) -> zenoh.Config:
+    """The zenoh config for a service: its JSON5 file (if any), then mode, endpoints and scouting."""
+    conf = load_json5(settings.zenoh_config) if settings.zenoh_config else zenoh.Config()
+    _insert(conf, "mode", settings.mode)
+    _insert(conf, "scouting/multicast/enabled", False)
+    if settings.connect:
+        _insert(conf, "connect/endpoints", list(settings.connect))
+    if settings.listen:
+        _insert(conf, "listen/endpoints", list(settings.listen))
+    if settings.mode != "router":
+        _insert(conf, "connect/timeout_ms", CONNECT_TIMEOUT_MS)
+    _insert(conf, "connect/retry", RETRY)
+    return conf
+
+
+def open_session(settings: ServiceConfig) -> zenoh.Session:
+    """Open a session for ``settings``; use it as a context manager so it is always closed."""
+    return zenoh.open(session_config(settings))
+
+
+def _insert(conf: zenoh.Config, key: str, value: object) -> None:
+    try:
+        conf.insert_json5(key, json.dumps(value))
+    except Exception as exc:
+        raise ConfigError(f"zenoh setting {key!r}={value!r} rejected: {exc}") from None

@@ -1,0 +1,46 @@
+"""The ``doanet`` command: one sub-command per service and client."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from common.config import ConfigError, add_arguments, load_config
+from services.clients import status, watch
+from services.command import Command
+from services.doa_agent import service as doa_agent
+from services.fusion import service as fusion
+from services.pose_agent import service as pose_agent
+from services.router import service as router
+from services.sim import demo
+
+COMMANDS: tuple[Command, ...] = (
+    router.COMMAND, pose_agent.COMMAND, doa_agent.COMMAND, fusion.COMMAND, watch.COMMAND, status.COMMAND,
+    demo.COMMAND,
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="doanet", description="Robots that hear: DOA fusion over zenoh.")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for command in COMMANDS:
+        p = sub.add_parser(command.name, help=command.help, description=command.help)
+        add_arguments(p, command.config)
+        p.set_defaults(_command=command)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    command: Command = args._command
+    try:
+        cfg = load_config(command.config, args)
+        return command.main(cfg)
+    except ConfigError as exc:
+        print(f"doanet {command.name}: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

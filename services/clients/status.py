@@ -1,0 +1,30 @@
+"""``doanet status``: asks every service of a site for its health and counters."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+
+from common import keys
+from common.config import ServiceConfig, setting
+from common.zenoh_session import open_session
+from services.command import Command
+
+
+@dataclass(frozen=True)
+class StatusConfig(ServiceConfig):
+    timeout_s: float = setting(2.0, "how long to wait for answers")
+
+
+def main(cfg: StatusConfig) -> int:
+    with open_session(cfg) as session:
+        alive = [str(r.ok.key_expr) for r in session.liveliness().get(keys.alive(cfg.site, "**"),
+                 timeout=cfg.timeout_s) if r.ok is not None]
+        replies = [json.loads(r.ok.payload.to_bytes()) for r in session.get(keys.status(cfg.site, "**"),
+                   timeout=cfg.timeout_s) if r.ok is not None]
+    print(json.dumps({"alive": sorted(alive), "status": sorted(replies, key=lambda r: (r["role"], r["id"]))},
+                     indent=2))
+    return 0 if alive else 1
+
+
+COMMAND = Command("status", "show the liveliness and counters of a site's services", StatusConfig, main)

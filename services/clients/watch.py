@@ -1,0 +1,143 @@
+"""``doanet watch``: prints a site's source estimates as a live table.
+
+With ``--scene`` it also shows the true position of the nearest sounding
+source and the error, and ends with a summary (count, mean/median error,
+latency), which is what ``make demo`` shows.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import TextIO
+
+import numpy as np
+
+from common import keys
+from common.codec import DecodeError, decode
+from common.config import ServiceConfig, require, setting
+from common.counters import Counters
+from common.messages import SourceEstimates
+from common.scene import Scene, load_scene
+from common.zenoh_session import open_session
+from services.command import Command
+from services.runtime import Inbox, Presence, setup_logging, stop_event
+
+log = logging.getLogger("doanet.watch")
+
+
+@dataclass(frozen=True)
+class WatchConfig(ServiceConfig):
+    scene: str = setting("", "scene file: also show truth and error")
+    scene_epoch_ns: int = setting(0, "wall time (ns) at which scene time is 0")
+    duration_s: float = setting(0.0, "stop after this many seconds (0: until Ctrl-C)")
+    summary_json: str = setting("", "also write the summary to this JSON file")
+
+    def validate(self) -> None:
+        super().validate()
+        require(self.duration_s >= 0, "duration_s", "must be >= 0")
+
+
+@dataclass
+class Tally:
+    """Errors and latencies of the estimates seen so far."""
+
+    errors_m: list[float] = field(default_factory=list)
+    latencies_ms: list[float] = field(default_factory=list)
+    count: int = 0
+    sensors: set[str] = field(default_factory=set)
+
+    def summary(self) -> dict[str, float | int | None]:
+        def stat(values: list[float], fn: str) -> float | None:
+            return round(float(getattr(np, fn)(values)), 4) if values else None
+
+        return {
+            "estimates": self.count, "sensors": len(self.sensors),
+            "mean_error_m": stat(self.errors_m, "mean"), "median_error_m": stat(self.errors_m, "median"),
+            "latency_p50_ms": stat(self.latencies_ms, "median"),
+            "latency_p95_ms": round(float(np.percentile(self.latencies_ms, 95)), 2) if self.latencies_ms else None,
+        }
+
+
+class Table:
+    """Formats estimates (and their errors against the scene) as table rows."""
+
+    HEADER = f"{'time':>12} {'track':>5} {'x_m':>6} {'y_m':>6} {'sd_m':>5} {'n':>2} " \
+             f"{'true_x':>6} {'true_y':>6} {'err_m':>6} {'lat_ms':>6}"
+
+    def __init__(self, scene: Scene | None, out: TextIO) -> None:
+        self.scene = scene
+        self.out = out
+        self.tally = Tally()
+
+    def add(self, msg: SourceEstimates, t_recv_ns: int) -> None:
+        latency_ms = (t_recv_ns - msg.t_ns) / 1e6
+        truths = self.scene.active_sources(msg.t_ns) if self.scene else []
+        for src in msg.sources:
+            p = np.asarray(src.position_m)
+            sd = math.sqrt(max(0.0, (src.covariance_m2[0] + src.covariance_m2[4]) / 2))
+            row = f"{time.strftime('%H:%M:%S', time.localtime(msg.t_ns / 1e9))}.{msg.t_ns // 1_000_000 % 1000:03d}" \
+                  f" {src.track_id:>5} {p[0]:6.2f} {p[1]:6.2f} {sd:5.2f} {src.n_sensors:>2}"
+            self.tally.count += 1
+            self.tally.latencies_ms.append(latency_ms)
+            self.tally.sensors.update(src.sensor_ids)
+            if truths:
+                dims = msg.dims
+                _, truth = min(truths, key=lambda t: float(np.linalg.norm(t[1][:dims] - p[:dims])))
+                err = float(np.linalg.norm(truth[:dims] - p[:dims]))
+                self.tally.errors_m.append(err)
+                row += f" {truth[0]:6.2f} {truth[1]:6.2f} {err:6.2f}"
+            else:
+                row += f" {'-':>6} {'-':>6} {'-':>6}"
+            print(f"{row} {latency_ms:6.1f}", file=self.out, flush=True)
+
+    def print_summary(self) -> dict[str, float | int | None]:
+        s = self.tally.summary()
+        print("\nsummary: " + ", ".join(f"{k}={v}" for k, v in s.items()), file=self.out, flush=True)
+        return s
+
+
+def run(session: object, cfg: WatchConfig, stop: threading.Event, out: TextIO = sys.stdout) -> Table:
+    counters = Counters(log)
+    inbox = Inbox(counters)
+    presence = Presence(session, cfg, "watch", inbox)  # type: ignore[arg-type]
+    inbox.subscribe(session, keys.sources(cfg.site), "sources")  # type: ignore[arg-type]
+    table = Table(load_scene(cfg.scene, cfg.scene_epoch_ns) if cfg.scene else None, out)
+    print(f"watching {keys.sources(cfg.site)}\n{Table.HEADER}", file=out, flush=True)
+    deadline = time.monotonic() + cfg.duration_s if cfg.duration_s else math.inf
+    try:
+        while not stop.is_set() and time.monotonic() < deadline:
+            envelope = inbox.get(0.1)
+            if envelope is None:
+                continue
+            if envelope.query is not None:
+                presence.reply(envelope, counters.snapshot)
+                continue
+            try:
+                table.add(decode(envelope.payload, SourceEstimates), envelope.t_recv_ns)
+            except DecodeError as exc:
+                counters.reject(exc.reason, envelope.key, exc.detail)
+    finally:
+        presence.close()
+        inbox.close()
+    return table
+
+
+def main(cfg: WatchConfig) -> int:
+    setup_logging(cfg.log_level)
+    stop = stop_event()
+    with open_session(cfg) as session:
+        table = run(session, cfg, stop)
+    summary = table.print_summary()
+    if cfg.summary_json:
+        with open(cfg.summary_json, "w") as fh:
+            json.dump(summary, fh, indent=2)
+    return 0 if table.tally.count or not cfg.duration_s else 1
+
+
+COMMAND = Command("watch", "print a site's source estimates as a live table", WatchConfig, main)

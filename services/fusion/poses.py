@@ -1,0 +1,78 @@
+"""Per-sensor pose history, looked up at a DOA's timestamp (never into the future)."""
+
+from __future__ import annotations
+
+import bisect
+from dataclasses import dataclass
+
+from common.geometry import Pose, interpolate_pose
+from common.messages import SensorPose
+
+
+@dataclass(frozen=True)
+class PoseAt:
+    pose: Pose  # T_world_sensor at the asked time
+    position_sigma_m: float
+    yaw_sigma_rad: float
+
+
+class PoseHistory:
+    """Time-ordered poses of every sensor, kept for ``horizon_ns``.
+
+    ``at(sensor, t)`` interpolates between the poses that bracket ``t``
+    (position linear, orientation slerp) when they are at most ``gap_ns`` apart;
+    otherwise it takes the nearest pose within ``tolerance_ns``; otherwise None.
+    """
+
+    def __init__(self, tolerance_ns: int, horizon_ns: int = 10_000_000_000, gap_ns: int = 1_000_000_000):
+        self.tolerance_ns = tolerance_ns
+        self._horizon_ns = horizon_ns
+        self._gap_ns = gap_ns
+        self._times: dict[str, list[int]] = {}
+        self._poses: dict[str, list[SensorPose]] = {}
+
+    def add(self, msg: SensorPose) -> None:
+        times = self._times.setdefault(msg.sensor_id, [])
+        poses = self._poses.setdefault(msg.sensor_id, [])
+        i = bisect.bisect_right(times, msg.t_ns)
+        if i > 0 and times[i - 1] == msg.t_ns:
+            poses[i - 1] = msg  # a re-sent pose replaces its twin
+            return
+        times.insert(i, msg.t_ns)
+        poses.insert(i, msg)
+        cut = bisect.bisect_left(times, times[-1] - self._horizon_ns)
+        if cut:
+            del times[:cut], poses[:cut]
+
+    def sensors(self) -> list[str]:
+        return sorted(self._times)
+
+    def forget(self, sensor_id: str) -> None:
+        self._times.pop(sensor_id, None)
+        self._poses.pop(sensor_id, None)
+
+    def at(self, sensor_id: str, t_ns: int) -> PoseAt | None:
+        times = self._times.get(sensor_id)
+        if not times:
+            return None
+        poses = self._poses[sensor_id]
+        i = bisect.bisect_left(times, t_ns)
+        if i < len(times) and times[i] == t_ns:
+            return _pose_at(poses[i], _pose(poses[i]))
+        if 0 < i < len(times) and times[i] - times[i - 1] <= self._gap_ns:
+            a, b = poses[i - 1], poses[i]
+            pose = interpolate_pose(a.t_ns, _pose(a), b.t_ns, _pose(b), t_ns)
+            return _pose_at(a if t_ns - a.t_ns <= b.t_ns - t_ns else b, pose)
+        candidates = [j for j in (i - 1, i) if 0 <= j < len(times)]
+        j = min(candidates, key=lambda k: abs(times[k] - t_ns))
+        if abs(times[j] - t_ns) > self.tolerance_ns:
+            return None
+        return _pose_at(poses[j], _pose(poses[j]))
+
+
+def _pose(msg: SensorPose) -> Pose:
+    return Pose(msg.position_m, msg.orientation_xyzw)
+
+
+def _pose_at(msg: SensorPose, pose: Pose) -> PoseAt:
+    return PoseAt(pose, msg.position_sigma_m or 0.0, msg.yaw_sigma_rad or 0.0)

@@ -1,0 +1,51 @@
+"""``doanet router``: a zenoh router run as a Python session in ``mode: "router"``."""
+
+from __future__ import annotations
+
+import logging
+import threading
+from dataclasses import dataclass
+
+import zenoh
+
+from common.config import ServiceConfig, setting
+from common.counters import Counters
+from common.zenoh_session import DEPLOY_ZENOH, open_session
+from services.command import Command
+from services.runtime import Inbox, Presence, setup_logging, stop_event
+
+log = logging.getLogger("doanet.router")
+
+
+@dataclass(frozen=True)
+class RouterConfig(ServiceConfig):
+    mode: str = setting("router", "zenoh mode (a router is a router)")
+    connect: tuple[str, ...] = setting((), "other routers to mesh with (repeatable)")
+    listen: tuple[str, ...] = setting((), "endpoints to listen on (default: the JSON5 file's)")
+    zenoh_config: str = setting(str(DEPLOY_ZENOH / "router.json5"), "JSON5 router config file")
+
+
+def run(session: zenoh.Session, cfg: RouterConfig, stop: threading.Event) -> None:
+    counters = Counters(log)
+    inbox = Inbox(counters)
+    presence = Presence(session, cfg, "router", inbox)
+    log.info("router up on %s", list(cfg.listen) or "the endpoints of " + cfg.zenoh_config)
+    try:
+        while not stop.is_set():
+            envelope = inbox.get(0.2)
+            if envelope is not None and envelope.query is not None:
+                presence.reply(envelope, lambda: {"zid": str(session.info.zid())})
+    finally:
+        presence.close()
+        inbox.close()
+
+
+def main(cfg: RouterConfig) -> int:
+    setup_logging(cfg.log_level)
+    stop = stop_event()
+    with open_session(cfg) as session:
+        run(session, cfg, stop)
+    return 0
+
+
+COMMAND = Command("router", "run a zenoh router", RouterConfig, main)

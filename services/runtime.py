@@ -1,0 +1,113 @@
+"""What every service shell shares: logging, stop signals, an inbox fed by zenoh, presence.
+
+Zenoh callbacks only enqueue (they never block and never call zenoh); the
+service's own loop takes envelopes out of the ``Inbox`` and handles them,
+including status queries, which it answers from that loop.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import queue
+import signal
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from types import FrameType
+from typing import Any
+
+import zenoh
+
+from common import keys
+from common.config import ServiceConfig
+from common.counters import Counters
+
+INBOX_SIZE = 200_000
+
+
+def setup_logging(level: str) -> None:
+    logging.basicConfig(level=level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+
+
+def stop_event() -> threading.Event:
+    """An event set by SIGINT or SIGTERM, so loops end and sessions close cleanly."""
+    stop = threading.Event()
+
+    def _handler(signum: int, frame: FrameType | None) -> None:
+        stop.set()
+
+    signal.signal(signal.SIGINT, _handler)
+    signal.signal(signal.SIGTERM, _handler)
+    return stop
+
+
+@dataclass(frozen=True)
+class Envelope:
+    """One thing that arrived: a sample (``tag`` names its stream) or a status query."""
+
+    tag: str
+    key: str
+    payload: bytes
+    t_recv_ns: int
+    query: Any = None
+
+
+class Inbox:
+    """A bounded queue that zenoh callbacks fill and the service loop drains."""
+
+    def __init__(self, counters: Counters, maxsize: int = INBOX_SIZE) -> None:
+        self._queue: queue.Queue[Envelope] = queue.Queue(maxsize)
+        self._counters = counters
+        self._declared: list[Any] = []
+
+    def subscribe(self, session: zenoh.Session, key_expr: str, tag: str) -> None:
+        def _on_sample(sample: zenoh.Sample) -> None:
+            self._put(Envelope(tag, str(sample.key_expr), sample.payload.to_bytes(), time.time_ns()))
+
+        self._declared.append(session.declare_subscriber(key_expr, _on_sample))
+
+    def serve_queries(self, session: zenoh.Session, key_expr: str, tag: str = "status") -> None:
+        def _on_query(query: zenoh.Query) -> None:
+            self._put(Envelope(tag, str(query.key_expr), b"", time.time_ns(), query))
+
+        self._declared.append(session.declare_queryable(key_expr, _on_query))
+
+    def get(self, timeout_s: float) -> Envelope | None:
+        try:
+            return self._queue.get(timeout=timeout_s)
+        except queue.Empty:
+            return None
+
+    def close(self) -> None:
+        for entity in self._declared:
+            entity.undeclare()
+        self._declared.clear()
+
+    def _put(self, envelope: Envelope) -> None:
+        try:
+            self._queue.put_nowait(envelope)
+        except queue.Full:
+            self._counters.reject("inbox_full", envelope.key, "service loop is behind; input dropped")
+
+
+class Presence:
+    """A service's liveliness token and status queryable on ``doanet/{site}/alive|status/{role}/{id}``."""
+
+    def __init__(self, session: zenoh.Session, cfg: ServiceConfig, role: str, inbox: Inbox) -> None:
+        self.role = role
+        self.service_id = cfg.service_id or role
+        self.status_key = keys.status(cfg.site, role, self.service_id)
+        self._token = session.liveliness().declare_token(keys.alive(cfg.site, role, self.service_id))
+        inbox.serve_queries(session, self.status_key)
+        self._started = time.time()
+
+    def reply(self, envelope: Envelope, status: Callable[[], dict[str, object]]) -> None:
+        """Answer a status query with this service's counters as JSON."""
+        body = {"role": self.role, "id": self.service_id, "uptime_s": round(time.time() - self._started, 3),
+                **status()}
+        envelope.query.reply(self.status_key, json.dumps(body).encode())
+
+    def close(self) -> None:
+        self._token.undeclare()

@@ -1,0 +1,81 @@
+"""``doanet demo``: the whole multi-robot system on this machine, no Docker needed.
+
+Starts a router, every robot's pose-agent and doa-agent, the fusion and
+``watch`` as separate processes, shows ~20 s of estimates beside the truth,
+prints the summary and stops everything (Ctrl-C too).
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from common.config import ServiceConfig, require, setting
+from common.scene import load_scene
+from common.zenoh_session import REPO_ROOT
+from services.command import Command
+from services.sim.launcher import ProcessGroup, ProcessSpec, free_port, scene_graph, wait_for_port
+
+DEFAULT_SCENE = REPO_ROOT / "deploy" / "scenes" / "default.toml"
+
+
+@dataclass(frozen=True)
+class DemoConfig(ServiceConfig):
+    scene: str = setting(str(DEFAULT_SCENE), "scene to simulate")
+    duration_s: float = setting(20.0, "how long to watch the estimates")
+    port: int = setting(0, "router port on 127.0.0.1 (0: a free one)")
+    log_dir: str = setting("", "where the services' logs go (default: a temporary folder)")
+
+    def validate(self) -> None:
+        super().validate()
+        require(self.duration_s > 0, "duration_s", "must be > 0")
+        require(0 <= self.port < 65536, "port", "must be a TCP port")
+
+
+def main(cfg: DemoConfig) -> int:
+    scene = load_scene(cfg.scene)
+    port = cfg.port or free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    log_dir = Path(cfg.log_dir or tempfile.mkdtemp(prefix="doanet-demo-"))
+    group = ProcessGroup(log_dir)
+    interrupted = False
+
+    def _interrupt(signum: int, frame: object) -> None:
+        nonlocal interrupted
+        interrupted = True
+
+    signal.signal(signal.SIGINT, _interrupt)
+    signal.signal(signal.SIGTERM, _interrupt)
+    summary_file = log_dir / "summary.json"
+    try:
+        print(f"doanet demo: scene {scene.name!r}, {len(scene.robots)} robots, "
+              f"{sum(len(r.sensors) for r in scene.robots)} DOA sensors, router {endpoint}; logs in {log_dir}")
+        group.start(ProcessSpec("router", ("router", "--listen", endpoint), {"DOANET_SITE": cfg.site}))
+        wait_for_port(port)
+        epoch_ns = time.time_ns()
+        for spec in scene_graph(scene, cfg.scene, cfg.site, endpoint, epoch_ns):
+            group.start(spec)
+        watch = group.start(ProcessSpec("watch", ("watch",), {
+            "DOANET_SITE": cfg.site, "DOANET_CONNECT": endpoint, "DOANET_SCENE": cfg.scene,
+            "DOANET_SCENE_EPOCH_NS": str(epoch_ns), "DOANET_DURATION_S": str(cfg.duration_s),
+            "DOANET_SUMMARY_JSON": str(summary_file), "DOANET_LOG_LEVEL": "WARNING"}), stdout=sys.stdout)
+        while watch.poll() is None and not interrupted:
+            if dead := [n for n in group.dead() if n != "watch"]:
+                print(f"demo: {', '.join(dead)} exited early; see {log_dir}", file=sys.stderr)
+                return 1
+            time.sleep(0.2)
+    finally:
+        group.stop()
+    if interrupted:
+        print("demo: interrupted; every process stopped")
+        return 130
+    summary = json.loads(summary_file.read_text()) if summary_file.exists() else {}
+    return 0 if summary.get("estimates") else 1
+
+
+COMMAND = Command("demo", "run the multi-robot simulation on this machine", DemoConfig, main)

@@ -1,0 +1,109 @@
+"""Starting and stopping a graph of doanet processes (the demo, the end-to-end tests).
+
+Every service is its own ``python -m services.cli ...`` subprocess in its own
+session, configured through ``DOANET_*`` environment variables — the same way
+docker-compose configures its containers. Nothing forks after a zenoh session
+exists.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO
+
+from common.scene import Scene
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def wait_for_port(port: int, timeout_s: float = 15.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+            if s.connect_ex(("127.0.0.1", port)) == 0:
+                return
+        time.sleep(0.05)
+    raise TimeoutError(f"nothing listens on 127.0.0.1:{port} after {timeout_s} s")
+
+
+@dataclass(frozen=True)
+class ProcessSpec:
+    """One service process: its sub-command and the environment that configures it."""
+
+    name: str
+    command: tuple[str, ...]
+    env: Mapping[str, str] = field(default_factory=dict)
+
+
+def scene_graph(scene: Scene, scene_file: str, site: str, endpoint: str, epoch_ns: int,
+                extra: Mapping[str, Mapping[str, str]] | None = None) -> list[ProcessSpec]:
+    """Pose and DOA agents for every robot and sensor of a scene, and the fusion."""
+    extra = extra or {}
+    common = {"DOANET_SITE": site, "DOANET_CONNECT": endpoint, "DOANET_SCENE": scene_file,
+              "DOANET_SCENE_EPOCH_NS": str(epoch_ns)}
+    specs = []
+    for robot in scene.robots:
+        specs.append(ProcessSpec(f"pose-{robot.robot_id}", ("pose-agent",),
+                                 {**common, "DOANET_ROBOT_ID": robot.robot_id, "DOANET_SOURCE": "scene",
+                                  "DOANET_SERVICE_ID": robot.robot_id, **extra.get("pose-agent", {})}))
+        for sensor in robot.sensors:
+            specs.append(ProcessSpec(f"doa-{sensor.sensor_id}", ("doa-agent",),
+                                     {**common, "DOANET_SENSOR_ID": sensor.sensor_id, "DOANET_SOURCE": "bearings",
+                                      "DOANET_SERVICE_ID": sensor.sensor_id, **extra.get("doa-agent", {})}))
+    specs.append(ProcessSpec("fusion", ("fusion",), {"DOANET_SITE": site, "DOANET_CONNECT": endpoint,
+                                                      **extra.get("fusion", {})}))
+    return specs
+
+
+class ProcessGroup:
+    """Runs specs as subprocesses; ``stop`` ends them all (SIGTERM, then SIGKILL)."""
+
+    def __init__(self, log_dir: Path | None = None) -> None:
+        self.log_dir = log_dir
+        self.procs: dict[str, subprocess.Popen[bytes]] = {}
+        self._logs: list[IO[bytes]] = []
+
+    def start(self, spec: ProcessSpec, stdout: int | IO[bytes] | None = None) -> subprocess.Popen[bytes]:
+        env = {k: v for k, v in os.environ.items() if not k.startswith("DOANET_")}
+        env.update(spec.env)
+        env["PYTHONUNBUFFERED"] = "1"
+        out: int | IO[bytes] | None = stdout
+        if out is None and self.log_dir is not None:
+            self.log_dir.mkdir(parents=True, exist_ok=True)
+            log = open(self.log_dir / f"{spec.name}.log", "wb")  # noqa: SIM115 - closed in stop()
+            self._logs.append(log)
+            out = log
+        proc = subprocess.Popen([sys.executable, "-m", "services.cli", *spec.command], env=env, stdout=out,
+                                stderr=subprocess.STDOUT if out is not None else None, start_new_session=True)
+        self.procs[spec.name] = proc
+        return proc
+
+    def dead(self) -> list[str]:
+        return [name for name, p in self.procs.items() if p.poll() is not None]
+
+    def stop(self, timeout_s: float = 5.0) -> None:
+        for p in self.procs.values():
+            if p.poll() is None:
+                p.send_signal(signal.SIGTERM)
+        deadline = time.monotonic() + timeout_s
+        for p in self.procs.values():
+            try:
+                p.wait(max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait()
+        for log in self._logs:
+            log.close()
+        self._logs.clear()
