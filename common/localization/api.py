@@ -1,0 +1,108 @@
+"""The public entry point :func:`localize`: validate, dispatch to one estimator family, check the result."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Literal, get_args
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .checks import finish
+from .estimate import Estimate, failed
+from .inputs import observations
+from .ml import ml
+from .model import FloatArray, Problem
+from .wls import wls
+
+Method = Literal["centroid", "wls", "rwls", "grid", "gp", "gp-fast", "ml"]
+METHODS: tuple[str, ...] = get_args(Method)
+
+
+@dataclass(frozen=True)
+class Options:
+    """Estimator parameters (appendix A.4 names where the thesis has them).
+
+    range_m : side of the search grid centred on the WLS-DOA solution (``range``), metres.
+    precision_m : grid spacing (``precision_grid``), metres; None picks the method's default.
+    max_subset_size : largest RWLS-DOA subset; None means all sizes, as section 3.4 defines it.
+    """
+
+    range_m: float = 10.0
+    precision_m: float | None = None
+    max_subset_size: int | None = None
+
+
+Solver = Callable[[Problem, Options], tuple[FloatArray, NDArray[np.bool_]]]
+
+
+def _solvers() -> dict[str, Solver]:
+    return {
+        "wls": lambda p, o: (wls(p)[0], np.ones(len(p.sensors_m), dtype=bool)),
+        "ml": lambda p, o: ml(p),
+    }
+
+
+def localize(
+    positions_m: ArrayLike,
+    azimuth_rad: ArrayLike,
+    sigma_rad: ArrayLike,
+    *,
+    elevation_rad: ArrayLike | None = None,
+    elevation_sigma_rad: ArrayLike | None = None,
+    method: Method = "ml",
+    position_sigma_m: ArrayLike | None = None,
+    range_m: float = 10.0,
+    precision_m: float | None = None,
+    max_subset_size: int | None = None,
+    max_range_m: float = 1000.0,
+) -> Estimate:
+    """Locate one source from the world-frame bearings of N sensors.
+
+    Parameters
+    ----------
+    positions_m : array_like, shape (N, 2) or (N, 3)
+        World-frame sensor positions, metres.
+    azimuth_rad : array_like, shape (N,)
+        World-frame azimuth of the source seen from each sensor (sensor yaw already added), radians.
+    sigma_rad : float or array_like, shape (N,)
+        Standard deviation of each azimuth (eq. 4.1), radians; also of each elevation unless
+        ``elevation_sigma_rad`` is given.
+    elevation_rad : array_like, shape (N,), optional
+        World-frame elevation above the x-y plane; required with (N, 3) positions, forbidden with (N, 2).
+    elevation_sigma_rad : float or array_like, shape (N,), optional
+        Standard deviation of each elevation, radians.
+    method : {"ml", "wls", "centroid", "rwls", "grid", "gp", "gp-fast"}
+        Estimator; "ml" (default) maximises the likelihood of the Gaussian angular model.
+    position_sigma_m : float or array_like, shape (N,), optional
+        Per-axis standard deviation of each sensor position, metres; inflates the angular variance to
+        sigma^2 + (position_sigma_m / range)^2 in the likelihood-based methods.
+    range_m, precision_m, max_subset_size
+        See :class:`Options`.
+    max_range_m : float
+        Positions farther than this from the sensor centroid are reported as NaN with ``ok=False``.
+
+    Returns
+    -------
+    Estimate
+        Position, Cramér–Rao covariance, ``ok``/``reason`` and residual statistics.
+
+    Raises
+    ------
+    ValueError
+        If an argument has the wrong shape, a sigma is not positive, or ``method`` is unknown.
+    """
+    solvers = _solvers()
+    if method not in solvers:
+        raise ValueError(f"method must be one of {list(METHODS)}, got {method!r}")
+    obs = observations(positions_m, azimuth_rad, sigma_rad, elevation_rad=elevation_rad,
+                       elevation_sigma_rad=elevation_sigma_rad, position_sigma_m=position_sigma_m)
+    if obs.n < 2:
+        return failed(obs.dims, obs.n, method, f"need bearings from at least 2 sensors, got {obs.n}")
+    bad = obs.nonfinite_reason()
+    if bad:
+        return failed(obs.dims, obs.n, method, bad)
+    problem = obs.problem()
+    r, converged = solvers[method](problem, Options(range_m, precision_m, max_subset_size))
+    return finish(problem, r[0], method, max_range_m=max_range_m, converged=bool(converged[0]))
