@@ -9,11 +9,16 @@ from typing import Literal, get_args
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .centroid import centroid
 from .checks import finish
 from .estimate import Estimate, failed
+from .gp import gp_basic
+from .gp_fast import gp_fast
+from .grid import grid_based
 from .inputs import observations
 from .ml import ml
 from .model import FloatArray, Problem
+from .rwls import rwls
 from .wls import wls
 
 Method = Literal["centroid", "wls", "rwls", "grid", "gp", "gp-fast", "ml"]
@@ -37,11 +42,32 @@ class Options:
 Solver = Callable[[Problem, Options], tuple[FloatArray, NDArray[np.bool_]]]
 
 
-def _solvers() -> dict[str, Solver]:
-    return {
-        "wls": lambda p, o: (wls(p)[0], np.ones(len(p.sensors_m), dtype=bool)),
-        "ml": lambda p, o: ml(p),
-    }
+# Default ``precision_m`` per grid method: appendix A.4's common values.
+DEFAULT_PRECISION_M = {"gp": 1e-2, "gp-fast": 1e-4, "grid": 1e-3}
+
+
+def _converged(solver: Callable[[Problem], tuple[FloatArray, NDArray[np.bool_]]]) -> Solver:
+    return lambda p, o: (solver(p)[0], np.ones(len(p.sensors_m), dtype=bool))
+
+
+def _gridded(solver: Callable[[Problem, float, float], tuple[FloatArray, NDArray[np.bool_]]], name: str) -> Solver:
+    def run(p: Problem, o: Options) -> tuple[FloatArray, NDArray[np.bool_]]:
+        prec = DEFAULT_PRECISION_M[name] if o.precision_m is None else o.precision_m
+        if not (prec > 0 and o.range_m > 0):
+            raise ValueError(f"range_m and precision_m must be > 0, got {o.range_m} and {prec}")
+        return solver(p, o.range_m, prec)[0], np.ones(len(p.sensors_m), dtype=bool)
+    return run
+
+
+SOLVERS: dict[str, Solver] = {
+    "centroid": _converged(centroid),
+    "wls": _converged(wls),
+    "rwls": lambda p, o: (rwls(p, o.max_subset_size)[0], np.ones(len(p.sensors_m), dtype=bool)),
+    "grid": _gridded(grid_based, "grid"),
+    "gp": _gridded(gp_basic, "gp"),
+    "gp-fast": _gridded(gp_fast, "gp-fast"),
+    "ml": lambda p, o: ml(p),
+}
 
 
 def localize(
@@ -93,8 +119,7 @@ def localize(
     ValueError
         If an argument has the wrong shape, a sigma is not positive, or ``method`` is unknown.
     """
-    solvers = _solvers()
-    if method not in solvers:
+    if method not in SOLVERS:
         raise ValueError(f"method must be one of {list(METHODS)}, got {method!r}")
     obs = observations(positions_m, azimuth_rad, sigma_rad, elevation_rad=elevation_rad,
                        elevation_sigma_rad=elevation_sigma_rad, position_sigma_m=position_sigma_m)
@@ -104,5 +129,5 @@ def localize(
     if bad:
         return failed(obs.dims, obs.n, method, bad)
     problem = obs.problem()
-    r, converged = solvers[method](problem, Options(range_m, precision_m, max_subset_size))
+    r, converged = SOLVERS[method](problem, Options(range_m, precision_m, max_subset_size))
     return finish(problem, r[0], method, max_range_m=max_range_m, converged=bool(converged[0]))
