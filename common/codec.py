@@ -62,7 +62,7 @@ def decode(payload: bytes, kind: type[M]) -> M:
     if version < 1:
         raise DecodeError("bad_field", f"v must be >= 1, got {version}")
     parser = _PARSERS[kind]
-    return parser(raw)  # type: ignore[no-any-return]
+    return parser(raw)
 
 
 def _parse_doa(raw: dict[str, Any]) -> DoaFrame:
@@ -79,7 +79,7 @@ def _parse_doa(raw: dict[str, Any]) -> DoaFrame:
         t_ns=_int(raw, "t_ns"),
         detections=tuple(_parse_detection(d) for d in dets),
         sigma_rad=sigma,
-        ambiguity=ambiguity,  # type: ignore[arg-type]
+        ambiguity=ambiguity,
     )
 
 

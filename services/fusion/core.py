@@ -14,7 +14,7 @@ import numpy as np
 
 from common.counters import Counters
 from common.geometry import direction_from_angles
-from common.localization import localize
+from common.localization import Method, localize
 from common.messages import DoaFrame, SensorPose, SourceEstimate, SourceEstimates
 from services.fusion.grouping import Grouper
 from services.fusion.poses import PoseHistory
@@ -25,7 +25,7 @@ log = logging.getLogger("doanet.fusion")
 @dataclass(frozen=True)
 class FusionSettings:
     site: str
-    method: str = "ml"
+    method: Method = "ml"
     window_ns: int = 60_000_000
     latency_ns: int = 150_000_000
     pose_tolerance_ns: int = 200_000_000

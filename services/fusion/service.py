@@ -6,6 +6,7 @@ import logging
 import threading
 import time
 from dataclasses import dataclass
+from typing import cast
 
 import zenoh
 
@@ -13,6 +14,7 @@ from common import keys
 from common.codec import DecodeError, decode, encode
 from common.config import ServiceConfig, require, setting
 from common.counters import Counters
+from common.localization import METHODS, Method
 from common.messages import DoaFrame, SensorPose
 from common.zenoh_session import open_session
 from services.command import Command
@@ -20,7 +22,6 @@ from services.fusion.core import Fusion, FusionSettings
 from services.runtime import Envelope, Inbox, Presence, setup_logging, stop_event
 
 log = logging.getLogger("doanet.fusion")
-METHODS = ("centroid", "wls", "rwls", "grid", "gp", "gp-fast", "ml")
 
 
 @dataclass(frozen=True)
@@ -40,7 +41,7 @@ class FusionConfig(ServiceConfig):
         require(self.min_sensors >= 2, "min_sensors", "must be >= 2")
 
     def settings(self) -> FusionSettings:
-        return FusionSettings(self.site, self.method, int(self.window_s * 1e9), int(self.latency_s * 1e9),
+        return FusionSettings(self.site, cast(Method, self.method), int(self.window_s * 1e9), int(self.latency_s * 1e9),
                               int(self.pose_tolerance_s * 1e9), self.min_sensors)
 
 

@@ -63,7 +63,7 @@ def main(cfg: DemoConfig) -> int:
         watch = group.start(ProcessSpec("watch", ("watch",), {
             "DOANET_SITE": cfg.site, "DOANET_CONNECT": endpoint, "DOANET_SCENE": cfg.scene,
             "DOANET_SCENE_EPOCH_NS": str(epoch_ns), "DOANET_DURATION_S": str(cfg.duration_s),
-            "DOANET_SUMMARY_JSON": str(summary_file), "DOANET_LOG_LEVEL": "WARNING"}), stdout=sys.stdout)
+            "DOANET_SUMMARY_JSON": str(summary_file), "DOANET_LOG_LEVEL": "WARNING"}), stdout=sys.stdout.fileno())
         while watch.poll() is None and not interrupted:
             if dead := [n for n in group.dead() if n != "watch"]:
                 print(f"demo: {', '.join(dead)} exited early; see {log_dir}", file=sys.stderr)

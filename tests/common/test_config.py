@@ -1,0 +1,79 @@
+import argparse
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+from common.config import ConfigError, ServiceConfig, add_arguments, load_config, require, setting
+
+
+@dataclass(frozen=True)
+class DemoSettings(ServiceConfig):
+    rate_hz: float = setting(10.0, "rate")
+    count: int = setting(3, "count")
+    verbose: bool = setting(False, "verbose")
+    names: tuple[str, ...] = setting(("a",), "names")
+
+    def validate(self) -> None:
+        super().validate()
+        require(self.rate_hz > 0, "rate_hz", "must be > 0")
+
+
+def _args(*argv: str) -> argparse.Namespace:
+    parser = argparse.ArgumentParser()
+    add_arguments(parser, DemoSettings)
+    return parser.parse_args(list(argv))
+
+
+def test_defaults() -> None:
+    cfg = load_config(DemoSettings, _args(), env={})
+    assert cfg.rate_hz == 10.0 and cfg.site == "lab" and cfg.connect == ("tcp/127.0.0.1:7447",)
+
+
+def test_layers_file_then_env_then_flags(tmp_path: Path) -> None:
+    f = tmp_path / "c.toml"
+    f.write_text('rate_hz = 5\ncount = 4\nsite = "from-file"\nnames = ["x", "y"]\n')
+    env = {"DOANET_COUNT": "6", "DOANET_SITE": "from-env", "DOANET_VERBOSE": "yes"}
+    cfg = load_config(DemoSettings, _args("--config", str(f), "--site", "from-flag", "--connect", "tcp/h:1",
+                                          "--connect", "tcp/h:2"), env=env)
+    assert cfg.rate_hz == 5.0  # file only
+    assert cfg.count == 6  # env over file
+    assert cfg.site == "from-flag"  # flag over env
+    assert cfg.verbose is True and cfg.names == ("x", "y")
+    assert cfg.connect == ("tcp/h:1", "tcp/h:2")
+
+
+def test_env_lists_are_comma_separated() -> None:
+    cfg = load_config(DemoSettings, _args(), env={"DOANET_CONNECT": "tcp/a:1,tcp/b:2"})
+    assert cfg.connect == ("tcp/a:1", "tcp/b:2")
+
+
+@pytest.mark.parametrize("env,key", [
+    ({"DOANET_RATE_HZ": "fast"}, "rate_hz"),
+    ({"DOANET_RATE_HZ": "-1"}, "rate_hz"),
+    ({"DOANET_COUNT": "2.5"}, "count"),
+    ({"DOANET_VERBOSE": "maybe"}, "verbose"),
+    ({"DOANET_SITE": "a/b"}, "site"),
+    ({"DOANET_MODE": "server"}, "mode"),
+    ({"DOANET_CONNECT": "localhost"}, "connect"),
+    ({"DOANET_ZENOH_CONFIG": "/no/such.json5"}, "zenoh_config"),
+])
+def test_bad_values_name_the_key(env: dict[str, str], key: str) -> None:
+    with pytest.raises(ConfigError, match=key):
+        load_config(DemoSettings, _args(), env=env)
+
+
+def test_unknown_file_key_is_named(tmp_path: Path) -> None:
+    f = tmp_path / "c.toml"
+    f.write_text("rate_hz = 5\nrtae_hz = 6\n")
+    with pytest.raises(ConfigError, match="rtae_hz"):
+        load_config(DemoSettings, _args("--config", str(f)), env={})
+
+
+def test_bad_toml_and_missing_file(tmp_path: Path) -> None:
+    f = tmp_path / "c.toml"
+    f.write_text("rate_hz = = 5\n")
+    with pytest.raises(ConfigError, match="not valid TOML"):
+        load_config(DemoSettings, _args("--config", str(f)), env={})
+    with pytest.raises(ConfigError, match="does not exist"):
+        load_config(DemoSettings, _args("--config", str(tmp_path / "none.toml")), env={})

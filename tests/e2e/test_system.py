@@ -1,0 +1,73 @@
+"""The whole system as real processes: router, three robots' agents and the fusion."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import zenoh
+
+from common import keys
+from common.codec import decode
+from common.messages import SourceEstimates
+from common.scene import load_scene
+from services.sim.demo import DEFAULT_SCENE
+from services.sim.launcher import ProcessGroup, ProcessSpec, free_port, scene_graph, wait_for_port
+from tests.conftest import Collector, zenoh_config
+
+pytestmark = pytest.mark.e2e
+
+
+@pytest.fixture
+def system(tmp_path: Path) -> Iterator[tuple[str, int, ProcessGroup]]:
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    group = ProcessGroup(tmp_path / "logs")
+    try:
+        group.start(ProcessSpec("router", ("router", "--listen", endpoint)))
+        wait_for_port(port)
+        epoch = time.time_ns()
+        for spec in scene_graph(load_scene(DEFAULT_SCENE), str(DEFAULT_SCENE), "lab", endpoint, epoch):
+            group.start(spec)
+        yield endpoint, epoch, group
+    finally:
+        group.stop()
+        for log in sorted((tmp_path / "logs").glob("*.log")):
+            print(f"--- {log.name}\n{log.read_text()[-2000:]}")
+
+
+def test_three_robots_and_fusion_find_the_source(system: tuple[str, int, ProcessGroup]) -> None:
+    endpoint, epoch, group = system
+    scene = load_scene(DEFAULT_SCENE, epoch)
+    assert len(scene.robots) == 3
+    with zenoh.open(zenoh_config("client", connect=endpoint)) as session:
+        collector = Collector(session, keys.sources("lab"), lambda b: decode(b, SourceEstimates))
+
+        def close_to_truth(items: list[Any]) -> bool:
+            for msg in items:
+                truths = [p for _, p in scene.active_sources(msg.t_ns)]
+                for src in msg.sources:
+                    if any(np.linalg.norm(np.subtract(src.position_m[:2], t[:2])) < 0.5 for t in truths):
+                        return True
+            return False
+
+        collector.wait_for(close_to_truth, timeout_s=15.0)
+        collector.close()
+    assert group.dead() == [], f"processes died: {group.dead()}"
+    assert all(len(m.sources[0].sensor_ids) >= 2 for m in collector.items)
+
+
+def test_ctrl_c_stops_every_process(system: tuple[str, int, ProcessGroup]) -> None:
+    endpoint, _, group = system
+    with zenoh.open(zenoh_config("client", connect=endpoint)) as session:
+        Collector(session, keys.sources("lab"), lambda b: b).wait_for(lambda items: len(items) > 0, 15.0)
+    for p in group.procs.values():
+        p.send_signal(2)  # SIGINT, as Ctrl-C sends it
+    codes = {name: p.wait(10) for name, p in group.procs.items()}
+    assert set(codes.values()) == {0}, codes
+
+
