@@ -55,7 +55,7 @@ def test_scene_time_loops_from_the_epoch() -> None:
 def test_bad_scenes_name_the_problem(tmp_path: Path) -> None:
     f = tmp_path / "s.toml"
     f.write_text('room_m = [6, 5]\n[[robots]]\nid = "a/b"\nposition_m = [0, 0]\n')
-    with pytest.raises(ConfigError, match="robots.id"):
+    with pytest.raises(ConfigError, match=r"robots\.id"):
         load_scene(f)
     f.write_text("period_s = 3\n")
     with pytest.raises(ConfigError, match="room_m"):
