@@ -9,6 +9,7 @@ kinematics only.
 
 from __future__ import annotations
 
+import itertools
 import math
 import tomllib
 from dataclasses import dataclass
@@ -169,7 +170,7 @@ def _parse_trajectory(data: dict[str, Any], what: str) -> Trajectory:
                      math.radians(w["yaw_deg"]) if "yaw_deg" in w else None)
             for w in data["waypoints"]
         ]
-        if not points or any(b.t_s < a.t_s for a, b in zip(points, points[1:], strict=False)):
+        if not points or any(b.t_s < a.t_s for a, b in itertools.pairwise(points)):
             raise ValueError(f"{what}.waypoints must be non-empty and ordered by t_s")
         return Trajectory(tuple(points))
     if "position_m" in data:

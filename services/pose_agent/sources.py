@@ -69,5 +69,5 @@ class SceneSource:
 
 
 def static_pose(position_m: tuple[float, ...], yaw_deg: float) -> Pose:
-    x, y, z = (list(position_m) + [0.0, 0.0, 0.0])[:3]
+    x, y, z = [*position_m, 0.0, 0.0, 0.0][:3]
     return Pose.from_xy_yaw(x, y, math.radians(yaw_deg), z)
