@@ -8,6 +8,7 @@ TSTAMP := $(VENV)/.installed-test
 .PHONY: demo test lint typecheck pytest bench clean
 
 $(PY):
+	./scripts/system-deps
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 
