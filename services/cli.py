@@ -22,10 +22,19 @@ COMMANDS: tuple[Command, ...] = (
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """One sub-command per ``Command``; a name with a space (``doa analyze``) nests under its first word."""
     parser = argparse.ArgumentParser(prog="doanet", description="Robots that hear: DOA fusion over zenoh.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    groups: dict[str, argparse._SubParsersAction[argparse.ArgumentParser]] = {}
     for command in COMMANDS:
-        p = sub.add_parser(command.name, help=command.help, description=command.help)
+        head, _, tail = command.name.partition(" ")
+        if tail:
+            if head not in groups:
+                group = sub.add_parser(head, help=f"{head} tools", description=f"{head} tools")
+                groups[head] = group.add_subparsers(dest="tool", required=True, metavar="TOOL")
+            p = groups[head].add_parser(tail, help=command.help, description=command.help)
+        else:
+            p = sub.add_parser(head, help=command.help, description=command.help)
         add_arguments(p, command.config)
         p.set_defaults(_command=command)
     return parser
