@@ -32,12 +32,17 @@ class ConfigError(ValueError):
     """A setting that cannot be used; the message names the key and its origin."""
 
 
-def setting(default: Any, help: str) -> Any:
-    """A config field with its help text (lists and tuples become tuples)."""
+def setting(default: Any, help: str, *, positional: bool = False) -> Any:
+    """A config field with its help text (lists and tuples become tuples).
+
+    ``positional=True`` makes it a positional command-line argument (e.g. the FILE of
+    ``doanet doa analyze FILE``); it can still come from the file or environment.
+    """
+    meta = {"help": help, "positional": positional}
     if isinstance(default, list | tuple):
         value = tuple(default)
-        return field(default_factory=lambda: value, metadata={"help": help})
-    return field(default=default, metadata={"help": help})
+        return field(default_factory=lambda: value, metadata=meta)
+    return field(default=default, metadata=meta)
 
 
 @dataclass(frozen=True)
@@ -77,7 +82,10 @@ def add_arguments(parser: argparse.ArgumentParser, cls: type[ServiceConfig]) -> 
         kind = _field_type(cls, f.name)
         flag = "--" + f.name.replace("_", "-")
         helptext = f"{f.metadata.get('help', '')} [env {ENV_PREFIX}{f.name.upper()}]"
-        if kind is bool:
+        if f.metadata.get("positional"):
+            parser.add_argument(f.name, nargs="*" if _is_tuple(kind) else "?", default=None,
+                                metavar=f.name.upper(), help=helptext)
+        elif kind is bool:
             parser.add_argument(flag, dest=f.name, action=argparse.BooleanOptionalAction, default=None,
                                 help=helptext)
         elif _is_tuple(kind):
@@ -107,7 +115,7 @@ def load_config(
     if args is not None:
         for name in names:
             raw = getattr(args, name, None)
-            if raw is not None:
+            if raw is not None and raw != []:
                 values[name] = _coerce(cls, name, raw, "--" + name.replace("_", "-"))
     for name, raw in (overrides or {}).items():
         values[name] = _coerce(cls, name, raw, name)

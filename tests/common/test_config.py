@@ -77,3 +77,18 @@ def test_bad_toml_and_missing_file(tmp_path: Path) -> None:
         load_config(DemoSettings, _args("--config", str(f)), env={})
     with pytest.raises(ConfigError, match="does not exist"):
         load_config(DemoSettings, _args("--config", str(tmp_path / "none.toml")), env={})
+
+
+@dataclass(frozen=True)
+class ToolSettings(ServiceConfig):
+    path: str = setting("", "input file", positional=True)
+    files: tuple[str, ...] = setting((), "more files", positional=True)
+
+
+def test_positional_settings() -> None:
+    parser = argparse.ArgumentParser()
+    add_arguments(parser, ToolSettings)
+    cfg = load_config(ToolSettings, parser.parse_args(["in.wav", "a", "b", "--site", "x"]), env={})
+    assert cfg.path == "in.wav" and cfg.files == ("a", "b") and cfg.site == "x"
+    cfg = load_config(ToolSettings, parser.parse_args([]), env={"DOANET_PATH": "env.wav", "DOANET_FILES": "c"})
+    assert cfg.path == "env.wav" and cfg.files == ("c",)
