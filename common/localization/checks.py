@@ -5,12 +5,13 @@ from __future__ import annotations
 import numpy as np
 
 from .estimate import Estimate, failed
-from .model import FloatArray, Problem, crb_covariance, effective_sigma, residuals
+from .model import FloatArray, Problem, covariance_from, information_from, linearise
 
 # A residual beyond this means the estimate is behind that sensor (the bearing points away from it).
 BEHIND_RAD = 0.5 * np.pi
-# Closer than this to a sensor, its bearing is undefined: the solver has fallen onto the sensor.
-ON_SENSOR_M = 1e-6
+# Closer than this to a sensor (far inside any microphone array) a bearing means nothing: the solver has
+# fallen onto the sensor, where the likelihood of inconsistent bearings has its supremum.
+ON_SENSOR_M = 1e-3
 
 
 def finish(
@@ -24,42 +25,39 @@ def finish(
     The position is NaN when none was found or it lies more than ``max_range_m`` from the sensor centroid.
     """
     n, d = problem.sensors_m.shape[1:]
-    if not np.all(np.isfinite(r_m)):
+    if not np.isfinite(r_m).all():
         return failed(d, n, method, "no solution: bearings are parallel or do not intersect")
-    centre = problem.sensors_m[0].mean(axis=0)
-    far = float(np.linalg.norm(r_m - centre))
+    ranges = np.sqrt(((problem.sensors_m[0] - r_m) ** 2).sum(axis=1))
+    far = float(np.sqrt(((r_m - problem.sensors_m[0].sum(axis=0) / n) ** 2).sum()))
     if far > max_range_m:
         why = f"estimate {far:.3g} m from the sensors exceeds max_range_m={max_range_m:g} (near-parallel bearings)"
         return failed(d, n, method, why)
-    r = r_m[None, :]
-    res = residuals(problem, r)[0]
-    z = res / effective_sigma(problem, r)[0]
-    cov = crb_covariance(problem, r)[0]
-    reason = _reason(problem, r_m, res, cov, converged)
+    lin = linearise(problem, r_m[None, :])
+    res = lin[0][0]
+    cov, eig = covariance_from(information_from(lin))
+    reason = _reason(ranges, res[:n], cov[0], eig[0], converged)
     return Estimate(
         position_m=r_m,
-        covariance_m2=cov,
+        covariance_m2=cov[0],
         ok=reason == "",
         reason=reason,
         method=method,
-        residual_rms_rad=float(np.sqrt(np.mean(res * res))),
+        residual_rms_rad=float(np.sqrt((res * res).sum() / len(res))),
         n_sensors=n,
-        chi2=float(np.sum(z * z)),
+        chi2=float(res * res @ lin[1][0]),
     )
 
 
-def _reason(problem: Problem, r_m: FloatArray, res: FloatArray, cov: FloatArray, converged: bool) -> str:
-    n = problem.sensors_m.shape[1]
-    ranges = np.linalg.norm(problem.sensors_m[0] - r_m, axis=1)
+def _reason(ranges: FloatArray, az_res: FloatArray, cov: FloatArray, info_eig: FloatArray, converged: bool) -> str:
     if np.min(ranges) < ON_SENSOR_M:
         return f"estimate collapsed onto sensor {int(np.argmin(ranges))}: bearings are inconsistent"
-    if not np.all(np.isfinite(cov)):
+    if not np.isfinite(cov[0, 0]):
         return "unobservable: Fisher information is singular (parallel bearings or source on a baseline)"
-    behind = np.flatnonzero(np.abs(res[:n]) > BEHIND_RAD)
+    behind = np.flatnonzero(np.abs(az_res) > BEHIND_RAD)
     if behind.size:
         return f"estimate lies behind sensor(s) {behind.tolist()}: bearings point away from it"
-    worst_sd = float(np.sqrt(np.linalg.eigvalsh(cov)[-1]))
-    mean_range = float(np.mean(ranges))
+    worst_sd = float(1.0 / np.sqrt(info_eig[0]))
+    mean_range = float(ranges.sum() / len(ranges))
     if worst_sd > mean_range:
         return f"poorly constrained: 1-sigma uncertainty {worst_sd:.3g} m exceeds mean range {mean_range:.3g} m"
     if not converged:

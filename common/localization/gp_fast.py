@@ -51,6 +51,22 @@ def _value(leaf: Leaf, prefixes: IntArray, n: int, dims: int) -> tuple[IntArray,
     return _ubs(leaf, prefixes, n, dims)
 
 
+def _leaf(problem: Problem, origin_m: FloatArray, precision_m: float) -> Leaf:
+    """Log-likelihood at grid indices (K, d), with the per-problem constants hoisted out of the search."""
+    if problem.dims == 3 or problem.position_sigma_m is not None:
+        return lambda idx: log_likelihood(problem, origin_m + precision_m * idx)
+    sx, sy = problem.sensors_m[0, :, 0], problem.sensors_m[0, :, 1]
+    phi = problem.measured_rad[0]
+    half_w = 0.5 / problem.sigma_rad[0] ** 2
+
+    def leaf(idx: IntArray) -> FloatArray:
+        q = origin_m + precision_m * idx
+        ang = (np.arctan2(q[:, 1:2] - sy, q[:, 0:1] - sx) - phi + np.pi) % (2.0 * np.pi) - np.pi
+        return -(ang * ang) @ half_w
+
+    return leaf
+
+
 def gp_fast(problem: Problem, range_m: float, precision_m: float) -> tuple[FloatArray, NDArray[np.bool_]]:
     """GP-DOA fast estimate for each problem of the batch: (B, d) positions and ok (B,).
 
@@ -63,12 +79,8 @@ def gp_fast(problem: Problem, range_m: float, precision_m: float) -> tuple[Float
     for b, c in enumerate(centres):
         if not np.all(np.isfinite(c)):
             continue
-        one = problem.select(slice(b, b + 1))
         origin = c - 0.5 * range_m
-
-        def leaf(idx: IntArray, one: Problem = one, origin: FloatArray = origin) -> FloatArray:
-            return log_likelihood(one, origin + precision_m * idx)
-
+        leaf = _leaf(problem.select(slice(b, b + 1)), origin, precision_m)
         best, _ = _ubs(leaf, np.zeros((1, 0), dtype=np.intp), n, d)
         out[b] = origin + precision_m * best[0]
     return out, np.all(np.isfinite(out), axis=1)

@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .intersections import closest_points, pair_indices
-from .model import FloatArray, Problem, chi2, effective_sigma, jacobian, residuals
+from .model import FloatArray, Linearisation, Problem, chi2, linearise, residuals
 from .wls import directions, sensor_weights, wls_solve
 
 
@@ -24,17 +24,15 @@ def reweighted_wls(problem: Problem) -> tuple[FloatArray, NDArray[np.bool_]]:
     likelihood compares; the first pass supplies rho.
     """
     k = directions(problem)
-    w = sensor_weights(problem)
-    r, singular = wls_solve(problem.sensors_m, k, w)
-    ok = ~singular
-    if np.any(ok):
-        rho2 = np.sum((r[ok, None, :] - problem.sensors_m[ok]) ** 2, axis=-1)
-        n = problem.sensors_m.shape[1]
-        var = problem.sigma_rad[ok, :n] ** 2 * rho2
-        if problem.position_sigma_m is not None:
-            var = var + problem.position_sigma_m[ok] ** 2
-        r2, _ = wls_solve(problem.sensors_m[ok], k[ok], 1.0 / np.maximum(var, 1e-18))
-        r[ok] = np.where(np.isfinite(r2), r2, r[ok])
+    r, singular = wls_solve(problem.sensors_m, k, sensor_weights(problem))
+    rows = slice(None) if not singular.any() else ~singular
+    n = problem.sensors_m.shape[1]
+    rho2 = ((np.nan_to_num(r[rows])[:, None, :] - problem.sensors_m[rows]) ** 2).sum(axis=-1)
+    var = problem.sigma_rad[rows, :n] ** 2 * rho2
+    if problem.position_sigma_m is not None:
+        var = var + problem.position_sigma_m[rows] ** 2
+    r2, _ = wls_solve(problem.sensors_m[rows], k[rows], 1.0 / np.maximum(var, 1e-18))
+    r[rows] = np.where(np.isfinite(r2), r2, r[rows])
     return r, singular
 
 
@@ -59,9 +57,9 @@ def robust_start(problem: Problem) -> FloatArray:
     """Starting point for :func:`levenberg_marquardt`, shape (B, d); NaN where no start exists."""
     r, singular = reweighted_wls(problem)
     behind = np.zeros(len(r), dtype=bool)
-    fine = ~singular
-    if np.any(fine):
-        behind[fine] = np.any(np.abs(residuals(problem.select(fine), r[fine])) > 0.5 * np.pi, axis=1)
+    if not singular.all():
+        fine = slice(None) if not singular.any() else ~singular
+        behind[fine] = (np.abs(residuals(problem.select(fine), r[fine])) > 0.5 * np.pi).any(axis=1)
     redo = singular | behind
     if np.any(redo):
         alt = pairwise_start(problem.select(redo))
@@ -74,55 +72,54 @@ def robust_start(problem: Problem) -> FloatArray:
     return r
 
 
-def _step(problem: Problem, r: FloatArray, res: FloatArray, sig: FloatArray, lam: FloatArray) -> FloatArray:
-    jac = jacobian(problem, r)
-    wj = jac / (sig**2)[..., None]
-    h = np.einsum("bmi,bmj->bij", wj, jac)
-    g = np.einsum("bmi,bm->bi", wj, res)
-    diag = np.einsum("bii->bi", h)
-    damp = lam[:, None] * diag + 1e-12 * np.sum(diag, axis=1, keepdims=True) + 1e-300
-    h = h + damp[..., None] * np.eye(r.shape[1])
-    return np.asarray(np.linalg.solve(h, g[..., None])[..., 0], dtype=np.float64)
+def _step(lin: Linearisation, lam: FloatArray) -> FloatArray:
+    """Levenberg–Marquardt step solving (H + lam diag H) delta = J^T W res, shape (B, d)."""
+    res, w, jac = lin
+    wj = jac * w[..., None]
+    h = np.matmul(wj.transpose(0, 2, 1), jac)
+    g = np.matmul(wj.transpose(0, 2, 1), res[..., None])
+    diag = np.diagonal(h, axis1=1, axis2=2)
+    damp = lam[:, None] * diag + 1e-12 * diag.sum(axis=1, keepdims=True) + 1e-300
+    h = h + damp[..., None] * np.eye(jac.shape[2])
+    return np.asarray(np.linalg.solve(h, g)[..., 0], dtype=np.float64)
 
 
 def levenberg_marquardt(
-    problem: Problem, r0_m: FloatArray, *, max_iter: int = 50, tol_m: float = 1e-9
+    problem: Problem, r0_m: FloatArray, *, max_iter: int = 50, tol_m: float = 1e-6
 ) -> tuple[FloatArray, NDArray[np.bool_]]:
     """Minimise sum_i (wrap(phi_i - beta_i(r)) / sigma_i)^2 from ``r0_m`` (B, d).
 
     Returns the positions (B, d) and a converged flag (B,). Rows whose start is NaN stay NaN.
+    A row stops when its step is below ``tol_m`` (relative to 1 + |r|) or the cost stops decreasing.
     """
-    r = np.array(r0_m, dtype=np.float64)
-    active = np.all(np.isfinite(r), axis=1)
-    converged = np.zeros(len(r), dtype=bool)
-    lam = np.full(len(r), 1e-4)
-    sub = problem.select(active)
-    ra = r[active]
-    res = residuals(sub, ra)
-    sig = effective_sigma(sub, ra)
-    cost = np.sum((res / sig) ** 2, axis=1)
-    idx = np.flatnonzero(active)
+    valid = np.all(np.isfinite(r0_m), axis=1)
+    r = np.where(valid[:, None], r0_m, 0.0)
+    lin = linearise(problem, r)
+    cost = (lin[0] ** 2 * lin[1]).sum(axis=1)
+    lam = np.full(len(r), 1e-3)
+    active, converged = valid.copy(), np.zeros(len(r), dtype=bool)
     for _ in range(max_iter):
-        if len(idx) == 0:
-            break
-        delta = _step(sub, ra, res, sig, lam)
-        trial = ra + delta
-        res_t, sig_t = residuals(sub, trial), effective_sigma(sub, trial)
-        cost_t = np.sum((res_t / sig_t) ** 2, axis=1)
-        better = cost_t <= cost
-        ra = np.where(better[:, None], trial, ra)
-        res = np.where(better[:, None], res_t, res)
-        sig = np.where(better[:, None], sig_t, sig)
-        done = better & (np.linalg.norm(delta, axis=1) <= tol_m * (1.0 + np.linalg.norm(ra, axis=1)))
-        done |= better & (cost - cost_t <= 1e-14 * (1.0 + cost))
-        cost = np.where(better, cost_t, cost)
+        delta = _step(lin, lam)
+        trial = r + delta
+        lin_t = linearise(problem, trial)
+        cost_t = (lin_t[0] ** 2 * lin_t[1]).sum(axis=1)
+        better = active & (cost_t <= cost)
+        small = (delta * delta).sum(axis=1) <= tol_m**2 * (1.0 + (trial * trial).sum(axis=1))
+        done = better & (small | (cost - cost_t <= 1e-12 * (1.0 + cost)))
+        if better.all():
+            r, lin, cost = trial, lin_t, cost_t
+        else:
+            r = np.where(better[:, None], trial, r)
+            lin = tuple(np.where(better.reshape((-1,) + (1,) * (a.ndim - 1)), b, a)  # type: ignore[assignment]
+                        for a, b in zip(lin, lin_t, strict=True))
+            cost = np.where(better, cost_t, cost)
         lam = np.where(better, lam * 0.3, lam * 10.0)
-        done |= lam > 1e12
-        r[idx] = ra
-        converged[idx[done]] = True
-        keep = ~done
-        idx, ra, res, sig, cost, lam = idx[keep], ra[keep], res[keep], sig[keep], cost[keep], lam[keep]
-        sub = sub.select(keep)
+        done |= active & (lam > 1e10)
+        converged |= done
+        active &= ~done
+        if not active.any():
+            break
+    r[~valid] = np.nan
     return r, converged
 
 

@@ -111,6 +111,43 @@ def chi2(problem: Problem, r_m: FloatArray) -> FloatArray:
     return np.asarray(np.sum(z * z, axis=1), dtype=np.float64)
 
 
+# Local linearisation at one position: residuals (B, M), weights 1/sigma_eff^2 (B, M), Jacobian (B, M, d).
+Linearisation = tuple[FloatArray, FloatArray, FloatArray]
+
+
+def linearise(problem: Problem, r_m: FloatArray) -> Linearisation:
+    """Residuals, weights and Jacobian at positions ``r_m`` (B, d) in one pass (see :data:`Linearisation`)."""
+    if problem.dims != 2:
+        return residuals(problem, r_m), 1.0 / effective_sigma(problem, r_m) ** 2, jacobian(problem, r_m)
+    # Written out for 2-D, sharing the offsets: this runs at every solver iteration of every estimate.
+    dx = r_m[:, 0:1] - problem.sensors_m[:, :, 0]
+    dy = r_m[:, 1:2] - problem.sensors_m[:, :, 1]
+    h2 = np.maximum(dx * dx + dy * dy, _TINY_M**2)
+    res = (problem.measured_rad - np.arctan2(dy, dx) + np.pi) % (2.0 * np.pi) - np.pi
+    var = problem.sigma_rad**2
+    if problem.position_sigma_m is not None:
+        var = var + problem.position_sigma_m**2 / h2
+    return res, 1.0 / var, np.stack([-dy / h2, dx / h2], axis=-1)
+
+
+def information_from(lin: Linearisation) -> FloatArray:
+    """Fisher information J^T W J (B, d, d) of a :data:`Linearisation`."""
+    _, w, jac = lin
+    return np.asarray(np.matmul((jac * w[..., None]).transpose(0, 2, 1), jac), dtype=np.float64)
+
+
+def covariance_from(info: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Inverse (B, d, d) of Fisher matrices, NaN where singular, and their eigenvalues (B, d), ascending."""
+    eig = np.asarray(np.linalg.eigvalsh(info), dtype=np.float64)
+    good = np.isfinite(eig).all(axis=1) & (eig[:, 0] > 1e-12 * np.maximum(eig[:, -1], 1e-300))
+    out = np.full_like(info, np.nan)
+    if good.all():
+        out = np.asarray(np.linalg.inv(info), dtype=np.float64)
+    elif good.any():
+        out[good] = np.linalg.inv(info[good])
+    return out, eig
+
+
 def fisher_information(problem: Problem, r_m: FloatArray) -> FloatArray:
     """Fisher information of the Gaussian angular model at ``r_m``, shape (B, d, d), 1/m^2.
 
@@ -118,18 +155,9 @@ def fisher_information(problem: Problem, r_m: FloatArray) -> FloatArray:
     3-D). Its inverse is the bearing-only Cramér–Rao bound. With a position sigma the effective sigma is
     used and its dependence on r is not differentiated (the usual quasi-likelihood approximation).
     """
-    jac = jacobian(problem, r_m)
-    w = 1.0 / effective_sigma(problem, r_m) ** 2
-    return np.asarray(np.einsum("bmi,bm,bmj->bij", jac, w, jac), dtype=np.float64)
+    return information_from(linearise(problem, r_m))
 
 
 def crb_covariance(problem: Problem, r_m: FloatArray) -> FloatArray:
     """Inverse Fisher information, shape (B, d, d), m^2; NaN where the information is singular."""
-    info = fisher_information(problem, r_m)
-    out = np.full_like(info, np.nan)
-    scale = np.trace(info, axis1=1, axis2=2)
-    eig_min = np.linalg.eigvalsh(info)[:, 0]
-    good = np.isfinite(scale) & (eig_min > 1e-12 * np.maximum(scale, 1e-300))
-    if np.any(good):
-        out[good] = np.linalg.inv(info[good])
-    return out
+    return covariance_from(fisher_information(problem, r_m))[0]

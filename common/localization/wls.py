@@ -49,6 +49,8 @@ def wls_solve(
     singular : ndarray of bool, shape (B,)
         True where the lines are (numerically) parallel, so the point is not determined.
     """
+    if sensors_m.shape[2] == 2:
+        return _wls_2d(sensors_m, k, w)
     d = sensors_m.shape[2]
     proj = np.eye(d) - k[..., :, None] * k[..., None, :]
     a = np.einsum("bn,bnij->bij", w, proj)
@@ -59,6 +61,19 @@ def wls_solve(
     r = np.linalg.solve(a_safe, b[..., None])[..., 0]
     r[singular] = np.nan
     return r, singular
+
+
+def _wls_2d(s: FloatArray, k: FloatArray, w: FloatArray) -> tuple[FloatArray, NDArray[np.bool_]]:
+    # Eq. 3.10 with the 2x2 normal matrix written out (the common, latency-critical case).
+    kx, ky, sx, sy = k[..., 0], k[..., 1], s[..., 0], s[..., 1]
+    pxx, pxy, pyy = 1.0 - kx * kx, -kx * ky, 1.0 - ky * ky
+    a, b, c = (w * pxx).sum(axis=1), (w * pxy).sum(axis=1), (w * pyy).sum(axis=1)
+    u = (w * (pxx * sx + pxy * sy)).sum(axis=1)
+    v = (w * (pxy * sx + pyy * sy)).sum(axis=1)
+    det = a * c - b * b
+    singular = ~(det > PARALLEL_TOL * (a + c) ** 2)
+    det = np.where(singular, np.nan, det)
+    return np.stack([(c * u - b * v) / det, (a * v - b * u) / det], axis=1), singular
 
 
 def wls(problem: Problem, weights: FloatArray | None = None) -> tuple[FloatArray, NDArray[np.bool_]]:
