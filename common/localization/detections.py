@@ -1,0 +1,143 @@
+"""Unlabelled detections of several sources: a padded (sensor x detection) table and candidate points."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .inputs import per_sensor
+from .intersections import closest_points
+from .model import FloatArray, Problem
+
+# Ray pairs crossing at less than this angle make poor candidates (their intersection is ill-conditioned).
+MIN_CROSSING_SIN = np.sin(np.deg2rad(2.0))
+
+
+@dataclass(frozen=True)
+class DetectionTable:
+    """Detections of N sensors padded to M per sensor; padding has ``valid`` False.
+
+    positions_m (N, d); azimuth_rad, elevation_rad (N, M) (elevation None in 2-D); valid (N, M);
+    sigma_rad, elevation_sigma_rad, position_sigma_m (N,) (the last two may be None).
+    """
+
+    positions_m: FloatArray
+    azimuth_rad: FloatArray
+    elevation_rad: FloatArray | None
+    valid: NDArray[np.bool_]
+    sigma_rad: FloatArray
+    elevation_sigma_rad: FloatArray | None = None
+    position_sigma_m: FloatArray | None = None
+
+    @property
+    def dims(self) -> int:
+        return int(self.positions_m.shape[1])
+
+    def directions(self) -> FloatArray:
+        """Unit vectors (N, M, d) of every detection (zeros where padded)."""
+        az = np.where(self.valid, self.azimuth_rad, 0.0)
+        if self.elevation_rad is None:
+            return np.stack([np.cos(az), np.sin(az)], axis=-1)
+        el = np.where(self.valid, self.elevation_rad, 0.0)
+        return np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], axis=-1)
+
+    def problem(self, choice: NDArray[np.intp]) -> Problem:
+        """The single-source problem using detection ``choice[i]`` of sensor i (rows with -1 dropped)."""
+        rows = np.flatnonzero(choice >= 0)
+        cols = choice[rows]
+        meas = self.azimuth_rad[rows, cols]
+        sig = self.sigma_rad[rows]
+        if self.elevation_rad is not None:
+            esig = sig if self.elevation_sigma_rad is None else self.elevation_sigma_rad[rows]
+            meas, sig = np.concatenate([meas, self.elevation_rad[rows, cols]]), np.concatenate([sig, esig])
+        ps = None if self.position_sigma_m is None else self.position_sigma_m[rows][None]
+        return Problem(self.positions_m[rows][None], meas[None], sig[None], ps)
+
+    def normalised_sq(self, points_m: FloatArray) -> FloatArray:
+        """Squared normalised angular distance (M, P, N) of every detection at each of P points; inf if padded.
+
+        The distance is the chord |e^jX - e^jY| of Griffin's eq. 3.15, equal to the angle to within 1% up to
+        14 degrees and monotone beyond, which is all gating and scoring need; it costs no transcendental
+        function. Detection-major layout, so reductions over detections are elementwise over planes.
+        """
+        off = points_m[:, None, :] - self.positions_m[None]
+        h2 = np.maximum(off[..., 0] ** 2 + off[..., 1] ** 2, 1e-18)
+        h = np.sqrt(h2)
+        var = self.sigma_rad**2 + (0.0 if self.position_sigma_m is None else self.position_sigma_m**2 / h2)
+        ca, sa = np.cos(self.azimuth_rad).T[:, None, :], np.sin(self.azimuth_rad).T[:, None, :]
+        z2 = (2.0 - 2.0 * (ca * (off[..., 0] / h)[None] + sa * (off[..., 1] / h)[None])) / var[None]
+        if self.elevation_rad is not None:
+            rho2 = h2 + off[..., 2] ** 2
+            rho = np.sqrt(rho2)
+            esig = self.sigma_rad if self.elevation_sigma_rad is None else self.elevation_sigma_rad
+            evar = esig**2 + (0.0 if self.position_sigma_m is None else self.position_sigma_m**2 / rho2)
+            ce, se = np.cos(self.elevation_rad).T[:, None, :], np.sin(self.elevation_rad).T[:, None, :]
+            z2 = z2 + (2.0 - 2.0 * (ce * (h / rho)[None] + se * (off[..., 2] / rho)[None])) / evar[None]
+        z2[~np.broadcast_to(self.valid.T[:, None, :], z2.shape)] = np.inf
+        return z2
+
+
+def table(
+    positions_m: ArrayLike,
+    azimuth_rad: Sequence[ArrayLike],
+    sigma_rad: ArrayLike,
+    *,
+    elevation_rad: Sequence[ArrayLike] | None = None,
+    elevation_sigma_rad: ArrayLike | None = None,
+    position_sigma_m: ArrayLike | None = None,
+) -> DetectionTable:
+    """Validate per-sensor detection lists into a :class:`DetectionTable` (ValueError on bad shapes)."""
+    pos = np.asarray(positions_m, dtype=np.float64)
+    if pos.ndim != 2 or pos.shape[1] not in (2, 3):
+        raise ValueError(f"positions_m must have shape (N, 2) or (N, 3), got shape {pos.shape}")
+    n, d = pos.shape
+    if len(azimuth_rad) != n:
+        raise ValueError(f"azimuth_rad must hold one sequence of detections per sensor ({n}), got {len(azimuth_rad)}")
+    if (d == 3) != (elevation_rad is not None):
+        raise ValueError("elevation_rad is required with (N, 3) positions and forbidden with (N, 2)")
+    az_lists = [np.atleast_1d(np.asarray(a, dtype=np.float64)) for a in azimuth_rad]
+    m = max([len(a) for a in az_lists] + [1])
+    az, valid = np.zeros((n, m)), np.zeros((n, m), dtype=bool)
+    el = None if elevation_rad is None else np.zeros((n, m))
+    for i, a in enumerate(az_lists):
+        if a.ndim != 1:
+            raise ValueError(f"azimuth_rad[{i}] must be 1-D, got shape {a.shape}")
+        az[i, : len(a)], valid[i, : len(a)] = a, np.isfinite(a)
+        if el is not None and elevation_rad is not None:
+            e = np.atleast_1d(np.asarray(elevation_rad[i], dtype=np.float64))
+            if e.shape != a.shape:
+                raise ValueError(f"elevation_rad[{i}] must have shape {a.shape}, got {e.shape}")
+            el[i, : len(e)] = e
+            valid[i, : len(a)] &= np.isfinite(e)
+    valid &= np.all(np.isfinite(pos), axis=1, keepdims=True)
+    esig = None if elevation_sigma_rad is None else per_sensor(elevation_sigma_rad, n, "elevation_sigma_rad",
+                                                                positive=True)
+    psig = None if position_sigma_m is None else per_sensor(position_sigma_m, n, "position_sigma_m",
+                                                             positive=False)
+    return DetectionTable(np.nan_to_num(pos), np.nan_to_num(az), el, valid,
+                          per_sensor(sigma_rad, n, "sigma_rad", positive=True), esig, psig)
+
+
+def candidates(tab: DetectionTable, partners: int | None = None) -> FloatArray:
+    """Ray intersections of pairs of detections of different sensors, in front of both; shape (C, d).
+
+    ``partners`` limits each sensor i to pairs with sensors i+1 .. i+partners (cyclically), so C grows as
+    N * partners * M^2 instead of (N M)^2 / 2; None pairs every sensor with every other.
+    """
+    n = len(tab.positions_m)
+    sensor, slot = np.nonzero(tab.valid)
+    k = tab.directions()[sensor, slot]
+    s = tab.positions_m[sensor]
+    i, j = np.triu_indices(len(sensor), k=1)
+    gap = (sensor[j] - sensor[i]) % n
+    keep = sensor[i] != sensor[j]
+    if partners is not None and 2 * partners < n - 1:
+        keep &= (gap <= partners) | (gap >= n - partners)
+    i, j = i[keep], j[keep]
+    pts, t_i, t_j, _ = closest_points(s[i], k[i], s[j], k[j])
+    sin2 = 1.0 - np.sum(k[i] * k[j], axis=-1) ** 2
+    good = (t_i > 0) & (t_j > 0) & (sin2 > MIN_CROSSING_SIN**2)
+    return np.asarray(pts[good], dtype=np.float64)
