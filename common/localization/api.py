@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Literal, get_args
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .ambiguity import apply_mirrors, resolve_front_back
 from .centroid import centroid
 from .checks import finish
 from .estimate import Estimate, failed
@@ -82,6 +83,8 @@ def localize(
     range_m: float = 10.0,
     precision_m: float | None = None,
     max_subset_size: int | None = None,
+    front_back: ArrayLike | None = None,
+    sensor_yaw_rad: ArrayLike | None = None,
     max_range_m: float = 1000.0,
 ) -> Estimate:
     """Locate one source from the world-frame bearings of N sensors.
@@ -106,6 +109,12 @@ def localize(
         sigma^2 + (position_sigma_m / range)^2 in the likelihood-based methods.
     range_m, precision_m, max_subset_size
         See :class:`Options`.
+    front_back : bool or array_like of bool, shape (N,), optional
+        True for sensors (linear arrays) whose bearing may be the front-back mirror; the jointly most likely
+        choice of hypotheses is kept and reported in ``Estimate.mirrored``.
+    sensor_yaw_rad : float or array_like, shape (N,), optional
+        World-frame yaw of each sensor frame; required when any ``front_back`` is True (the mirror of world
+        bearing b is 2 yaw + pi - b).
     max_range_m : float
         Positions farther than this from the sensor centroid are reported as NaN with ``ok=False``.
 
@@ -129,5 +138,28 @@ def localize(
     if bad:
         return failed(obs.dims, obs.n, method, bad)
     problem = obs.problem()
+    mirrored = None
+    if front_back is not None:
+        ambiguous, yaw = _ambiguity(front_back, sensor_yaw_rad, obs.n)
+        mirrored = resolve_front_back(problem, ambiguous, yaw)
+        problem = apply_mirrors(problem, mirrored, yaw)
     r, converged = SOLVERS[method](problem, Options(range_m, precision_m, max_subset_size))
-    return finish(problem, r[0], method, max_range_m=max_range_m, converged=bool(converged[0]))
+    est = finish(problem, r[0], method, max_range_m=max_range_m, converged=bool(converged[0]))
+    return est if mirrored is None else replace(est, mirrored=mirrored)
+
+
+def _ambiguity(front_back: ArrayLike, sensor_yaw_rad: ArrayLike | None, n: int) -> tuple[
+        NDArray[np.bool_], FloatArray]:
+    flags = np.asarray(front_back, dtype=bool)
+    flags = np.full(n, bool(flags)) if flags.ndim == 0 else flags
+    if flags.shape != (n,):
+        raise ValueError(f"front_back must be a bool or have shape ({n},), got shape {flags.shape}")
+    if sensor_yaw_rad is None:
+        if flags.any():
+            raise ValueError("sensor_yaw_rad is required when any front_back is True (to mirror bearings)")
+        return flags, np.zeros(n)
+    yaw = np.asarray(sensor_yaw_rad, dtype=np.float64)
+    yaw = np.full(n, float(yaw)) if yaw.ndim == 0 else yaw
+    if yaw.shape != (n,) or not np.all(np.isfinite(yaw)):
+        raise ValueError(f"sensor_yaw_rad must be a finite scalar or have shape ({n},), got {yaw.shape}")
+    return flags, yaw
