@@ -1,0 +1,120 @@
+"""locate_sources(): Algorithm 1 and the greedy associator; front-back mirror hypotheses."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.optimize import linear_sum_assignment
+
+from common.localization import localize, locate_sources, mirror_azimuth
+
+SIGMA = np.deg2rad(2.0)
+
+
+def _scene(rng: np.random.Generator, n: int, sources: np.ndarray, miss: float = 0.0, spurious: int = 0,
+           sigma: float = SIGMA) -> tuple[np.ndarray, list[np.ndarray], list[np.ndarray]]:
+    sensors = rng.uniform(0.0, 10.0, (n, 2))
+    az, labels = [], []
+    for s in sensors:
+        d = sources - s
+        a = np.arctan2(d[:, 1], d[:, 0]) + rng.normal(0.0, sigma, len(sources))
+        lab = np.arange(len(sources))
+        keep = rng.uniform(size=len(a)) >= miss
+        a = np.concatenate([a[keep], rng.uniform(-np.pi, np.pi, spurious)])
+        lab = np.concatenate([lab[keep], -np.ones(spurious, dtype=int)])
+        order = rng.permutation(len(a))
+        az.append(a[order])
+        labels.append(lab[order])
+    return sensors, az, labels
+
+
+def _match(found: np.ndarray, truth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    cost = np.linalg.norm(found[:, None] - truth[None], axis=-1)
+    return linear_sum_assignment(cost)
+
+
+SOURCES = np.array([[2.0, 3.0], [7.0, 8.0], [6.0, 2.5]])
+
+
+@pytest.mark.parametrize("method", ["exhaustive", "greedy"])
+def test_three_sources_are_found_and_associated(method: str) -> None:
+    rng = np.random.default_rng(7)
+    sensors, az, labels = _scene(rng, 7, SOURCES)
+    out = locate_sources(sensors, az, SIGMA, method=method)  # type: ignore[arg-type]
+    assert len(out) == 3
+    found = np.stack([e.position_m for e in out.estimates])
+    rows, cols = _match(found, SOURCES)
+    assert np.max(np.linalg.norm(found[rows] - SOURCES[cols], axis=1)) < 0.3
+    for r, c in zip(rows, cols, strict=True):
+        used = [labels[i][out.assignment[r, i]] for i in range(7) if out.assignment[r, i] >= 0]
+        assert np.mean(np.array(used) == c) >= 6 / 7
+
+
+def test_greedy_tolerates_missed_and_spurious_detections_and_unknown_count() -> None:
+    rng = np.random.default_rng(11)
+    sensors, az, _ = _scene(rng, 12, SOURCES, miss=0.2, spurious=1)
+    out = locate_sources(sensors, az, SIGMA)
+    found = np.stack([e.position_m for e in out.estimates])
+    rows, cols = _match(found, SOURCES)
+    assert len(set(cols.tolist())) == 3
+    assert np.max(np.linalg.norm(found[rows] - SOURCES[cols], axis=1)) < 0.5
+    assert len(out) <= 4  # at most one ghost from 12 random bearings
+
+
+def test_greedy_finds_nothing_in_pure_clutter() -> None:
+    rng = np.random.default_rng(3)
+    sensors = rng.uniform(0.0, 10.0, (4, 2))
+    az = [rng.uniform(-np.pi, np.pi, 1) for _ in range(4)]
+    out = locate_sources(sensors, az, np.deg2rad(0.5))
+    assert len(out) == 0 and out.assignment.shape == (0, 4)
+
+
+def test_exhaustive_refuses_unequal_counts_and_huge_searches() -> None:
+    sensors = np.zeros((3, 2)) + np.arange(3)[:, None]
+    with pytest.raises(ValueError, match="same number"):
+        locate_sources(sensors, [[0.1, 0.2], [0.3], [0.4, 0.5]], 0.1, method="exhaustive")
+    big = np.arange(40.0).reshape(20, 2)
+    with pytest.raises(ValueError, match="combinations"):
+        locate_sources(big, [np.zeros(4)] * 20, 0.1, method="exhaustive")
+
+
+def test_locate_sources_validates_shapes() -> None:
+    with pytest.raises(ValueError, match="one sequence of detections per sensor"):
+        locate_sources(np.zeros((3, 2)), [[0.1]], 0.1)
+    with pytest.raises(ValueError, match="method must be"):
+        locate_sources(np.zeros((3, 2)), [[0.1]] * 3, 0.1, method="magic")  # type: ignore[arg-type]
+
+
+def test_mirror_of_sensor_frame_azimuth() -> None:
+    # Sensor yawed by psi: sensor-frame a maps to world psi + a; its mirror pi - a maps to 2 psi + pi - b.
+    psi, a = 0.7, 0.3
+    got = mirror_azimuth(np.array([psi + a]), np.array([psi]))[0]
+    assert abs(np.exp(1j * got) - np.exp(1j * (psi + np.pi - a))) < 1e-12
+
+
+@pytest.mark.parametrize("n_ambiguous", [4, 12])
+def test_front_back_hypotheses_are_resolved(n_ambiguous: int) -> None:
+    rng = np.random.default_rng(5)
+    n = 14
+    sensors = rng.uniform(0.0, 10.0, (n, 2))
+    source = np.array([4.0, 6.5])
+    d = source - sensors
+    world = np.arctan2(d[:, 1], d[:, 0]) + rng.normal(0.0, SIGMA, n)
+    # Every other sensor faces away from the source, so its array reports the mirror.
+    yaw = world + np.pi * (np.arange(n) % 2) + rng.uniform(-1.0, 1.0, n)
+    ambiguous = np.arange(n) < n_ambiguous
+    in_front = np.abs((world - yaw + np.pi) % (2 * np.pi) - np.pi) <= np.pi / 2
+    # A linear array reports the front-half-plane member of the pair.
+    reported = np.where(ambiguous & ~in_front, mirror_azimuth(world, yaw), world)
+    est = localize(sensors, reported, SIGMA, front_back=ambiguous, sensor_yaw_rad=yaw)
+    assert est.ok and est.mirrored is not None
+    assert np.sum(ambiguous & ~in_front) >= 2
+    np.testing.assert_array_equal(est.mirrored, ambiguous & ~in_front)
+    assert np.linalg.norm(est.position_m - source) < 0.3
+    blind = localize(sensors, reported, SIGMA)
+    assert np.linalg.norm(blind.position_m - source) > np.linalg.norm(est.position_m - source)
+
+
+def test_front_back_needs_yaw() -> None:
+    with pytest.raises(ValueError, match="sensor_yaw_rad is required"):
+        localize(np.eye(2), [0.0, 1.0], 0.1, front_back=True)
