@@ -32,13 +32,14 @@ class ConfigError(ValueError):
     """A setting that cannot be used; the message names the key and its origin."""
 
 
-def setting(default: Any, help: str, *, positional: bool = False) -> Any:
+def setting(default: Any, help: str, *, positional: bool = False, nargs: int | None = None) -> Any:
     """A config field with its help text (lists and tuples become tuples).
 
     ``positional=True`` makes it a positional command-line argument (e.g. the FILE of
-    ``doanet doa analyze FILE``); it can still come from the file or environment.
+    ``doanet doa analyze FILE``); it can still come from the file or environment. ``nargs``
+    makes a tuple flag take that many values at once (``--band 300 3500``) instead of repeating.
     """
-    meta = {"help": help, "positional": positional}
+    meta = {"help": help, "positional": positional, "nargs": nargs}
     if isinstance(default, list | tuple):
         value = tuple(default)
         return field(default_factory=lambda: value, metadata=meta)
@@ -87,6 +88,9 @@ def add_arguments(parser: argparse.ArgumentParser, cls: type[ServiceConfig]) -> 
                                 metavar=f.name.upper(), help=helptext)
         elif kind is bool:
             parser.add_argument(flag, dest=f.name, action=argparse.BooleanOptionalAction, default=None,
+                                help=helptext)
+        elif _is_tuple(kind) and f.metadata.get("nargs"):
+            parser.add_argument(flag, dest=f.name, nargs=f.metadata["nargs"], default=None, metavar="V",
                                 help=helptext)
         elif _is_tuple(kind):
             parser.add_argument(flag, dest=f.name, action="append", default=None, metavar="VALUE",

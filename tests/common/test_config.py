@@ -92,3 +92,15 @@ def test_positional_settings() -> None:
     assert cfg.path == "in.wav" and cfg.files == ("a", "b") and cfg.site == "x"
     cfg = load_config(ToolSettings, parser.parse_args([]), env={"DOANET_PATH": "env.wav", "DOANET_FILES": "c"})
     assert cfg.path == "env.wav" and cfg.files == ("c",)
+
+
+@dataclass(frozen=True)
+class BandSettings(ServiceConfig):
+    band_hz: tuple[float, ...] = setting((300.0, 3500.0), "band", nargs=2)
+
+
+def test_fixed_count_tuple_flag() -> None:
+    parser = argparse.ArgumentParser()
+    add_arguments(parser, BandSettings)
+    assert load_config(BandSettings, parser.parse_args(["--band-hz", "1000", "6000"]), env={}).band_hz == (1000, 6000)
+    assert load_config(BandSettings, parser.parse_args([]), env={"DOANET_BAND_HZ": "50,60"}).band_hz == (50, 60)
