@@ -30,7 +30,8 @@ METHODS: tuple[str, ...] = get_args(Method)
 class Options:
     """Estimator parameters (appendix A.4 names where the thesis has them).
 
-    range_m : side of the search grid centred on the WLS-DOA solution (``range``), metres.
+    range_m : side of the search grid centred on the WLS-DOA solution (``range``), metres; ML stays in the
+        same box around its start.
     precision_m : grid spacing (``precision_grid``), metres; None picks the method's default.
     max_subset_size : largest RWLS-DOA subset; None means all sizes, as section 3.4 defines it.
     """
@@ -67,7 +68,7 @@ SOLVERS: dict[str, Solver] = {
     "grid": _gridded(grid_based, "grid"),
     "gp": _gridded(gp_basic, "gp"),
     "gp-fast": _gridded(gp_fast, "gp-fast"),
-    "ml": lambda p, o: ml(p),
+    "ml": lambda p, o: ml(p, o.range_m),
 }
 
 

@@ -50,7 +50,7 @@ def _refine(tab: DetectionTable, choice: IntArray, used: NDArray[np.bool_], gate
 
 
 def _start(tab: DetectionTable, choice: IntArray) -> FloatArray:
-    return robust_start(tab.problem(choice))[0]
+    return robust_start(tab.problem(choice))[0][0]
 
 
 def associate(

@@ -17,11 +17,12 @@ from .model import FloatArray, Linearisation, Problem, chi2, linearise, residual
 from .wls import directions, sensor_weights, wls_solve
 
 
-def reweighted_wls(problem: Problem) -> tuple[FloatArray, NDArray[np.bool_]]:
-    """WLS-DOA, then once more with weights 1 / (sigma^2 rho^2 + position_sigma^2), shape (B, d).
+def reweighted_wls(problem: Problem) -> tuple[FloatArray, NDArray[np.bool_], FloatArray]:
+    """WLS-DOA, then once more with weights 1 / (sigma^2 rho^2 + position_sigma^2).
 
     Weighting the point-to-line distances by the range rho makes them angular residuals, which is what the
-    likelihood compares; the first pass supplies rho.
+    likelihood compares; the first pass supplies rho. Returns the reweighted solution (B, d), the
+    singular flags (B,) and the plain WLS-DOA solution (B, d).
     """
     k = directions(problem)
     r, singular = wls_solve(problem.sensors_m, k, sensor_weights(problem))
@@ -32,8 +33,9 @@ def reweighted_wls(problem: Problem) -> tuple[FloatArray, NDArray[np.bool_]]:
     if problem.position_sigma_m is not None:
         var = var + problem.position_sigma_m[rows] ** 2
     r2, _ = wls_solve(problem.sensors_m[rows], k[rows], 1.0 / np.maximum(var, 1e-18))
-    r[rows] = np.where(np.isfinite(r2), r2, r[rows])
-    return r, singular
+    out = r.copy()
+    out[rows] = np.where(np.isfinite(r2), r2, r[rows])
+    return out, singular, r
 
 
 def pairwise_start(problem: Problem) -> FloatArray:
@@ -53,9 +55,10 @@ def pairwise_start(problem: Problem) -> FloatArray:
     return np.asarray(out, dtype=np.float64)
 
 
-def robust_start(problem: Problem) -> FloatArray:
-    """Starting point for :func:`levenberg_marquardt`, shape (B, d); NaN where no start exists."""
-    r, singular = reweighted_wls(problem)
+def robust_start(problem: Problem) -> tuple[FloatArray, FloatArray]:
+    """Starting point for :func:`levenberg_marquardt` (B, d), NaN where none exists, and the centre of the
+    search box (B, d): the plain WLS-DOA solution where it exists (appendix A.4), else the start."""
+    r, singular, plain = reweighted_wls(problem)
     behind = np.zeros(len(r), dtype=bool)
     if not singular.all():
         fine = slice(None) if not singular.any() else ~singular
@@ -69,7 +72,8 @@ def robust_start(problem: Problem) -> FloatArray:
             keep_wls = behind[rows] & (chi2(sub, np.nan_to_num(r[rows])) <= chi2(sub, np.nan_to_num(alt)))
             alt[keep_wls] = r[rows][keep_wls]
         r[rows] = alt
-    return r
+    centre = np.where(np.isfinite(plain), plain, r)
+    return r, centre
 
 
 def _step(lin: Linearisation, lam: FloatArray) -> FloatArray:
@@ -85,12 +89,14 @@ def _step(lin: Linearisation, lam: FloatArray) -> FloatArray:
 
 
 def levenberg_marquardt(
-    problem: Problem, r0_m: FloatArray, *, max_iter: int = 50, tol_m: float = 1e-6
+    problem: Problem, r0_m: FloatArray, *, max_iter: int = 50, tol_m: float = 1e-6,
+    box_m: tuple[FloatArray, FloatArray] | None = None,
 ) -> tuple[FloatArray, NDArray[np.bool_]]:
     """Minimise sum_i (wrap(phi_i - beta_i(r)) / sigma_i)^2 from ``r0_m`` (B, d).
 
     Returns the positions (B, d) and a converged flag (B,). Rows whose start is NaN stay NaN.
     A row stops when its step is below ``tol_m`` (relative to 1 + |r|) or the cost stops decreasing.
+    ``box_m`` = (low, high), each (B, d), confines the iterates (projected steps), like GP-DOA's grid.
     """
     valid = np.all(np.isfinite(r0_m), axis=1)
     r = np.where(valid[:, None], r0_m, 0.0)
@@ -100,7 +106,7 @@ def levenberg_marquardt(
     active, converged = valid.copy(), np.zeros(len(r), dtype=bool)
     for _ in range(max_iter):
         delta = _step(lin, lam)
-        trial = r + delta
+        trial = r + delta if box_m is None else np.clip(r + delta, box_m[0], box_m[1])
         lin_t = linearise(problem, trial)
         cost_t = (lin_t[0] ** 2 * lin_t[1]).sum(axis=1)
         better = active & (cost_t <= cost)
@@ -123,6 +129,29 @@ def levenberg_marquardt(
     return r, converged
 
 
-def ml(problem: Problem) -> tuple[FloatArray, NDArray[np.bool_]]:
-    """ML-DOA estimate of a batch: robust start, then Levenberg–Marquardt. Returns (B, d) and converged."""
-    return levenberg_marquardt(problem, robust_start(problem))
+def _inconsistent(problem: Problem, r: FloatArray) -> NDArray[np.bool_]:
+    """Rows whose chi^2 is far above its expectation M (a 4-sigma excess): a worse optimum is suspected."""
+    m = problem.measured_rad.shape[1]
+    return np.asarray(chi2(problem, np.nan_to_num(r)) > m + 4.0 * np.sqrt(2.0 * m))
+
+
+def ml(problem: Problem, range_m: float = 10.0) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """ML-DOA estimate of a batch, shape (B, d), and converged flags (B,).
+
+    Levenberg–Marquardt from the robust start, confined to the GP-DOA search box (side ``range_m``
+    centred on WLS-DOA), so that when the likelihood keeps rising towards infinity (diverging bearings) the
+    answer stays where GP-DOA would look. Rows whose fit is statistically inconsistent are re-solved from
+    the best pairwise ray intersection and the better optimum is kept.
+    """
+    start, centre = robust_start(problem)
+    box = (centre - 0.5 * range_m, centre + 0.5 * range_m)
+    start = np.clip(start, box[0], box[1])
+    r, conv = levenberg_marquardt(problem, start, box_m=box)
+    redo = np.flatnonzero(_inconsistent(problem, r) & np.isfinite(start).all(axis=1))
+    if len(redo):
+        sub = problem.select(redo)
+        alt_start = np.clip(pairwise_start(sub), box[0][redo], box[1][redo])
+        alt, alt_conv = levenberg_marquardt(sub, alt_start, box_m=(box[0][redo], box[1][redo]))
+        better = np.isfinite(alt).all(axis=1) & (chi2(sub, np.nan_to_num(alt)) < chi2(sub, np.nan_to_num(r[redo])))
+        r[redo[better]], conv[redo[better]] = alt[better], alt_conv[better]
+    return r, conv

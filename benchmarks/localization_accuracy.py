@@ -1,0 +1,245 @@
+"""Reproduce the thesis simulations 1-6 (Table 5.1) with every estimator beside the Cramér–Rao reference.
+
+Prints tables and saves ``results/localization_accuracy.json`` and ``.png``. See
+:mod:`benchmarks.localization_common` for how Table 5.1 is read. Trial counts are far below the thesis'
+10^5 so the whole run stays within minutes on a laptop core; ``--trials`` scales them.
+
+    python -m benchmarks.localization_accuracy [--trials 300] [--sims 1,2,3,4,5,6,multi]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from benchmarks.localization_common import Scene, crb_reference, crb_stats, save, scene, stats
+from common.localization import localize, locate_sources
+
+SIGMA5 = np.deg2rad(5.0)
+Runner = Callable[[Scene, float, float], np.ndarray]
+
+
+def _est(method: str, **kw: Any) -> Runner:
+    def run(sc: Scene, sigma: float, pos_sigma: float) -> np.ndarray:
+        ps = pos_sigma if (pos_sigma > 0 and kw.get("pose_aware", True)) else None
+        opts = {k: v for k, v in kw.items() if k != "pose_aware"}
+        if method == "rwls" and len(sc.sensors_m) > 12:
+            opts["max_subset_size"] = 5  # all 2^N subsets is seconds per estimate beyond 12 sensors
+        return localize(sc.sensors_m, sc.azimuth_rad, sigma, elevation_rad=sc.elevation_rad, method=method,  # type: ignore[arg-type]
+                        position_sigma_m=ps, **opts).position_m
+    return run
+
+
+def sweep(rng: np.random.Generator, runners: dict[str, Runner], ns: list[int], trials: int, *, sigma: float,
+          dims: int = 2, pos_sigma: float = 0.0) -> dict[str, Any]:
+    """For each sensor count, distance-error statistics per estimator and the CRB reference."""
+    out: dict[str, Any] = {}
+    for n in ns:
+        errs: dict[str, list[float]] = {k: [] for k in runners}
+        refs = []
+        for _ in range(trials):
+            sc = scene(rng, n, sigma, dims=dims, pos_sigma_m=pos_sigma)
+            refs.append(crb_reference(sc, sigma, pos_sigma))
+            for name, run in runners.items():
+                errs[name].append(float(np.linalg.norm(run(sc, sigma, pos_sigma) - sc.source_m)))
+        out[str(n)] = {"crb": crb_stats(refs), **{k: stats(v) for k, v in errs.items()}}
+    return out
+
+
+def print_table(title: str, res: dict[str, Any], key: str = "N") -> None:
+    names = [k for k in next(iter(res.values())) if k != "crb"]
+    print(f"\n{title}\n{key:>6} {'CRB mean':>9} {'CRB rmse':>9} " + " ".join(f"{n:>16}" for n in names))
+    for x, row in res.items():
+        cells = " ".join(f"{row[n]['mean']:7.3f}/{row[n]['rmse']:7.3f} " for n in names)
+        print(f"{x:>6} {row['crb']['mean']:9.3f} {row['crb']['rmse']:9.3f} {cells}")
+    print("        (cells: mean / RMSE distance error, metres)")
+
+
+def sim1(rng: np.random.Generator, trials: int) -> dict[str, Any]:
+    runners = {"centroid": _est("centroid"), "wls": _est("wls"), "rwls": _est("rwls"),
+               "grid": _est("grid", range_m=15.0), "gp": _est("gp", range_m=15.0, precision_m=0.05),
+               "ml": _est("ml")}
+    return sweep(rng, runners, [3, 4, 5, 6, 8, 10, 12, 15, 20], trials, sigma=SIGMA5)
+
+
+def sim2(rng: np.random.Generator, trials: int) -> dict[str, Any]:
+    runners = {"wls": _est("wls"), "gp-fast-1e-2": _est("gp-fast", precision_m=1e-2),
+               "gp-fast-1e-4": _est("gp-fast", precision_m=1e-4), "ml": _est("ml")}
+    return sweep(rng, runners, [3, 5, 8, 10, 15, 20], trials, sigma=SIGMA5)
+
+
+def sim3(rng: np.random.Generator, trials: int, n: int) -> dict[str, Any]:
+    runners = {"wls": _est("wls"), "gp-fast": _est("gp-fast"), "ml": _est("ml")}
+    return {str(deg): sweep(rng, runners, [n], trials, sigma=np.deg2rad(deg))[str(n)] for deg in range(5, 55, 5)}
+
+
+def sim4(rng: np.random.Generator, trials: int, n: int) -> dict[str, Any]:
+    runners = {"wls": _est("wls"), "gp-fast": _est("gp-fast", pose_aware=False), "ml": _est("ml")}
+    return {f"{e:.1f}": sweep(rng, runners, [n], trials, sigma=SIGMA5, pos_sigma=e)[str(n)]
+            for e in np.arange(0.0, 1.05, 0.1)}
+
+
+def sim5(rng: np.random.Generator, trials: int) -> dict[str, Any]:
+    runners = {"wls": _est("wls"), "gp-fast-1e-3": _est("gp-fast", precision_m=1e-3), "ml": _est("ml")}
+    return sweep(rng, runners, [3, 5, 8, 10, 15, 20], trials, sigma=SIGMA5, dims=3)
+
+
+def _multi_scene(rng: np.random.Generator, n: int, s: int, dims: int, miss: float = 0.0,
+                 spurious: float = 0.0) -> tuple[np.ndarray, np.ndarray, list, list | None, list]:
+    sensors = rng.uniform(0.0, 10.0, (n, dims))
+    sources = rng.uniform(0.0, 10.0, (s, dims))
+    az, el, lab = [], [] if dims == 3 else None, []
+    for p in sensors:
+        d = sources - p
+        a = np.arctan2(d[:, 1], d[:, 0]) + rng.normal(0.0, SIGMA5, s)
+        e = np.arctan2(d[:, 2], np.hypot(d[:, 0], d[:, 1])) + rng.normal(0.0, SIGMA5, s) if dims == 3 else a
+        keep = rng.uniform(size=s) >= miss
+        extra = rng.binomial(s, spurious)
+        order = rng.permutation(int(keep.sum()) + extra)
+        az.append(np.concatenate([a[keep], rng.uniform(-np.pi, np.pi, extra)])[order])
+        lab.append(np.concatenate([np.arange(s)[keep], -np.ones(extra, dtype=int)])[order])
+        if el is not None:
+            el.append(np.concatenate([e[keep], rng.uniform(-0.5, 0.5, extra)])[order])
+    return sensors, sources, az, el, lab
+
+
+def _score(out: Any, sources: np.ndarray, labels: list) -> tuple[list[float], int, int, int]:
+    """Matched errors, correctly associated true bearings, true bearings, sources found (matched)."""
+    from scipy.optimize import linear_sum_assignment
+
+    if len(out) == 0:
+        return [], 0, sum(int(np.sum(lab >= 0)) for lab in labels), 0
+    found = np.stack([e.position_m for e in out.estimates])
+    rows, cols = linear_sum_assignment(np.nan_to_num(np.linalg.norm(found[:, None] - sources[None], axis=-1), nan=1e9))
+    errs = [float(np.linalg.norm(found[r] - sources[c])) for r, c in zip(rows, cols, strict=True)]
+    right = sum(int(labels[i][out.assignment[r, i]] == c) for r, c in zip(rows, cols, strict=True)
+                for i in range(len(labels)) if out.assignment[r, i] >= 0)
+    return errs, right, sum(int(np.sum(lab >= 0)) for lab in labels), len(rows)
+
+
+def sim6(rng: np.random.Generator, trials: int) -> dict[str, Any]:
+    """3-D, up to 3 sources, N_S <= 8: Algorithm 1 (exhaustive, ML-scored) vs the greedy associator."""
+    res: dict[str, Any] = {}
+    for s in (1, 2, 3):
+        for n in (3, 5, 8):
+            row: dict[str, Any] = {}
+            for method in ("exhaustive", "greedy"):
+                errs: list[float] = []
+                t0 = time.perf_counter()
+                for _ in range(trials):
+                    sensors, sources, az, el, lab = _multi_scene(rng, n, s, 3)
+                    out = locate_sources(sensors, az, SIGMA5, elevation_rad=el, method=method)  # type: ignore[arg-type]
+                    e, _, _, k = _score(out, sources, lab)
+                    errs += e + [float("nan")] * (s - k)
+                row[method] = {**stats(errs), "ms_per_scene": (time.perf_counter() - t0) / trials * 1e3}
+            res[f"S{s}_N{n}"] = row
+    return res
+
+
+def multi_target(rng: np.random.Generator, trials: int) -> dict[str, Any]:
+    """Issue target: 20 sensors, 4 sources (2-D), clean and with 20% missed / 10% spurious detections."""
+    res: dict[str, Any] = {}
+    for label, miss, spur in (("clean", 0.0, 0.0), ("missed20_spurious10", 0.2, 0.1)):
+        errs: list[float] = []
+        right = total = missing = extra = 0
+        times = []
+        for _ in range(trials):
+            sensors, sources, az, _, lab = _multi_scene(rng, 20, 4, 2, miss, spur)
+            t0 = time.perf_counter()
+            out = locate_sources(sensors, az, SIGMA5)
+            times.append(time.perf_counter() - t0)
+            e, r, t, k = _score(out, sources, lab)
+            errs += e
+            right, total, missing, extra = right + r, total + t, missing + 4 - k, extra + len(out) - k
+        res[label] = {"median_error_m": float(np.median(errs)), "mean_error_m": float(np.mean(errs)),
+                      "associated_correctly": right / total, "sources_missed": missing,
+                      "extra_sources": extra, "scenes": trials, "ms_per_scene_median": float(np.median(times)) * 1e3,
+                      "ms_per_scene_mean": float(np.mean(times)) * 1e3}
+    return res
+
+
+def plot(results: dict[str, Any], path: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    panels = [(k, v) for k, v in results.items() if k.startswith("sim") and k not in ("sim6",)]
+    fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 4), squeeze=False)
+    for ax, (name, res) in zip(axes[0], panels, strict=True):
+        xs = list(res)
+        x = [float(v) for v in xs]
+        ax.plot(x, [res[k]["crb"]["mean"] for k in xs], "k--", lw=2, label="CRB reference")
+        for est in (e for e in res[xs[0]] if e != "crb"):
+            ax.plot(x, [res[k][est]["mean"] for k in xs], marker="o", ms=3, label=est)
+        ax.set_title(name)
+        ax.set_xlabel({"sim3": "bearing sigma [deg]", "sim4": "sensor position sigma [m]"}.get(name.split("_")[0],
+                                                                                              "sensors N_S"))
+        ax.set_ylabel("mean distance error [m]")
+        ax.set_yscale("log")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
+def targets(results: dict[str, Any]) -> list[str]:
+    """The issue's accuracy targets, each as a PASS/FAIL line."""
+    lines = []
+    for sim, tol_mean, tol_rmse in (("sim2", 0.03, 0.05), ("sim5", 0.05, 0.05)):
+        for n, row in results.get(sim, {}).items():
+            if int(n) >= 5:
+                rm, rr = row["ml"]["mean"] / row["crb"]["mean"], row["ml"]["rmse"] / row["crb"]["rmse"]
+                ok = abs(rm - 1) <= tol_mean and abs(rr - 1) <= tol_rmse
+                lines.append(f"{'PASS' if ok else 'FAIL'} {sim} N={n}: ml mean/CRB {rm:.3f}, rmse/CRB-rmse {rr:.3f}")
+    for sim in (k for k in results if k.startswith(("sim3", "sim4"))):
+        for x, row in results[sim].items():
+            best = min(row["wls"]["mean"], row["gp-fast"]["mean"])
+            ratio = row["ml"]["mean"] / best
+            lines.append(f"{'PASS' if ratio <= 1.02 else 'FAIL'} {sim} at {x}: ml / min(wls, gp-fast) = {ratio:.3f}")
+    return lines
+
+
+def main(trials: int, sims: list[str], seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    results: dict[str, Any] = {"trials": trials, "seed": seed}
+    t0 = time.perf_counter()
+    jobs: dict[str, Callable[[], dict[str, Any]]] = {
+        "sim1": lambda: sim1(rng, max(50, trials // 3)),
+        "sim2": lambda: sim2(rng, trials),
+        "sim3_N10": lambda: sim3(rng, trials // 2, 10),
+        "sim4_N10": lambda: sim4(rng, trials // 2, 10),
+        "sim5": lambda: sim5(rng, max(50, trials // 3)),
+        "sim6": lambda: sim6(rng, max(20, trials // 10)),
+        "multi": lambda: multi_target(rng, max(50, trials // 3)),
+    }
+    for name, job in jobs.items():
+        if name.split("_")[0] not in sims:
+            continue
+        t = time.perf_counter()
+        results[name] = job()
+        print(f"[{name}: {time.perf_counter() - t:.0f} s]")
+        if name.startswith("sim") and name != "sim6":
+            print_table(name, results[name], "x" if name.startswith(("sim3", "sim4")) else "N")
+        else:
+            for k, v in results[name].items():
+                print(f"  {k}: {v}")
+    results["targets"] = targets(results)
+    results["seconds"] = time.perf_counter() - t0
+    print("\n" + "\n".join(results["targets"]))
+    path = save("localization_accuracy", results)
+    plot(results, str(path.with_suffix(".png")))
+    print(f"saved {path} and {path.with_suffix('.png')}")
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--trials", type=int, default=300)
+    parser.add_argument("--sims", default="sim1,sim2,sim3,sim4,sim5,sim6,multi")
+    parser.add_argument("--seed", type=int, default=2015)
+    args = parser.parse_args()
+    main(args.trials, args.sims.split(","), args.seed)
