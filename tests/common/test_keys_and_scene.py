@@ -19,6 +19,8 @@ def test_keys() -> None:
     assert keys.sources("lab") == "doanet/lab/sources"
     assert keys.alive("lab", "fusion", "f1") == "doanet/lab/alive/fusion/f1"
     assert keys.status("lab", "fusion", "f1") == "doanet/lab/status/fusion/f1"
+    assert keys.status("lab", "**") == "doanet/lab/status/**" and keys.alive("lab", "**") == "doanet/lab/alive/**"
+    assert keys.alive("lab", "fusion") == "doanet/lab/alive/fusion/*"
     assert keys.last_chunk("doanet/lab/doa/kinect-1") == "kinect-1"
     for bad in ("a/b", "**", "", "x$y", "a b"):
         with pytest.raises(ValueError, match="not a valid id"):

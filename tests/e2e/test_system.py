@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -31,7 +34,8 @@ def system(tmp_path: Path) -> Iterator[tuple[str, int, ProcessGroup]]:
         group.start(ProcessSpec("router", ("router", "--listen", endpoint)))
         wait_for_port(port)
         epoch = time.time_ns()
-        for spec in scene_graph(load_scene(DEFAULT_SCENE), str(DEFAULT_SCENE), "lab", endpoint, epoch):
+        for spec in scene_graph(load_scene(DEFAULT_SCENE), str(DEFAULT_SCENE), "lab", endpoint, epoch,
+                                doa_source="bearings"):
             group.start(spec)
         yield endpoint, epoch, group
     finally:
@@ -71,3 +75,18 @@ def test_ctrl_c_stops_every_process(system: tuple[str, int, ProcessGroup]) -> No
     assert set(codes.values()) == {0}, codes
 
 
+
+
+def test_status_lists_every_service_with_counters(system: tuple[str, int, ProcessGroup]) -> None:
+    endpoint, _, group = system
+    with zenoh.open(zenoh_config("client", connect=endpoint)) as session:
+        Collector(session, keys.sources("lab"), lambda b: b).wait_for(lambda items: len(items) > 0, 15.0)
+    out = subprocess.run([sys.executable, "-m", "services.cli", "status", "--connect", endpoint],
+                         capture_output=True, text=True, timeout=30)
+    assert out.returncode == 0, out.stderr
+    report = json.loads(out.stdout)
+    roles = sorted(s["role"] for s in report["status"])
+    assert roles == ["doa-agent"] * 3 + ["fusion"] + ["pose-agent"] * 3 + ["router"]
+    assert len(report["alive"]) == 8
+    fusion = next(s for s in report["status"] if s["role"] == "fusion")
+    assert fusion["estimates"] >= 1 and fusion["received"] > fusion["estimates"]
