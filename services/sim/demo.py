@@ -30,11 +30,13 @@ class DemoConfig(ServiceConfig):
     duration_s: float = setting(20.0, "how long to watch the estimates")
     port: int = setting(0, "router port on 127.0.0.1 (0: a free one)")
     log_dir: str = setting("", "where the services' logs go (default: a temporary folder)")
+    doa_source: str = setting("bearings", "DOA agents' source: sim (simulated audio) or bearings (geometric)")
 
     def validate(self) -> None:
         super().validate()
         require(self.duration_s > 0, "duration_s", "must be > 0")
         require(0 <= self.port < 65536, "port", "must be a TCP port")
+        require(self.doa_source in ("sim", "bearings"), "doa_source", "must be sim or bearings")
 
 
 def main(cfg: DemoConfig) -> int:
@@ -58,7 +60,7 @@ def main(cfg: DemoConfig) -> int:
         group.start(ProcessSpec("router", ("router", "--listen", endpoint), {"DOANET_SITE": cfg.site}))
         wait_for_port(port)
         epoch_ns = time.time_ns()
-        for spec in scene_graph(scene, cfg.scene, cfg.site, endpoint, epoch_ns):
+        for spec in scene_graph(scene, cfg.scene, cfg.site, endpoint, epoch_ns, doa_source=cfg.doa_source):
             group.start(spec)
         watch = group.start(ProcessSpec("watch", ("watch",), {
             "DOANET_SITE": cfg.site, "DOANET_CONNECT": endpoint, "DOANET_SCENE": cfg.scene,

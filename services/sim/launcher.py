@@ -48,8 +48,12 @@ class ProcessSpec:
 
 
 def scene_graph(scene: Scene, scene_file: str, site: str, endpoint: str, epoch_ns: int,
-                extra: Mapping[str, Mapping[str, str]] | None = None) -> list[ProcessSpec]:
-    """Pose and DOA agents for every robot and sensor of a scene, and the fusion."""
+                extra: Mapping[str, Mapping[str, str]] | None = None, doa_source: str = "bearings") -> list[ProcessSpec]:
+    """Pose and DOA agents for every robot and sensor of a scene, and the fusion.
+
+    ``doa_source`` is ``sim`` (each agent synthesises its microphones and runs the audio pipeline) or
+    ``bearings`` (the geometric simulator).
+    """
     extra = extra or {}
     common = {"DOANET_SITE": site, "DOANET_CONNECT": endpoint, "DOANET_SCENE": scene_file,
               "DOANET_SCENE_EPOCH_NS": str(epoch_ns)}
@@ -60,7 +64,7 @@ def scene_graph(scene: Scene, scene_file: str, site: str, endpoint: str, epoch_n
                                   "DOANET_SERVICE_ID": robot.robot_id, **extra.get("pose-agent", {})}))
         for sensor in robot.sensors:
             specs.append(ProcessSpec(f"doa-{sensor.sensor_id}", ("doa-agent",),
-                                     {**common, "DOANET_SENSOR_ID": sensor.sensor_id, "DOANET_SOURCE": "bearings",
+                                     {**common, "DOANET_SENSOR_ID": sensor.sensor_id, "DOANET_SOURCE": doa_source,
                                       "DOANET_SERVICE_ID": sensor.sensor_id, **extra.get("doa-agent", {})}))
     specs.append(ProcessSpec("fusion", ("fusion",), {"DOANET_SITE": site, "DOANET_CONNECT": endpoint,
                                                       **extra.get("fusion", {})}))
