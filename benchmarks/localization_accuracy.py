@@ -140,12 +140,25 @@ def sim6(rng: np.random.Generator, trials: int) -> dict[str, Any]:
     return res
 
 
+def _oracle_right(sensors: np.ndarray, sources: np.ndarray, az: list, labels: list, gate: float = 3.0) -> int:
+    """True bearings an associator that knew the true source positions would label correctly (same gate)."""
+    from scipy.optimize import linear_sum_assignment
+
+    right = 0
+    for p, a, lab in zip(sensors, az, labels, strict=True):
+        pred = np.arctan2(sources[:, 1] - p[1], sources[:, 0] - p[0])
+        z = np.minimum(np.abs((a[None, :] - pred[:, None] + np.pi) % (2 * np.pi) - np.pi) / SIGMA5, gate)
+        src, det = linear_sum_assignment(z)
+        right += int(np.sum((z[src, det] < gate) & (lab[det] == src)))
+    return right
+
+
 def multi_target(rng: np.random.Generator, trials: int) -> dict[str, Any]:
     """Issue target: 20 sensors, 4 sources (2-D), clean and with 20% missed / 10% spurious detections."""
     res: dict[str, Any] = {}
     for label, miss, spur in (("clean", 0.0, 0.0), ("missed20_spurious10", 0.2, 0.1)):
         errs: list[float] = []
-        right = total = missing = extra = 0
+        right = total = missing = extra = oracle = 0
         times = []
         for _ in range(trials):
             sensors, sources, az, _, lab = _multi_scene(rng, 20, 4, 2, miss, spur)
@@ -153,10 +166,12 @@ def multi_target(rng: np.random.Generator, trials: int) -> dict[str, Any]:
             out = locate_sources(sensors, az, SIGMA5)
             times.append(time.perf_counter() - t0)
             e, r, t, k = _score(out, sources, lab)
+            oracle += _oracle_right(sensors, sources, az, lab)
             errs += e
             right, total, missing, extra = right + r, total + t, missing + 4 - k, extra + len(out) - k
         res[label] = {"median_error_m": float(np.median(errs)), "mean_error_m": float(np.mean(errs)),
-                      "associated_correctly": right / total, "sources_missed": missing,
+                      "associated_correctly": right / total,
+                      "associated_correctly_if_sources_known": oracle / total, "sources_missed": missing,
                       "extra_sources": extra, "scenes": trials, "ms_per_scene_median": float(np.median(times)) * 1e3,
                       "ms_per_scene_mean": float(np.mean(times)) * 1e3}
     return res

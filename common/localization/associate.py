@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import linear_sum_assignment
+from scipy.stats import binom
 
 from .checks import finish
 from .detections import DetectionTable, candidates
@@ -53,13 +54,29 @@ def _start(tab: DetectionTable, choice: IntArray) -> FloatArray:
     return robust_start(tab.problem(choice))[0][0]
 
 
+def chance_support(tab: DetectionTable, used: NDArray[np.bool_], support: int, gate: float) -> float:
+    """Probability that clutter alone gives ``support`` sensors within the gate of a pair's intersection.
+
+    An unused detection uniform in azimuth falls in a gate of +-gate sigma with probability
+    w = gate sigma / pi; a sensor with m unused detections agrees by chance with p = 1 - (1 - w)^m. Beyond
+    the two rays that define a candidate, support - 2 of the other N - 2 sensors must agree: a binomial
+    tail with the mean p (in 3-D the elevation gate makes p smaller, so this is conservative).
+    """
+    w = np.minimum(1.0, gate * tab.sigma_rad / np.pi)
+    m = np.sum(~used, axis=1)
+    p = float(np.mean(1.0 - (1.0 - w) ** m))
+    return float(binom.sf(support - 3, len(m) - 2, p)) if support > 2 else 1.0
+
+
 def associate(
     tab: DetectionTable, *, n_sources: int | None = None, min_sensors: int = 3, gate_sigma: float = 3.0,
-    max_range_m: float = 1000.0, partners: int | None = 4,
+    max_range_m: float = 1000.0, partners: int | None = 4, false_alarm: float | None = 1e-3,
 ) -> tuple[list[Estimate], IntArray]:
     """Greedy association of unlabelled detections to sources.
 
-    ``partners`` bounds the candidate pairs (see :func:`.detections.candidates`).
+    ``partners`` bounds the candidate pairs (see :func:`.detections.candidates`). When ``n_sources`` is
+    unknown, a source is only accepted if clutter would give its support with probability below
+    ``false_alarm`` (:func:`chance_support`); None disables the test.
 
     Returns
     -------
@@ -86,9 +103,12 @@ def associate(
             break
         c = int(np.argmin(np.sum(np.minimum(best, g2), axis=1)))
         r, choice = _refine(tab, _gate(tab, pts[c], used, gate_sigma), used, gate_sigma)
-        if np.sum(choice >= 0) < min_sensors or not np.all(np.isfinite(r)):
+        k = int(np.sum(choice >= 0))
+        if k < min_sensors or not np.all(np.isfinite(r)):
             best[c] = np.inf  # this candidate does not survive refinement: never try it again
             continue
+        if n_sources is None and false_alarm is not None and chance_support(tab, used, k, gate_sigma) > false_alarm:
+            break  # the best remaining candidate is explained by clutter: so is every other
         rows.append(choice)
         estimates.append(r)
         hit = np.flatnonzero(choice >= 0)

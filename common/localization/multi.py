@@ -52,6 +52,7 @@ def locate_sources(
     n_sources: int | None = None,
     min_sensors: int = 3,
     gate_sigma: float = 3.0,
+    false_alarm: float | None = 1e-3,
     max_range_m: float = 1000.0,
 ) -> Sources:
     """Locate several sources from unlabelled world-frame bearings (section 4.4).
@@ -78,6 +79,9 @@ def locate_sources(
         Sensors that must agree for a source to be reported (greedy; 3 avoids two-ray ghosts, Figure 4.7).
     gate_sigma : float
         Inlier gate on the normalised residual (greedy).
+    false_alarm : float or None
+        With ``n_sources`` unknown (greedy), stop when the best remaining candidate's support would arise from
+        clutter with at least this probability; None reports every candidate with ``min_sensors``.
     max_range_m : float
         As in :func:`common.localization.localize`.
 
@@ -100,5 +104,5 @@ def locate_sources(
         estimates, assignment = algorithm1(tab, max_range_m=max_range_m)
     else:
         estimates, assignment = associate(tab, n_sources=n_sources, min_sensors=min_sensors,
-                                          gate_sigma=gate_sigma, max_range_m=max_range_m)
+                                          gate_sigma=gate_sigma, max_range_m=max_range_m, false_alarm=false_alarm)
     return Sources(tuple(estimates), assignment)
