@@ -91,12 +91,13 @@ def test_roles_are_enforced(acl_router: str) -> None:
         doas = fusion.declare_subscriber("doanet/lab/doa/*")
         estimates = client.declare_subscriber("doanet/lab/sources",
                                               lambda s: seen.put((str(s.key_expr), s.payload.to_bytes())))
-        _until_routed(lambda: robot.put("doanet/lab/doa/k1", b"probe"), doas)
+        doa_pub = robot.declare_publisher("doanet/lab/doa/k1")  # declared, as the services do
+        _until_routed(lambda: doa_pub.put(b"probe"), doas)
         robot.put("doanet/lab/sources", b"forged by a robot")  # denied: robots may not publish estimates
-        robot.put("doanet/lab/doa/k1", b"after the forgery")
+        doa_pub.put(b"after the forgery")
         while doas.recv().payload.to_bytes() != b"after the forgery":  # the forgery went through the router first
             pass
-        fusion.put("doanet/lab/sources", b"from the fusion")
+        fusion.declare_publisher("doanet/lab/sources").put(b"from the fusion")
         assert seen.get(timeout=5) == ("doanet/lab/sources", b"from the fusion")
         assert seen.empty()
         estimates.undeclare()

@@ -1,0 +1,67 @@
+"""The whole graph behind the access-controlled router of deploy/zenoh/router-acl.json5.
+
+Robots, fusion and clients each log in with their role's user; the estimates still flow, so the ACL
+allows everything doanet needs (and the deploy tests show it denies what it must).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import pytest
+import zenoh
+
+from common import keys
+from common.codec import decode
+from common.messages import SourceEstimates
+from common.scene import load_scene
+from common.zenoh_session import DEPLOY_ZENOH
+from services.sim.demo import DEFAULT_SCENE
+from services.sim.launcher import ProcessGroup, ProcessSpec, free_port, scene_graph, wait_for_port
+from tests.conftest import Collector
+
+pytestmark = pytest.mark.e2e
+PASSWORDS = {"robot": "r0b0t", "fusion": "fu510n", "client": "c1ient"}
+
+
+def _client_config(tmp_path: Path, user: str) -> Path:
+    path = tmp_path / f"{user}.json5"
+    path.write_text(json.dumps({"mode": "client", "transport": {"auth": {"usrpwd": {
+        "user": user, "password": PASSWORDS[user]}}}}))
+    return path
+
+
+def test_estimates_flow_through_the_acl_router(tmp_path: Path) -> None:
+    users = tmp_path / "users.txt"
+    users.write_text("".join(f"{u}:{p}\n" for u, p in PASSWORDS.items()))
+    router_conf = tmp_path / "router.json5"
+    router_conf.write_text((DEPLOY_ZENOH / "router-acl.json5").read_text().replace("/etc/doanet/users.txt",
+                                                                                  str(users)))
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    group = ProcessGroup(tmp_path / "logs")
+    roles = {"pose-agent": "robot", "doa-agent": "robot", "fusion": "fusion"}
+    try:
+        group.start(ProcessSpec("router", ("router", "--zenoh-config", str(router_conf), "--listen", endpoint)))
+        wait_for_port(port)
+        epoch = time.time_ns()
+        specs = scene_graph(load_scene(DEFAULT_SCENE), str(DEFAULT_SCENE), "lab", endpoint, epoch,
+                            doa_source="bearings")
+        for spec in specs:
+            role = roles[spec.command[0]]
+            group.start(ProcessSpec(spec.name, spec.command,
+                                    {**spec.env, "DOANET_ZENOH_CONFIG": str(_client_config(tmp_path, role))}))
+        conf = zenoh.Config.from_file(str(_client_config(tmp_path, "client")))
+        conf.insert_json5("connect/endpoints", json.dumps([endpoint]))
+        conf.insert_json5("scouting/multicast/enabled", "false")
+        with zenoh.open(conf) as session:
+            estimates = Collector(session, keys.sources("lab"), lambda b: decode(b, SourceEstimates))
+            estimates.wait_for(lambda items: len(items) >= 3, 20.0)
+            estimates.close()
+        assert group.dead() == []
+    finally:
+        group.stop()
+        for log in sorted((tmp_path / "logs").glob("*.log")):
+            print(f"--- {log.name}\n{log.read_text()[-1500:]}")
