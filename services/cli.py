@@ -7,7 +7,7 @@ import sys
 from collections.abc import Sequence
 
 from common.config import ConfigError, add_arguments, load_config
-from services.clients import status, watch
+from services.clients import record, replay, status, watch
 from services.command import Command
 from services.doa_agent import service as doa_agent
 from services.fusion import service as fusion
@@ -17,7 +17,7 @@ from services.sim import demo
 
 COMMANDS: tuple[Command, ...] = (
     router.COMMAND, pose_agent.COMMAND, doa_agent.COMMAND, fusion.COMMAND, watch.COMMAND, status.COMMAND,
-    demo.COMMAND,
+    demo.COMMAND, record.COMMAND, replay.COMMAND,
 )
 
 

@@ -1,111 +1,157 @@
-"""The fusion handler: poses and DOAs in, ``SourceEstimates`` out. No zenoh in here.
+"""The fusion handler: poses and DOAs in, ``SourceEstimates`` out. No zenoh, no clock in here.
 
-It is driven by pushing data in (``on_doa``, ``on_pose``) and asking for what
-is ready (``poll(now_ns)``), so tests call it directly and the service shell
-only wires zenoh to it.
+It is driven by pushing data in (``on_doa``, ``on_pose``, ``sensor_gone``) and asking for what is ready
+(``poll(now_ns)``), so tests call it directly and the service shell only wires zenoh to it. Every decision
+depends on message times only (``now_ns`` is used for the idle timeout alone), so the same messages give
+the same estimates: that is what makes a replay reproduce a live run.
 """
 
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from common.counters import Counters
-from common.geometry import direction_from_angles
-from common.localization import Method, localize
+from common.localization import Method
 from common.messages import DoaFrame, SensorPose, SourceEstimate, SourceEstimates
-from services.fusion.grouping import Grouper
+from services.fusion.association import AssociationSettings, Located, associate
+from services.fusion.grouping import Group, Grouper
+from services.fusion.observations import Observation, has_elevation, observe
 from services.fusion.poses import PoseHistory
+from services.fusion.tracking import Measurement, Tracker, TrackerSettings
 
 log = logging.getLogger("doanet.fusion")
 
 
 @dataclass(frozen=True)
 class FusionSettings:
+    """Everything the fusion decides with; times in ns. ``track=False`` publishes raw per-group estimates."""
+
     site: str
     method: Method = "ml"
     window_ns: int = 60_000_000
     latency_ns: int = 150_000_000
     pose_tolerance_ns: int = 200_000_000
     min_sensors: int = 2
+    dims: int = 2
+    timeout_ns: int = 300_000_000
+    sensor_timeout_ns: int = 2_000_000_000
+    gate_sigma: float = 3.0
+    max_sources: int = 8
+    track: bool = True
+    tracker: TrackerSettings = field(default_factory=TrackerSettings)
+    localize_options: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
-class Bearing:
-    """One sensor's world-frame bearing at a group's instant."""
+class Emission:
+    """One message to publish, and the wall-clock arrival of the last DOA that went into it (ns)."""
 
-    sensor_id: str
-    position_m: np.ndarray  # (3,)
-    azimuth_rad: float  # world frame
-    sigma_rad: float
-    position_sigma_m: float
+    estimates: SourceEstimates
+    last_arrival_ns: int
+    closed_by: str
 
 
 class Fusion:
-    """Groups DOAs by time, looks up each sensor's pose at the DOA's time, localizes."""
+    """Groups DOAs by time, looks up each sensor's pose at the DOA's time, associates, localizes, tracks."""
 
     def __init__(self, settings: FusionSettings, counters: Counters) -> None:
         self.settings = settings
         self.counters = counters
         self.poses = PoseHistory(settings.pose_tolerance_ns)
-        self.grouper = Grouper(settings.window_ns, settings.latency_ns)
+        self.grouper = Grouper(settings.window_ns, settings.latency_ns, settings.timeout_ns,
+                               settings.sensor_timeout_ns, self.poses.settled, settings.min_sensors)
+        self.tracker = Tracker(TrackerSettings(**{**settings.tracker.__dict__, "dims": settings.dims}))
+        self.association = AssociationSettings(settings.dims, settings.method, settings.min_sensors,
+                                               settings.gate_sigma, settings.max_sources,
+                                               options=dict(settings.localize_options))
         self._seq = 0
 
     def on_pose(self, msg: SensorPose) -> None:
         self.counters.inc("poses")
         self.poses.add(msg)
 
-    def on_doa(self, frame: DoaFrame) -> None:
+    def on_doa(self, frame: DoaFrame, arrival_ns: int = 0) -> None:
         self.counters.inc("doas")
-        if not self.grouper.add(frame):
-            self.counters.inc("late")
+        status = self.grouper.add(frame, arrival_ns)
+        if status != "ok":
+            self.counters.inc(status)
 
-    def poll(self, now_ns: int) -> list[SourceEstimates]:
+    def sensor_gone(self, sensor_id: str) -> None:
+        self.counters.inc("sensors_gone")
+        self.grouper.sensor_gone(sensor_id)
+
+    def poll(self, now_ns: int | None = None) -> list[Emission]:
+        """Process every group that is ready; ``now_ns`` (wall clock) only when the caller's inbox is empty."""
+        return self._process(self.grouper.pop_ready(now_ns))
+
+    def flush(self) -> list[Emission]:
+        """Process every pending group (end of input)."""
+        return self._process(self.grouper.flush())
+
+    def _process(self, groups: list[Group]) -> list[Emission]:
         out = []
-        for group in self.grouper.pop_ready(now_ns):
+        for group in groups:
             self.counters.inc("groups")
-            estimates = self._localize_group(group)
-            if estimates is not None:
-                out.append(estimates)
+            self.counters.inc(f"closed_{group.closed_by}")
+            msg = self._fuse(group)
+            if msg is not None:
+                out.append(Emission(msg, group.last_arrival_ns, group.closed_by))
         return out
 
-    def _bearing(self, frame: DoaFrame) -> Bearing | None:
+    def _observation(self, frame: DoaFrame) -> Observation | None:
         if not frame.detections:
+            return None
+        if self.settings.dims == 3 and not has_elevation(frame):
+            self.counters.reject("no_elevation", frame.sensor_id, "dims=3 needs every detection's elevation")
             return None
         pose = self.poses.at(frame.sensor_id, frame.t_ns)
         if pose is None:
             self.counters.inc("stale_pose")
             return None
-        best = max(frame.detections, key=lambda d: (d.score, d.power_db))
-        world_dir = pose.pose.rotation.apply(direction_from_angles(best.azimuth_rad, best.elevation_rad))
-        return Bearing(frame.sensor_id, np.asarray(pose.pose.position_m), float(np.arctan2(world_dir[1],
-                       world_dir[0])), frame.sigma_rad, pose.position_sigma_m)
+        return observe(frame, pose, self.settings.dims)
 
-    def _localize_group(self, group: list[DoaFrame]) -> SourceEstimates | None:
-        bearings = [b for b in (self._bearing(f) for f in group) if b is not None]
-        if len(bearings) < self.settings.min_sensors:
-            self.counters.inc("groups_too_small")
+    def _fuse(self, group: Group) -> SourceEstimates | None:
+        observations = [o for o in (self._observation(f) for f in group.frames) if o is not None]
+        priors = self.tracker.predicted(group.t0_ns) if self.settings.track else []
+        located = associate(observations, self.association, priors)
+        if not located:
+            self.counters.inc("groups_without_source")
+        if self.settings.track:
+            updates = self.tracker.step(group.t0_ns, [_measurement(loc) for loc in located])
+            sources = [self._source(located[m], observations, track.track_id, track.position_m, track.covariance_m2)
+                       for m, track in updates]
+        else:
+            sources = [self._source(loc, observations, 0, loc.estimate.position_m, loc.estimate.covariance_m2)
+                       for loc in located]
+        self.counters.inc("used", sum(len(loc.members) for loc in located))
+        if not sources:
             return None
-        positions = np.array([b.position_m for b in bearings])
-        est = localize(positions[:, :2], np.array([b.azimuth_rad for b in bearings]),
-                       np.array([b.sigma_rad for b in bearings]), method=self.settings.method,
-                       position_sigma_m=np.array([b.position_sigma_m for b in bearings]))
-        if not est.ok:
-            self.counters.inc("localize_failed")
-            self.counters.reject(f"localize:{est.reason}", group[0].sensor_id, est.reason)
-            return None
-        self.counters.inc("used", len(bearings))
         self.counters.inc("estimates")
+        self.counters.inc("sources", len(sources))
         self._seq += 1
+        return SourceEstimates(self.settings.site, self._seq, group.t0_ns, self.settings.dims,
+                               self.settings.method, tuple(sources))
+
+    def _source(self, loc: Located, observations: list[Observation], track_id: int, position_m: np.ndarray,
+                covariance_m2: np.ndarray) -> SourceEstimate:
+        d = self.settings.dims
+        members = [observations[o] for o, _ in loc.members]
         cov = np.zeros((3, 3))
-        cov[:2, :2] = est.covariance_m2
-        z = float(positions[:, 2].mean())
-        source = SourceEstimate(
-            track_id=1, position_m=(float(est.position_m[0]), float(est.position_m[1]), z),
-            covariance_m2=tuple(float(c) for c in cov.ravel()), sensor_ids=tuple(b.sensor_id for b in bearings),
-            n_sensors=len(bearings), residual_rms_rad=float(est.residual_rms_rad), score=1.0,
+        cov[:d, :d] = covariance_m2[:d, :d]
+        pos = [float(v) for v in position_m[:d]]
+        if d == 2:
+            pos.append(float(np.mean([o.position_m[2] for o in members])))
+        return SourceEstimate(
+            track_id=track_id, position_m=(pos[0], pos[1], pos[2]), covariance_m2=tuple(float(c) for c in cov.ravel()),
+            sensor_ids=tuple(o.sensor_id for o in members), n_sensors=len(members),
+            residual_rms_rad=float(loc.estimate.residual_rms_rad), score=len(members) / max(1, len(observations)),
         )
-        return SourceEstimates(self.settings.site, self._seq, min(f.t_ns for f in group), 2,
-                               self.settings.method, (source,))
+
+
+def _measurement(loc: Located) -> Measurement:
+    return Measurement(np.asarray(loc.estimate.position_m, dtype=float),
+                       np.asarray(loc.estimate.covariance_m2, dtype=float))

@@ -1,13 +1,27 @@
 """Grouping DOA frames of different sensors that belong to one acoustic instant.
 
-A group opens at the earliest pending frame time ``t0`` and takes, per sensor,
-the first frame with ``t0 <= t < t0 + window``. The window allows for sound's
-travel across the site (343 m/s) plus capture jitter. A group is closed once
-``latency`` has passed beyond its window, so frames may arrive late or out of
-order up to that latency; a frame older than a closed group's window is late.
+A group opens at the earliest pending frame time ``t0`` and takes, per sensor, the first frame with
+``t0 <= t < t0 + window``. The window allows for sound's travel across the site (343 m/s) plus capture
+jitter. Groups close by message time, so the same messages give the same groups whatever the order and
+moment they arrive in (each sensor's own frames arrive in order, as zenoh delivers one publisher's):
+
+* ``complete``: every live sensor has a frame in the group or has sent one at or after its end, the
+  pose of every member is settled (see ``PoseHistory.settled``), and at least ``min_members`` sensors
+  are in it (a lone frame at start-up does not close on its own) — the usual case, with no waiting;
+* ``watermark``: the newest DOA time seen is ``latency`` past the group's end, so a lagging or silent
+  sensor holds nobody up (its frame, if it still comes, is late);
+* ``timeout``: only when the caller is idle (it passes ``now_ns``), ``timeout`` of wall time beyond
+  window and latency has passed since the group's first frame arrived — the last group before a silence.
+
+A sensor is live while its latest frame is within ``sensor_timeout`` of the newest DOA time and it has not
+been declared gone (its liveliness token vanished). A frame older than a closed group's end is late.
 """
 
 from __future__ import annotations
+
+import bisect
+from collections.abc import Callable
+from dataclasses import dataclass
 
 from common.messages import DoaFrame
 
@@ -19,41 +33,127 @@ def window_for_site(site_extent_m: float, jitter_s: float) -> float:
     return site_extent_m / SPEED_OF_SOUND_M_S + jitter_s
 
 
+@dataclass(frozen=True)
+class Group:
+    """Frames of one instant, one per sensor, ordered by sensor id; arrival times are wall-clock ns."""
+
+    t0_ns: int
+    frames: tuple[DoaFrame, ...]
+    last_arrival_ns: int
+    closed_by: str
+
+
+@dataclass(frozen=True)
+class _Pending:
+    frame: DoaFrame
+    arrival_ns: int
+
+
+def _order(p: _Pending) -> tuple[int, str, int]:
+    return (p.frame.t_ns, p.frame.sensor_id, p.frame.seq)
+
+
 class Grouper:
-    """Collects frames and releases complete groups; each frame is used at most once."""
+    """Collects frames and releases complete groups; each frame is used at most once. Times in ns."""
 
-    def __init__(self, window_ns: int, latency_ns: int) -> None:
+    def __init__(self, window_ns: int, latency_ns: int, timeout_ns: int = 300_000_000,
+                 sensor_timeout_ns: int = 2_000_000_000, settled: Callable[[str, int], bool] | None = None,
+                 min_members: int = 2) -> None:
         self.window_ns = window_ns
+        self.min_members = min_members
         self.latency_ns = latency_ns
-        self._pending: list[DoaFrame] = []
+        self.timeout_ns = timeout_ns
+        self.sensor_timeout_ns = sensor_timeout_ns
+        self._settled = settled or (lambda sensor_id, t_ns: True)
+        self._pending: list[_Pending] = []
+        self._keys: set[tuple[str, int]] = set()
+        self._last_t: dict[str, int] = {}
+        self._gone: set[str] = set()
         self._closed_until_ns: int | None = None
+        self.watermark_ns: int | None = None
 
-    def add(self, frame: DoaFrame) -> bool:
-        """Queue a frame; False (and not queued) if its window was already closed."""
+    def add(self, frame: DoaFrame, arrival_ns: int = 0) -> str:
+        """Queue a frame: "ok", or "late" (its window is closed) or "duplicate" (same sensor and time queued)."""
+        self._last_t[frame.sensor_id] = max(frame.t_ns, self._last_t.get(frame.sensor_id, frame.t_ns))
+        self._gone.discard(frame.sensor_id)
+        self.watermark_ns = frame.t_ns if self.watermark_ns is None else max(self.watermark_ns, frame.t_ns)
         if self._closed_until_ns is not None and frame.t_ns < self._closed_until_ns:
-            return False
-        self._pending.append(frame)
-        return True
+            return "late"
+        key = (frame.sensor_id, frame.t_ns)
+        if key in self._keys:
+            return "duplicate"
+        self._keys.add(key)
+        bisect.insort(self._pending, _Pending(frame, arrival_ns), key=_order)
+        return "ok"
 
-    def pop_ready(self, now_ns: int) -> list[list[DoaFrame]]:
-        """Every group whose window plus latency has passed at ``now_ns``, oldest first."""
+    def sensor_gone(self, sensor_id: str) -> None:
+        """The sensor's liveliness vanished: stop waiting for it (a new frame makes it live again)."""
+        self._gone.add(sensor_id)
+
+    def live_sensors(self) -> list[str]:
+        if self.watermark_ns is None:
+            return []
+        horizon = self.watermark_ns - self.sensor_timeout_ns
+        return sorted(s for s, t in self._last_t.items() if s not in self._gone and t >= horizon)
+
+    def pop_ready(self, now_ns: int | None = None) -> list[Group]:
+        """Every group ready to close, oldest first; ``now_ns`` (wall clock) only when the caller is idle."""
         groups = []
-        self._pending.sort(key=lambda f: (f.t_ns, f.sensor_id, f.seq))
         while self._pending:
-            t0 = self._pending[0].t_ns
-            if now_ns < t0 + self.window_ns + self.latency_ns:
+            members, end = self._members()
+            reason = self._ready(members, end, now_ns)
+            if not reason:
                 break
-            group: dict[str, DoaFrame] = {}
-            rest = []
-            for frame in self._pending:
-                if frame.t_ns < t0 + self.window_ns and frame.sensor_id not in group:
-                    group[frame.sensor_id] = frame
-                else:
-                    rest.append(frame)
-            self._pending = rest
-            self._closed_until_ns = t0 + self.window_ns
-            groups.append(sorted(group.values(), key=lambda f: f.sensor_id))
+            groups.append(self._close(members, end, reason))
         return groups
+
+    def flush(self) -> list[Group]:
+        """Close every pending group now (end of a replay or shutdown)."""
+        groups = []
+        while self._pending:
+            members, end = self._members()
+            groups.append(self._close(members, end, "flush"))
+        return groups
+
+    def _members(self) -> tuple[list[int], int]:
+        end = self._pending[0].frame.t_ns + self.window_ns
+        members, seen = [], set()
+        for i, p in enumerate(self._pending):
+            if p.frame.t_ns >= end:
+                break
+            if p.frame.sensor_id not in seen:
+                seen.add(p.frame.sensor_id)
+                members.append(i)
+        return members, end
+
+    def _ready(self, members: list[int], end: int, now_ns: int | None) -> str:
+        frames = [self._pending[i].frame for i in members]
+        assert self.watermark_ns is not None
+        if self.watermark_ns >= end + self.latency_ns:
+            return "watermark"
+        if self._complete(frames, end):
+            return "complete"
+        first_arrival = min(self._pending[i].arrival_ns for i in members)
+        if now_ns is not None and now_ns >= first_arrival + self.window_ns + self.latency_ns + self.timeout_ns:
+            return "timeout"
+        return ""
+
+    def _complete(self, frames: list[DoaFrame], end: int) -> bool:
+        inside = {f.sensor_id for f in frames}
+        if len(inside) < self.min_members:
+            return False
+        waiting = any(self._last_t[s] < end for s in self.live_sensors() if s not in inside)
+        return not waiting and all(self._settled(f.sensor_id, f.t_ns) for f in frames)
+
+    def _close(self, members: list[int], end: int, reason: str) -> Group:
+        chosen = [self._pending[i] for i in members]
+        taken = set(members)
+        self._pending = [p for i, p in enumerate(self._pending) if i not in taken]
+        for p in chosen:
+            self._keys.discard((p.frame.sensor_id, p.frame.t_ns))
+        self._closed_until_ns = end if self._closed_until_ns is None else max(self._closed_until_ns, end)
+        frames = tuple(sorted((p.frame for p in chosen), key=lambda f: f.sensor_id))
+        return Group(chosen[0].frame.t_ns, frames, max(p.arrival_ns for p in chosen), reason)
 
     def __len__(self) -> int:
         return len(self._pending)

@@ -11,17 +11,19 @@ from common.messages import SensorPose
 
 @dataclass(frozen=True)
 class PoseAt:
-    pose: Pose  # T_world_sensor at the asked time
+    """``T_world_sensor`` at the asked time, with the sigmas of the pose message(s) it came from."""
+
+    pose: Pose
     position_sigma_m: float
     yaw_sigma_rad: float
 
 
 class PoseHistory:
-    """Time-ordered poses of every sensor, kept for ``horizon_ns``.
+    """Time-ordered poses of every sensor, kept for ``horizon_ns`` (all times in ns).
 
-    ``at(sensor, t)`` interpolates between the poses that bracket ``t``
-    (position linear, orientation slerp) when they are at most ``gap_ns`` apart;
-    otherwise it takes the nearest pose within ``tolerance_ns``; otherwise None.
+    ``at(sensor, t)`` interpolates between the poses that bracket ``t`` (position linear, orientation
+    slerp) when they are at most ``gap_ns`` apart; otherwise it takes the nearest pose within
+    ``tolerance_ns``; otherwise None. An interpolated pose carries the larger sigma of its two ends.
     """
 
     def __init__(self, tolerance_ns: int, horizon_ns: int = 10_000_000_000, gap_ns: int = 1_000_000_000):
@@ -51,6 +53,22 @@ class PoseHistory:
         self._times.pop(sensor_id, None)
         self._poses.pop(sensor_id, None)
 
+    def settled(self, sensor_id: str, t_ns: int) -> bool:
+        """True when no pose still to come can change ``at(sensor_id, t_ns)``.
+
+        That is when a pose at or after ``t_ns`` is already here, or the sensor is known to stand still
+        (its latest pose is ``static``, or equals the one before it) and that pose is within tolerance.
+        """
+        times = self._times.get(sensor_id)
+        if not times:
+            return False
+        if times[-1] >= t_ns:
+            return True
+        poses = self._poses[sensor_id]
+        last = poses[-1]
+        still = last.source == "static" or (len(poses) > 1 and _same_place(poses[-2], last))
+        return still and t_ns - times[-1] <= self.tolerance_ns
+
     def at(self, sensor_id: str, t_ns: int) -> PoseAt | None:
         times = self._times.get(sensor_id)
         if not times:
@@ -61,8 +79,9 @@ class PoseHistory:
             return _pose_at(poses[i], _pose(poses[i]))
         if 0 < i < len(times) and times[i] - times[i - 1] <= self._gap_ns:
             a, b = poses[i - 1], poses[i]
-            pose = interpolate_pose(a.t_ns, _pose(a), b.t_ns, _pose(b), t_ns)
-            return _pose_at(a if t_ns - a.t_ns <= b.t_ns - t_ns else b, pose)
+            pose = _pose(a) if _same_place(a, b) else interpolate_pose(a.t_ns, _pose(a), b.t_ns, _pose(b), t_ns)
+            return PoseAt(pose, max(_sigma(a.position_sigma_m), _sigma(b.position_sigma_m)),
+                          max(_sigma(a.yaw_sigma_rad), _sigma(b.yaw_sigma_rad)))
         candidates = [j for j in (i - 1, i) if 0 <= j < len(times)]
         j = min(candidates, key=lambda k: abs(times[k] - t_ns))
         if abs(times[j] - t_ns) > self.tolerance_ns:
@@ -70,9 +89,17 @@ class PoseHistory:
         return _pose_at(poses[j], _pose(poses[j]))
 
 
+def _same_place(a: SensorPose, b: SensorPose) -> bool:
+    return a.position_m == b.position_m and a.orientation_xyzw == b.orientation_xyzw
+
+
+def _sigma(value: float | None) -> float:
+    return value or 0.0
+
+
 def _pose(msg: SensorPose) -> Pose:
     return Pose(msg.position_m, msg.orientation_xyzw)
 
 
 def _pose_at(msg: SensorPose, pose: Pose) -> PoseAt:
-    return PoseAt(pose, msg.position_sigma_m or 0.0, msg.yaw_sigma_rad or 0.0)
+    return PoseAt(pose, _sigma(msg.position_sigma_m), _sigma(msg.yaw_sigma_rad))

@@ -20,9 +20,9 @@ SENSORS = {"a": Pose.from_xy_yaw(0.0, 0.0, 0.5, 1.0), "b": Pose.from_xy_yaw(6.0,
            "c": Pose.from_xy_yaw(3.0, 5.0, -1.6, 1.0)}
 
 
-def _pose(sensor: str, t_ns: int, pose: Pose | None = None) -> SensorPose:
+def _pose(sensor: str, t_ns: int, pose: Pose | None = None, source: str = "static") -> SensorPose:
     p = pose or SENSORS[sensor]
-    return SensorPose(sensor, 1, t_ns, p.position_m, p.orientation_xyzw, 0.0, 0.0, "sim")
+    return SensorPose(sensor, 1, t_ns, p.position_m, p.orientation_xyzw, 0.0, 0.0, source)  # type: ignore[arg-type]
 
 
 def _doa(sensor: str, t_ns: int, source: np.ndarray = SOURCE) -> DoaFrame:
@@ -31,7 +31,8 @@ def _doa(sensor: str, t_ns: int, source: np.ndarray = SOURCE) -> DoaFrame:
 
 
 def _fusion(**kw: int) -> Fusion:
-    return Fusion(FusionSettings("lab", "ml", 60 * MS, 100 * MS, 200 * MS, **kw), Counters(logging.getLogger()))
+    return Fusion(FusionSettings("lab", "ml", 60 * MS, 100 * MS, 200 * MS, track=False, **kw),
+                  Counters(logging.getLogger()))
 
 
 def test_noise_free_group_localizes_exactly() -> None:
@@ -39,8 +40,8 @@ def test_noise_free_group_localizes_exactly() -> None:
     for s in SENSORS:
         fusion.on_pose(_pose(s, 1000 * MS))
         fusion.on_doa(_doa(s, 1000 * MS + 5 * MS))
-    assert fusion.poll(1100 * MS) == []  # window + latency not yet passed
-    [out] = fusion.poll(1200 * MS)
+    [emitted] = fusion.poll(None)  # every sensor heard and posed: complete, no waiting
+    out = emitted.estimates
     [src] = out.sources
     assert np.allclose(src.position_m[:2], SOURCE[:2], atol=1e-6)
     assert sorted(src.sensor_ids) == ["a", "b", "c"] and out.dims == 2
@@ -54,7 +55,8 @@ def test_doa_without_a_pose_near_its_time_is_stale() -> None:
     fusion.on_pose(_pose("c", 500 * MS))  # 500 ms before the DOA: beyond the 200 ms tolerance
     for s in SENSORS:
         fusion.on_doa(_doa(s, 1000 * MS))
-    [out] = fusion.poll(2000 * MS)
+    [emitted] = fusion.poll(2000 * MS)
+    out = emitted.estimates
     assert fusion.counters.get("stale_pose") == 1
     assert sorted(out.sources[0].sensor_ids) == ["a", "b"]
 
@@ -75,7 +77,7 @@ def test_grouping_takes_one_frame_per_sensor_in_the_window() -> None:
     for sensor, t in [("a", 0), ("b", 30), ("a", 40), ("c", 120), ("b", 130)]:
         g.add(DoaFrame(sensor, t, t * MS, (), 0.1))
     groups = g.pop_ready(1000 * MS)
-    assert [[(f.sensor_id, f.t_ns // MS) for f in grp] for grp in groups] == [
+    assert [[(f.sensor_id, f.t_ns // MS) for f in grp.frames] for grp in groups] == [
         [("a", 0), ("b", 30)], [("a", 40)], [("b", 130), ("c", 120)]]
 
 
