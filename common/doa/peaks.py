@@ -1,0 +1,124 @@
+"""Peak picking on a direction grid, with sub-grid refinement. Pure numpy."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from common.doa.grid import DirectionGrid, unit_vectors
+
+FloatArray = NDArray[np.float64]
+Scorer = Callable[[FloatArray], FloatArray]
+#: Successive local-search scales, in grid steps: each zooms in five-fold around the previous optimum.
+ZOOMS = (1.0, 0.2, 0.04)
+
+
+def local_maxima(spectrum: FloatArray, wraps: bool) -> NDArray[np.intp]:
+    """Flat indices of grid points not lower than any of their 8 neighbours, shape (n_peaks,).
+
+    ``spectrum`` has shape (n_el, n_az); azimuth wraps around when ``wraps``, elevation never does.
+    """
+    padded = np.pad(spectrum, 1, mode="constant", constant_values=-np.inf)
+    if wraps:
+        padded[1:-1, 0] = spectrum[:, -1]
+        padded[1:-1, -1] = spectrum[:, 0]
+    n_el, n_az = spectrum.shape
+    is_max = np.ones(spectrum.shape, dtype=bool)
+    for de in (-1, 0, 1):
+        for da in (-1, 0, 1):
+            if de or da:
+                is_max &= spectrum >= padded[1 + de : 1 + de + n_el, 1 + da : 1 + da + n_az]
+    return np.asarray(np.flatnonzero(is_max))
+
+
+def select_peaks(
+    spectrum: FloatArray, grid: DirectionGrid, max_peaks: int, min_separation_rad: float, min_relative: float
+) -> list[tuple[int, int]]:
+    """Up to ``max_peaks`` (el_index, az_index) peaks, strongest first.
+
+    A further peak must lie at least ``min_separation_rad`` (great circle) from every chosen one and rise above
+    the spectrum's median by at least ``min_relative`` times the strongest peak's rise.
+    """
+    spectrum = np.where(grid.valid, spectrum, -np.inf)
+    flat = local_maxima(spectrum, grid.wraps)
+    flat = flat[np.isfinite(spectrum.ravel()[flat])]
+    order = flat[np.argsort(spectrum.ravel()[flat])[::-1]]
+    dirs = grid.directions()
+    base = float(np.median(spectrum[grid.valid]))
+    chosen: list[int] = []
+    for idx in order:
+        if len(chosen) == max_peaks:
+            break
+        if chosen:
+            top_rise = spectrum.ravel()[chosen[0]] - base
+            if spectrum.ravel()[idx] - base < min_relative * top_rise:
+                break
+            cosines = dirs[chosen] @ dirs[idx]
+            if np.any(np.arccos(np.clip(cosines, -1.0, 1.0)) < min_separation_rad):
+                continue
+        chosen.append(int(idx))
+    n_az = grid.shape[1]
+    return [(i // n_az, i % n_az) for i in chosen]
+
+
+def _parabolic_offset(left: float, centre: float, right: float) -> float:
+    """Vertex offset in (-0.5, 0.5) grid steps of the parabola through three samples."""
+    denom = left - 2.0 * centre + right
+    if denom >= 0.0:
+        return 0.0
+    return float(np.clip(0.5 * (left - right) / denom, -0.5, 0.5))
+
+
+def _local_grid(
+    azimuth_rad: float, elevation_rad: float, step_rad: float, el_step_rad: float | None
+) -> tuple[FloatArray, FloatArray]:
+    """11 x 11 (or 1 x 11 azimuth-only) local (elevation, azimuth) mesh spanning +-1 step around a point."""
+    offsets = np.linspace(-1.0, 1.0, 11)
+    az = azimuth_rad + offsets * step_rad
+    if el_step_rad is None:
+        return np.full((1, az.size), elevation_rad), az[None, :]
+    el = np.clip(elevation_rad + offsets * el_step_rad, -np.pi / 2, np.pi / 2)
+    ee, aa = np.meshgrid(el, az, indexing="ij")
+    return ee, aa
+
+
+def refine_peak(
+    scorer: Scorer,
+    azimuth_rad: float,
+    elevation_rad: float,
+    step_rad: float,
+    el_step_rad: float | None,
+    max_moves: int = 12,
+) -> tuple[float, float, float]:
+    """Sub-grid peak by local search with the exact scorer, then a parabolic vertex.
+
+    The scorer is evaluated on a local mesh spanning +-1 grid step (11 points per axis); while its maximum
+    lies on the mesh border (the grid peak was off along a flat ridge, as with the NAO head's elevation) the
+    mesh moves there, at most ``max_moves`` times; then the same at a five-fold finer scale (:data:`ZOOMS`),
+    and a parabolic vertex through the best point and its neighbours. ``el_step_rad`` None: azimuth only.
+    Returns (azimuth_rad, elevation_rad, score at the refined point).
+    """
+    az0, el0 = azimuth_rad, elevation_rad
+    for zoom in ZOOMS:
+        for _ in range(max_moves + 1):
+            ee, aa = _local_grid(az0, el0, step_rad * zoom, None if el_step_rad is None else el_step_rad * zoom)
+            vals: FloatArray = scorer(unit_vectors(aa, ee).reshape(-1, 3)).reshape(ee.shape)
+            ke, ka = (int(i) for i in np.unravel_index(int(np.argmax(vals)), vals.shape))
+            moved = (float(aa[ke, ka]), float(ee[ke, ka])) != (az0, el0)
+            az0, el0 = float(aa[ke, ka]), float(ee[ke, ka])
+            on_border = ka in (0, vals.shape[1] - 1) or (vals.shape[0] > 1 and ke in (0, vals.shape[0] - 1))
+            if not (on_border and moved):
+                break
+    ka = int(np.clip(ka, 1, vals.shape[1] - 2))
+    da = _parabolic_offset(vals[ke, ka - 1], vals[ke, ka], vals[ke, ka + 1])
+    best_az = float(aa[ke, ka]) + da * float(aa[0, 1] - aa[0, 0])
+    best_el = float(ee[ke, ka])
+    if vals.shape[0] > 1:
+        ke = int(np.clip(ke, 1, vals.shape[0] - 2))
+        de = _parabolic_offset(vals[ke - 1, ka], vals[ke, ka], vals[ke + 1, ka])
+        best_el = float(ee[ke, ka]) + de * float(ee[1, 0] - ee[0, 0])
+        best_el = float(np.clip(best_el, -np.pi / 2, np.pi / 2))
+    score = float(scorer(unit_vectors(np.array([best_az]), np.array([best_el])))[0])
+    return best_az, best_el, score

@@ -1,0 +1,233 @@
+"""From a block of multichannel audio to directions of arrival: the core the doa-agent calls.
+
+``DoaProcessor(array, config).analyze(block)`` runs STFT -> power-gated event detection -> direct-path
+(onset) bin weighting -> spatial spectrum (SRP-PHAT or NormMUSIC) on the array's direction grid -> up to
+``max_sources`` peaks with sub-degree refinement, and returns a :class:`BlockAnalysis`. Everything is pure
+numpy; streaming state (event open, onset memory) is an explicit :class:`StreamState` passed in and returned.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from common.doa.arrays import MicArray
+from common.doa.events import detect_events, frame_power_db
+from common.doa.grid import fold_into_half_space, make_grid, unit_vectors
+from common.doa.peaks import refine_peak, select_peaks
+from common.doa.spectra import SpatialSpectrum, music_spectrum_for, srp_spectrum_for
+from common.doa.stft import band_bins, bin_frequencies_hz, stft
+from common.doa.weighting import bin_power, noise_floor, onset_weights
+
+FloatArray = NDArray[np.float64]
+Method = Literal["srp", "music"]
+Weighting = Literal["onset", "none"]
+#: Grid peaks refined per wanted source: the exact scorer, not the interpolated grid, ranks them.
+CANDIDATES_PER_SOURCE = 2
+
+
+@dataclass(frozen=True)
+class DoaConfig:
+    """Processing parameters; validated on construction (``ValueError`` names the bad key).
+
+    Attributes
+    ----------
+    fs_hz : sample rate of the blocks, Hz.
+    nfft, hop : STFT frame length and advance, samples.
+    band_hz : analysed band (lo, hi), Hz; ``hi <= fs_hz / 2``.
+    method : ``"srp"`` (SRP-PHAT, default: most accurate in reverberant rooms) or ``"music"`` (NormMUSIC).
+    weighting : ``"onset"`` (direct-path bins only, :mod:`common.doa.weighting`) or ``"none"``.
+    grid_step_deg, elevation_step_deg : direction grid steps, degrees; arrays that give elevation search a
+        coarser grid, ``elevation_step_deg`` in both angles (refinement recovers sub-degree accuracy).
+    max_sources : at most this many detections per block.
+    min_separation_deg : minimum angle between two detections, degrees.
+    min_relative : a further peak must rise above the spectrum median by this share of the top peak's rise.
+    threshold_db, hysteresis_db : event gate on band power, dBFS (:mod:`common.doa.events`).
+    onset_decay, onset_ratio, snr_ratio : onset weighting parameters (:func:`~common.doa.weighting.onset_weights`).
+    """
+
+    fs_hz: int = 16000
+    nfft: int = 512
+    hop: int = 128
+    band_hz: tuple[float, float] = (300.0, 7800.0)
+    method: Method = "srp"
+    weighting: Weighting = "onset"
+    grid_step_deg: float = 1.0
+    elevation_step_deg: float = 4.0
+    max_sources: int = 1
+    min_separation_deg: float = 20.0
+    min_relative: float = 0.5
+    threshold_db: float = -60.0
+    hysteresis_db: float = 6.0
+    onset_decay: float = 0.8
+    onset_ratio: float = 2.0
+    snr_ratio: float = 2.0
+
+    def __post_init__(self) -> None:
+        checks = {
+            "fs_hz": self.fs_hz > 0,
+            "nfft": self.nfft >= 16 and self.nfft % 2 == 0,
+            "hop": 0 < self.hop <= self.nfft,
+            "band_hz": len(self.band_hz) == 2 and 0 <= self.band_hz[0] < self.band_hz[1] <= self.fs_hz / 2,
+            "method": self.method in ("srp", "music"),
+            "weighting": self.weighting in ("onset", "none"),
+            "grid_step_deg": 0.05 <= self.grid_step_deg <= 30,
+            "elevation_step_deg": 0.05 <= self.elevation_step_deg <= 30,
+            "max_sources": self.max_sources >= 1,
+            "min_separation_deg": self.min_separation_deg >= 0,
+            "min_relative": 0 <= self.min_relative <= 1,
+            "threshold_db": bool(np.isfinite(self.threshold_db)),
+            "hysteresis_db": self.hysteresis_db >= 0,
+            "onset_decay": 0 < self.onset_decay < 1,
+            "onset_ratio": self.onset_ratio >= 1,
+            "snr_ratio": self.snr_ratio >= 1,
+        }
+        bad = [k for k, ok in checks.items() if not ok]
+        if bad:
+            values = {f.name: getattr(self, f.name) for f in fields(self) if f.name in bad}
+            raise ValueError(f"invalid DOA config: {values}")
+
+
+@dataclass(frozen=True)
+class DoaDetection:
+    """One direction of arrival in the sensor frame (the fields of ``common.messages.Detection``).
+
+    ``azimuth_rad`` in (-pi, pi]; ``elevation_rad`` in [-pi/2, pi/2] or None when the array gives none;
+    ``power_db`` the event's band power in dBFS; ``score`` in [0, 1], the normalised spatial spectrum at the
+    peak (1: a perfect plane wave in every voting bin).
+    """
+
+    azimuth_rad: float
+    elevation_rad: float | None
+    power_db: float
+    score: float
+
+
+@dataclass(frozen=True, eq=False)
+class StreamState:
+    """What one block hands to the next: whether an event is open, and the onset memory (n_bins,)."""
+
+    event_active: bool = False
+    onset_hold: FloatArray | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class BlockAnalysis:
+    """Result of one block: detections (strongest first), block band power, gate counts, next state."""
+
+    detections: tuple[DoaDetection, ...]
+    power_db: float
+    active_frames: int
+    n_frames: int
+    state: StreamState = field(default_factory=StreamState)
+
+
+def _wrap(angle_rad: float) -> float:
+    return float(np.pi - np.mod(np.pi - angle_rad, 2.0 * np.pi))
+
+
+class DoaProcessor:
+    """Analyses blocks for one array; precomputes the grid, steering and lag tables once.
+
+    The only mutable attribute is :attr:`state`, used by :meth:`process` for streaming; :meth:`analyze`
+    is a pure function of its arguments.
+    """
+
+    def __init__(self, array: MicArray, config: DoaConfig | None = None) -> None:
+        self.array = array
+        self.config = config or DoaConfig()
+        cfg = self.config
+        self.bins = band_bins(cfg.nfft, cfg.fs_hz, cfg.band_hz)
+        self.freqs_hz = bin_frequencies_hz(cfg.nfft, cfg.fs_hz)[self.bins]
+        az_step = max(cfg.grid_step_deg, cfg.elevation_step_deg) if array.measures_elevation else cfg.grid_step_deg
+        self.grid = make_grid(array, az_step, cfg.elevation_step_deg)
+        build = srp_spectrum_for if cfg.method == "srp" else music_spectrum_for
+        self.spectrum: SpatialSpectrum = build(array, self.grid, self.freqs_hz, self.bins, cfg)
+        self.state = StreamState()
+
+    def process(self, block: FloatArray) -> BlockAnalysis:
+        """Analyse the next block of a stream, carrying :attr:`state` from the previous one."""
+        result = self.analyze(block, self.state)
+        self.state = result.state
+        return result
+
+    def analyze(self, block: FloatArray, state: StreamState | None = None) -> BlockAnalysis:
+        """Detections in one (n_mics, n_samples) block of samples in [-1, 1] at ``config.fs_hz``."""
+        x = self._validated(block)
+        cfg = self.config
+        state = state or StreamState()
+        spec = stft(x, cfg.nfft, cfg.hop)[:, :, self.bins]
+        power = bin_power(spec)
+        frame_db = frame_power_db(power, cfg.nfft)
+        gate, active_end = detect_events(frame_db, cfg.threshold_db, cfg.hysteresis_db, state.event_active)
+        weights, hold = self._weights(power, gate, state.onset_hold)
+        next_state = StreamState(active_end, hold)
+        n_active = int(gate.sum())
+        block_db = float(10 * np.log10(np.mean(10 ** (frame_db[gate if n_active else slice(None)] / 10))))
+        if n_active == 0:
+            return BlockAnalysis((), block_db, 0, int(gate.size), next_state)
+        detections = self._detections(spec, weights, block_db)
+        return BlockAnalysis(detections, block_db, n_active, int(gate.size), next_state)
+
+    def _validated(self, block: FloatArray) -> FloatArray:
+        x = np.asarray(block, dtype=float)
+        if x.ndim != 2 or x.shape[0] != self.array.n_mics:
+            raise ValueError(f"block must have shape ({self.array.n_mics}, n_samples) for {self.array.name}, "
+                             f"got {x.shape}")
+        if x.shape[1] < self.config.nfft:
+            raise ValueError(f"block of {x.shape[1]} samples is shorter than one frame ({self.config.nfft})")
+        if not np.all(np.isfinite(x)):
+            raise ValueError("block contains NaN or inf samples")
+        return x
+
+    def _weights(
+        self, power: FloatArray, gate: NDArray[np.bool_], hold: FloatArray | None
+    ) -> tuple[FloatArray, FloatArray | None]:
+        """Per-bin weights inside the event gate; falls back to the whole gate if too few onset bins."""
+        cfg = self.config
+        gated = np.repeat(gate[:, None].astype(float), power.shape[1], axis=1)
+        if cfg.weighting == "none":
+            return gated, None
+        floor = noise_floor(power)
+        onset, new_hold = onset_weights(power, floor, cfg.onset_decay, cfg.onset_ratio, cfg.snr_ratio, hold)
+        weights = onset * gated
+        if weights.sum() < 0.25 * power.shape[1]:  # under a quarter of a frame's bins: not enough evidence
+            return gated, new_hold
+        return weights, new_hold
+
+    def _detections(
+        self, spec: NDArray[np.complex128], weights: FloatArray, block_db: float
+    ) -> tuple[DoaDetection, ...]:
+        """Peaks of the spectrum: grid candidates, each refined with the exact scorer, then re-ranked."""
+        cfg = self.config
+        values, scorer = self.spectrum.evaluate(spec, weights)
+        min_sep = np.deg2rad(cfg.min_separation_deg)
+        candidates = select_peaks(values.reshape(self.grid.shape), self.grid, CANDIDATES_PER_SOURCE * cfg.max_sources,
+                                  min_sep, cfg.min_relative)
+        el_step = np.deg2rad(cfg.elevation_step_deg) if self.array.measures_elevation else None
+        refined = sorted(
+            (refine_peak(scorer, float(self.grid.azimuth_rad[ia]), float(self.grid.elevation_rad[ie]),
+                         self.grid.step_rad, el_step) for ie, ia in candidates),
+            key=lambda peak: -peak[2],
+        )
+        out: list[DoaDetection] = []
+        kept: list[FloatArray] = []
+        for az_raw, el_raw, score in refined:
+            u = fold_into_half_space(unit_vectors(np.array(az_raw), np.array(el_raw)), self.array.half_space)
+            az, el = float(np.arctan2(u[1], u[0])), float(np.arcsin(np.clip(u[2], -1.0, 1.0)))
+            if len(out) == cfg.max_sources or any(np.arccos(np.clip(k @ u, -1, 1)) < min_sep for k in kept):
+                continue
+            kept.append(u)
+            elevation = float(el) if self.array.measures_elevation else None
+            out.append(DoaDetection(_wrap(az), elevation, block_db, float(np.clip(score, 0.0, 1.0))))
+        return tuple(out)
+
+
+def analyze_block(
+    block: FloatArray, array: MicArray, config: DoaConfig | None = None, state: StreamState | None = None
+) -> BlockAnalysis:
+    """One-shot :meth:`DoaProcessor.analyze` (rebuilds the tables each call; keep a processor for streams)."""
+    return DoaProcessor(array, config).analyze(block, state)

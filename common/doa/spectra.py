@@ -1,0 +1,126 @@
+"""Spatial spectra on a direction grid, behind one interface: SRP-PHAT and NormMUSIC. Pure numpy.
+
+A spectrum object is built once per (array, grid, band) and then ``evaluate(spec, weights)`` returns the
+values on the grid and a *scorer* that evaluates the very same function at arbitrary directions (for
+refinement). Both spectra are normalised to [0, 1]-ish scores: SRP is the mean PHAT pair coherence
+([-1, 1]), MUSIC the mean per-bin-normalised pseudo-spectrum ([0, 1]). Coherent groups of mics are processed
+separately and their spectra averaged, so phases are never compared across unsynchronised devices.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from common.doa.arrays import MicArray
+from common.doa.covariance import phat_normalise, spatial_covariance
+from common.doa.grid import DirectionGrid, steering
+from common.doa.music import narrowband_music, noise_subspace
+from common.doa.srp import cross_spectra, gcc_lags, mic_pairs, pair_tdoa_s, srp_from_gcc
+
+FloatArray = NDArray[np.float64]
+ComplexArray = NDArray[np.complex128]
+Scorer = Callable[[FloatArray], FloatArray]
+GCC_OVERSAMPLE = 16
+MAX_STEERING_ENTRIES = 4_000_000  # above this (64 MB) grid steering is computed per call in chunks
+
+
+class _Config(Protocol):
+    @property
+    def fs_hz(self) -> int: ...
+    @property
+    def nfft(self) -> int: ...
+    @property
+    def max_sources(self) -> int: ...
+
+
+class SpatialSpectrum(Protocol):
+    """What :class:`common.doa.processor.DoaProcessor` needs from a spectrum."""
+
+    def evaluate(self, spec: ComplexArray, weights: FloatArray) -> tuple[FloatArray, Scorer]:
+        """Grid values (n_dirs,) and a scorer for (n, 3) unit vectors, from the band STFT and bin weights."""
+        ...
+
+
+class SrpSpectrum:
+    """SRP-PHAT through oversampled pair GCCs looked up at precomputed grid TDOAs."""
+
+    def __init__(self, array: MicArray, grid: DirectionGrid, freqs_hz: FloatArray, bins: NDArray[np.intp],
+                 cfg: _Config) -> None:
+        self.array, self.bins, self.nfft, self.fs_hz = array, bins, cfg.nfft, cfg.fs_hz
+        self.pairs = mic_pairs(array)
+        self.lag_index = pair_tdoa_s(array, self.pairs, grid.directions()) * cfg.fs_hz * GCC_OVERSAMPLE
+
+    def evaluate(self, spec: ComplexArray, weights: FloatArray) -> tuple[FloatArray, Scorer]:
+        keep = weights.any(axis=1)  # PHAT only the frames that vote
+        cross = cross_spectra(phat_normalise(spec[:, keep]), self.pairs, weights[keep])
+        voting = (weights.sum(axis=0) > 0).astype(float)
+        gcc = gcc_lags(cross, self.bins, self.nfft, GCC_OVERSAMPLE, int(voting.sum()))
+
+        def scorer(directions: FloatArray) -> FloatArray:
+            lags = pair_tdoa_s(self.array, self.pairs, directions) * self.fs_hz * GCC_OVERSAMPLE
+            return srp_from_gcc(gcc, lags)
+
+        return srp_from_gcc(gcc, self.lag_index), scorer
+
+
+class MusicSpectrum:
+    """NormMUSIC per coherent group; grid steering cached when it fits in memory."""
+
+    def __init__(self, array: MicArray, grid: DirectionGrid, freqs_hz: FloatArray, bins: NDArray[np.intp],
+                 cfg: _Config) -> None:
+        self.array, self.freqs_hz = array, freqs_hz
+        self.directions = grid.directions()
+        self.groups = [np.asarray(g) for g in array.groups]
+        self.n_sources = [min(cfg.max_sources, len(g) - 1) for g in self.groups]
+        size = freqs_hz.size * self.directions.shape[0] * array.n_mics
+        self.cached = (
+            [steering(array.positions_m[g], freqs_hz, self.directions) for g in self.groups]
+            if size <= MAX_STEERING_ENTRIES else None
+        )
+
+    def _narrow(self, k: int, en: ComplexArray, directions: FloatArray, use_cache: bool) -> FloatArray:
+        if use_cache and self.cached is not None:
+            return narrowband_music(en, self.cached[k])
+        pos = self.array.positions_m[self.groups[k]]
+        chunk = max(1, MAX_STEERING_ENTRIES // (self.freqs_hz.size * len(self.groups[k])))
+        parts = [narrowband_music(en, steering(pos, self.freqs_hz, directions[i : i + chunk]))
+                 for i in range(0, directions.shape[0], chunk)]
+        return np.concatenate(parts, axis=1)
+
+    def evaluate(self, spec: ComplexArray, weights: FloatArray) -> tuple[FloatArray, Scorer]:
+        voting = (weights.sum(axis=0) > 0).astype(float)
+        keep = weights.any(axis=1)
+        total = max(float(voting.sum()), 1.0) * len(self.groups)
+        subspaces, scales = [], []
+        values = np.zeros(self.directions.shape[0])
+        for k, g in enumerate(self.groups):
+            en = noise_subspace(spatial_covariance(spec[np.ix_(g, keep)], weights[keep]), self.n_sources[k])
+            narrow = self._narrow(k, en, self.directions, use_cache=True)
+            scale = voting / narrow.max(axis=1) / total  # per-bin normalisation, fixed by the grid
+            values += scale @ narrow
+            subspaces.append(en)
+            scales.append(scale)
+
+        def scorer(directions: FloatArray) -> FloatArray:
+            out = np.zeros(directions.shape[0])
+            for k in range(len(self.groups)):
+                out += scales[k] @ self._narrow(k, subspaces[k], directions, use_cache=False)
+            return out
+
+        return values, scorer
+
+
+def srp_spectrum_for(array: MicArray, grid: DirectionGrid, freqs_hz: FloatArray, bins: NDArray[np.intp],
+                     cfg: _Config) -> SpatialSpectrum:
+    """SRP-PHAT spectrum for an array, grid and band."""
+    return SrpSpectrum(array, grid, freqs_hz, bins, cfg)
+
+
+def music_spectrum_for(array: MicArray, grid: DirectionGrid, freqs_hz: FloatArray, bins: NDArray[np.intp],
+                       cfg: _Config) -> SpatialSpectrum:
+    """NormMUSIC spectrum for an array, grid and band."""
+    return MusicSpectrum(array, grid, freqs_hz, bins, cfg)
