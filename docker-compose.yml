@@ -39,7 +39,7 @@ services:
     command: ["doa-agent"]
     environment:
       DOANET_SENSOR_ID: kinect-sw
-      DOANET_SOURCE: bearings
+      DOANET_SOURCE: sim
       DOANET_SCENE: /app/deploy/scenes/default.toml
       DOANET_SERVICE_ID: kinect-sw
 
@@ -57,7 +57,7 @@ services:
     command: ["doa-agent"]
     environment:
       DOANET_SENSOR_ID: kinect-se
-      DOANET_SOURCE: bearings
+      DOANET_SOURCE: sim
       DOANET_SCENE: /app/deploy/scenes/default.toml
       DOANET_SERVICE_ID: kinect-se
 
@@ -75,7 +75,7 @@ services:
     command: ["doa-agent"]
     environment:
       DOANET_SENSOR_ID: rover-kinect
-      DOANET_SOURCE: bearings
+      DOANET_SOURCE: sim
       DOANET_SCENE: /app/deploy/scenes/default.toml
       DOANET_SERVICE_ID: rover-kinect
 

@@ -17,12 +17,6 @@ from common.geometry import world_point_to_bearing, wrap_angle
 from common.messages import Ambiguity, Detection
 from common.scene import Scene
 
-LINEAR_ARRAYS = frozenset({"kinect"})
-
-
-def array_ambiguity(array: str) -> Ambiguity:
-    return "front_back" if array in LINEAR_ARRAYS else "none"
-
 
 def fold_front(azimuth_rad: float) -> float:
     """Mirror a bearing behind a linear array (|az| > pi/2) to the front: az -> pi - az."""
@@ -34,12 +28,12 @@ def fold_front(azimuth_rad: float) -> float:
 class BearingSimulator:
     """Noisy detections of the scene's active sources for one sensor."""
 
-    def __init__(self, scene: Scene, sensor_id: str, sigma_rad: float, with_elevation: bool = False,
-                 detection_prob: float = 1.0, seed: int | None = None) -> None:
+    def __init__(self, scene: Scene, sensor_id: str, sigma_rad: float, ambiguity: Ambiguity = "none",
+                 with_elevation: bool = False, detection_prob: float = 1.0, seed: int | None = None) -> None:
+        scene.sensor(sensor_id)  # an unknown sensor stops here
         self._scene = scene
         self._sensor_id = sensor_id
-        _, spec = scene.sensor(sensor_id)
-        self.ambiguity = array_ambiguity(spec.array)
+        self.ambiguity = ambiguity
         self.sigma_rad = sigma_rad
         self._with_elevation = with_elevation
         self._detection_prob = detection_prob

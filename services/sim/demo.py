@@ -30,7 +30,7 @@ class DemoConfig(ServiceConfig):
     duration_s: float = setting(20.0, "how long to watch the estimates")
     port: int = setting(0, "router port on 127.0.0.1 (0: a free one)")
     log_dir: str = setting("", "where the services' logs go (default: a temporary folder)")
-    doa_source: str = setting("bearings", "DOA agents' source: sim (simulated audio) or bearings (geometric)")
+    doa_source: str = setting("sim", "DOA agents' source: sim (simulated audio) or bearings (geometric)")
 
     def validate(self) -> None:
         super().validate()
@@ -60,6 +60,7 @@ def main(cfg: DemoConfig) -> int:
         group.start(ProcessSpec("router", ("router", "--listen", endpoint), {"DOANET_SITE": cfg.site}))
         wait_for_port(port)
         epoch_ns = time.time_ns()
+        print(f"  as a picture: doanet view --connect {endpoint} --scene {cfg.scene} --scene-epoch-ns {epoch_ns}")
         for spec in scene_graph(scene, cfg.scene, cfg.site, endpoint, epoch_ns, doa_source=cfg.doa_source):
             group.start(spec)
         watch = group.start(ProcessSpec("watch", ("watch",), {

@@ -48,7 +48,7 @@ class ProcessSpec:
 
 
 def scene_graph(scene: Scene, scene_file: str, site: str, endpoint: str, epoch_ns: int,
-                extra: Mapping[str, Mapping[str, str]] | None = None, doa_source: str = "bearings") -> list[ProcessSpec]:
+                extra: Mapping[str, Mapping[str, str]] | None = None, doa_source: str = "sim") -> list[ProcessSpec]:
     """Pose and DOA agents for every robot and sensor of a scene, and the fusion.
 
     ``doa_source`` is ``sim`` (each agent synthesises its microphones and runs the audio pipeline) or

@@ -9,7 +9,9 @@ from common.counters import Counters
 from common.geometry import Pose, bearing_to_world_ray, wrap_angle
 from common.scene import load_scene
 from services.doa_agent.bearings import BearingSimulator, fold_front
-from services.doa_agent.service import DoaAgent, DoaAgentConfig
+from services.doa_agent.config import DoaAgentConfig
+from services.doa_agent.detectors import sensor_and_array
+from services.doa_agent.service import DoaAgent
 from services.pose_agent.service import PoseAgent, PoseAgentConfig, make_source
 from services.pose_agent.sources import SceneSource
 from services.sim.demo import DEFAULT_SCENE
@@ -43,17 +45,16 @@ def test_pose_noise_has_the_configured_sigma() -> None:
 
 
 def test_bearings_point_at_the_source() -> None:
-    sim = BearingSimulator(SCENE, "kinect-sw", 1e-9, seed=0)
+    sim = BearingSimulator(SCENE, "kinect-sw", 1e-9, "front_back", seed=0)
     [det] = sim.detect(T_SOUNDING)
     origin, direction = bearing_to_world_ray(SCENE.sensor_pose("kinect-sw", T_SOUNDING), det.azimuth_rad)
     [(_, source)] = SCENE.active_sources(T_SOUNDING)
     to_source = (source - origin)[:2] / np.linalg.norm((source - origin)[:2])
     assert np.dot(direction[:2], to_source) == pytest.approx(1.0, abs=1e-9)
-    assert sim.ambiguity == "front_back"  # a Kinect is a linear array
 
 
 def test_bearing_noise_and_missed_detections() -> None:
-    sim = BearingSimulator(SCENE, "kinect-se", math.radians(5.0), detection_prob=0.7, seed=3)
+    sim = BearingSimulator(SCENE, "kinect-se", math.radians(5.0), "front_back", detection_prob=0.7, seed=3)
     exact = BearingSimulator(SCENE, "kinect-se", 1e-12, seed=0).detect(T_SOUNDING)[0].azimuth_rad
     dets = [sim.detect(T_SOUNDING) for _ in range(3000)]
     assert np.mean([len(d) for d in dets]) == pytest.approx(0.7, abs=0.03)
@@ -69,9 +70,13 @@ def test_linear_array_folds_behind_to_front() -> None:
 
 
 def test_doa_agent_numbers_frames_and_carries_sigma() -> None:
-    agent = DoaAgent("kinect-sw", BearingSimulator(SCENE, "kinect-sw", 0.1, seed=0), _counters())
-    a, b = agent.block(T_SOUNDING), agent.block(T_SOUNDING + 100_000_000)
-    assert (a.seq, b.seq) == (1, 2) and a.sigma_rad == 0.1 and a.ambiguity == "front_back"
+    cfg = load_config(DoaAgentConfig, env={"DOANET_SCENE": str(DEFAULT_SCENE), "DOANET_SENSOR_ID": "kinect-sw"})
+    sensor, array, _ = sensor_and_array(cfg)
+    assert array.name == "kinect" and sensor.ambiguity == "front_back"  # a Kinect is a linear array
+    assert sensor.sigma_rad == pytest.approx(math.radians(5.0))  # the scene's sigma
+    agent = DoaAgent(sensor, _counters())
+    a, b = agent.frame(T_SOUNDING, ()), agent.frame(T_SOUNDING + 100_000_000, ())
+    assert (a.seq, b.seq) == (1, 2) and a.sigma_rad == sensor.sigma_rad and a.ambiguity == "front_back"
 
 
 @pytest.mark.parametrize("cls,env,key", [

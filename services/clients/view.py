@@ -1,0 +1,109 @@
+"""``doanet view``: a live top-down picture of a site, written to a PNG as estimates arrive.
+
+It subscribes to the site's poses, DOAs and estimates, like any other client,
+and redraws ``--out`` (atomically) at most ``--fps`` times a second: open the
+file in an image viewer that reloads, or serve it. ``--scene`` adds the truth.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import threading
+import time
+from dataclasses import dataclass
+
+import cv2
+import zenoh
+
+from common import keys
+from common.codec import DecodeError, decode
+from common.config import ServiceConfig, require, setting
+from common.counters import Counters
+from common.messages import DoaFrame, SensorPose, SourceEstimates
+from common.scene import Scene, load_scene
+from common.zenoh_session import open_session
+from services.clients.map_render import MapCanvas, SiteState, render
+from services.command import Command
+from services.runtime import Envelope, Inbox, Presence, setup_logging, stop_event
+
+log = logging.getLogger("doanet.view")
+
+
+@dataclass(frozen=True)
+class ViewConfig(ServiceConfig):
+    out: str = setting("doanet-view.png", "PNG file the picture is written to")
+    room_m: tuple[float, ...] = setting((6.0, 5.0), "size of the area shown, x,y (default: the scene's room)")
+    scene: str = setting("", "scene file: also show the true source positions")
+    scene_epoch_ns: int = setting(0, "wall time (ns) at which scene time is 0")
+    fps: float = setting(2.0, "at most this many redraws per second")
+    duration_s: float = setting(0.0, "stop after this many seconds (0: until Ctrl-C)")
+
+    def validate(self) -> None:
+        super().validate()
+        require(len(self.room_m) == 2 and min(self.room_m) > 0, "room_m", "must be two positive lengths x,y")
+        require(0 < self.fps <= 30, "fps", "must be in (0, 30]")
+        require(self.out.lower().endswith(".png"), "out", "must be a .png file")
+
+
+def absorb(state: SiteState, envelope: Envelope, counters: Counters) -> bool:
+    """Decode one sample into the state; True if it was an estimate (a reason to redraw)."""
+    try:
+        if envelope.tag == "doa":
+            frame = decode(envelope.payload, DoaFrame)
+            state.doas[frame.sensor_id] = frame
+        elif envelope.tag == "pose":
+            pose = decode(envelope.payload, SensorPose)
+            state.poses[pose.sensor_id] = pose
+        else:
+            state.add_estimates(decode(envelope.payload, SourceEstimates))
+            return True
+    except DecodeError as exc:
+        counters.reject(exc.reason, envelope.key, exc.detail)
+    return False
+
+
+def write_png(path: str, image: object) -> None:
+    tmp = f"{path}.tmp.png"
+    cv2.imwrite(tmp, image)  # type: ignore[call-overload]
+    os.replace(tmp, path)
+
+
+def run(session: zenoh.Session, cfg: ViewConfig, stop: threading.Event) -> int:
+    counters = Counters(log)
+    inbox = Inbox(counters)
+    presence = Presence(session, cfg, "view", inbox)
+    for tag, key in (("doa", keys.doa(cfg.site)), ("pose", keys.pose(cfg.site)), ("sources", keys.sources(cfg.site))):
+        inbox.subscribe(session, key, tag)
+    scene: Scene | None = load_scene(cfg.scene, cfg.scene_epoch_ns) if cfg.scene else None
+    canvas = MapCanvas(scene.room_m[:2] if scene else (cfg.room_m[0], cfg.room_m[1]))
+    state, frames, last_draw = SiteState(), 0, 0.0
+    deadline = time.monotonic() + cfg.duration_s if cfg.duration_s else math.inf
+    try:
+        while not stop.is_set() and time.monotonic() < deadline:
+            envelope = inbox.get(0.1)
+            if envelope is not None and envelope.query is not None:
+                presence.reply(envelope, counters.snapshot)
+            elif envelope is not None and absorb(state, envelope, counters) \
+                    and time.monotonic() - last_draw >= 1.0 / cfg.fps:
+                truths = [p for _, p in scene.active_sources(state.estimates.t_ns)] if scene and state.estimates \
+                    else None
+                write_png(cfg.out, render(state, canvas, truths))
+                frames, last_draw = frames + 1, time.monotonic()
+    finally:
+        presence.close()
+        inbox.close()
+    log.info("wrote %d pictures to %s", frames, cfg.out)
+    return frames
+
+
+def main(cfg: ViewConfig) -> int:
+    setup_logging(cfg.log_level)
+    stop = stop_event()
+    with open_session(cfg) as session:
+        run(session, cfg, stop)
+    return 0
+
+
+COMMAND = Command("view", "draw a live top-down picture of a site into a PNG", ViewConfig, main)

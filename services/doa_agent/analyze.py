@@ -1,0 +1,51 @@
+"""``doanet doa analyze FILE``: a recording through the DOA pipeline, one JSON line per block.
+
+Each line carries the ``DoaFrame`` fields (``t_ns`` counts from the start of the
+file), so thresholds, band and method can be tuned offline on real recordings.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass
+
+from common.config import ConfigError, require, setting
+from common.doa.processor import DoaProcessor
+from common.messages import DoaFrame
+from services.command import Command
+from services.doa_agent.audio import AudioError, FileSource
+from services.doa_agent.config import ProcessingConfig
+
+
+@dataclass(frozen=True)
+class AnalyzeConfig(ProcessingConfig):
+    file: str = setting("", "WAV/FLAC recording with one channel per mic", positional=True)
+    channels: tuple[int, ...] = setting((), "file channel of each mic, in array order (default 0..n-1)")
+    sensor_id: str = setting("file", "sensor_id written into each line")
+    sigma_deg: float = setting(5.0, "sigma_rad written into each line")
+
+    def validate(self) -> None:
+        super().validate()
+        require(bool(self.file), "file", "give the recording to analyse")
+
+
+def main(cfg: AnalyzeConfig) -> int:
+    array = cfg.mic_array()
+    try:
+        source = FileSource(cfg.file, array.n_mics, cfg.fs_hz, cfg.block_s, cfg.channels, realtime=False,
+                            start_ns=0)
+    except AudioError as exc:
+        raise ConfigError(str(exc)) from None
+    processor = DoaProcessor(array, cfg.processing())
+    for seq, block in enumerate(source.blocks(), start=1):
+        analysis = processor.process(block.samples)
+        frame = DoaFrame(cfg.sensor_id, seq, block.t_ns, tuple(), math.radians(cfg.sigma_deg), array.ambiguity)
+        line = asdict(frame)
+        line["detections"] = [asdict(d) for d in analysis.detections]
+        print(json.dumps(line), flush=True)
+    return 0
+
+
+COMMAND = Command("doa analyze", "analyse a recording offline: one JSON line of DoaFrame fields per block",
+                  AnalyzeConfig, main)
