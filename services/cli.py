@@ -19,7 +19,6 @@ from services.sim import demo
 COMMANDS: tuple[Command, ...] = (
     router.COMMAND, pose_agent.COMMAND, doa_agent.COMMAND, fusion.COMMAND, watch.COMMAND, view.COMMAND,
     status.COMMAND, demo.COMMAND, doa_analyze.COMMAND, record.COMMAND, replay.COMMAND,
-    pose_analyze.COMMAND, calibrate_sigma.COMMAND,
 )
 
 
