@@ -7,11 +7,13 @@ import sys
 from collections.abc import Sequence
 
 from common.config import ConfigError, add_arguments, load_config
+from services.calibrate import sigma as calibrate_sigma
 from services.clients import record, replay, status, view, watch
 from services.command import Command
 from services.doa_agent import analyze as doa_analyze
 from services.doa_agent import service as doa_agent
 from services.fusion import service as fusion
+from services.pose_agent import analyze as pose_analyze
 from services.pose_agent import service as pose_agent
 from services.router import service as router
 from services.sim import demo
@@ -19,6 +21,7 @@ from services.sim import demo
 COMMANDS: tuple[Command, ...] = (
     router.COMMAND, pose_agent.COMMAND, doa_agent.COMMAND, fusion.COMMAND, watch.COMMAND, view.COMMAND,
     status.COMMAND, demo.COMMAND, doa_analyze.COMMAND, record.COMMAND, replay.COMMAND,
+    pose_analyze.COMMAND, calibrate_sigma.COMMAND,
 )
 
 

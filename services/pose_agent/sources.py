@@ -1,8 +1,11 @@
-"""Where a robot's sensor poses come from: a fixed config pose, or the scene's simulated motion.
+"""Where a robot's sensor poses come from, behind one interface (``PoseSource``).
 
 Each source returns, for a wall time, the ``T_world_sensor`` of every DOA sensor
-of the robot with the sigma it was measured with. Sources never extrapolate:
-they say nothing (return ``[]``) when they have nothing measured.
+of the robot with the sigma it was measured with and, when it knows it, the
+capture time of the measurement. Sources never extrapolate: they say nothing
+(return ``[]``) when they have nothing measured. Here: a fixed config pose
+(``static``) and the scene's simulated motion (``scene``); the checkerboard source
+is in ``board_source``, the SLAM stream and TUM replay in ``slam``.
 """
 
 from __future__ import annotations
@@ -19,10 +22,13 @@ from common.scene import Scene
 
 @dataclass(frozen=True)
 class MeasuredPose:
+    """``T_world_sensor`` of one sensor; ``t_ns`` is the measurement's capture time (None: the tick time)."""
+
     sensor_id: str
     pose: Pose  # T_world_sensor
     position_sigma_m: float
     yaw_sigma_rad: float
+    t_ns: int | None = None
 
 
 class PoseSource(Protocol):

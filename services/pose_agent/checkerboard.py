@@ -1,0 +1,141 @@
+"""Camera pose from one image of a checkerboard: find corners, refine them, solve the PnP problem.
+
+``findChessboardCorners`` (with ``CALIB_CB_FAST_CHECK``, so a frame without a board is rejected in about a
+millisecond) -> ``cornerSubPix`` -> the reference-corner check of
+``services.pose_agent.board`` -> ``solvePnP`` (IPPE for the planar start, then Levenberg-Marquardt).
+The covariance of the pose comes from the reprojection residual: with r the 2N residuals and J their
+Jacobian with respect to (rvec, tvec), ``cov = s² (JᵀJ)⁻¹`` with ``s² = |r|² / (2N - 6)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from common.geometry import Pose
+from services.pose_agent.board import Board
+from services.pose_agent.camera import CameraModel
+
+FloatArray = NDArray[np.float64]
+FIND_FLAGS = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_FAST_CHECK
+SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.005)
+
+
+class BoardNotFound(Exception):
+    """No usable board in the image; ``reason`` says why in words."""
+
+    def __init__(self, reason: str) -> None:
+        super().__init__(reason)
+        self.reason = reason
+
+
+@dataclass(frozen=True)
+class BoardPose:
+    """A detected board.
+
+    ``T_cam_board`` maps board points into the camera's optical frame; ``covariance`` (6, 6) is that of
+    (rvec [rad], tvec [m]) of the same transform; ``corners_px`` (N, 2) are the refined corners and
+    ``rms_px`` their reprojection RMS in pixels.
+    """
+
+    T_cam_board: Pose
+    rvec: FloatArray
+    tvec: FloatArray
+    covariance: FloatArray
+    corners_px: FloatArray
+    rms_px: float
+
+
+def to_gray(image: NDArray[np.uint8]) -> NDArray[np.uint8]:
+    """A single-channel 8-bit image from a grey or BGR(A) one."""
+    if image.ndim == 2:
+        return image
+    if image.ndim == 3 and image.shape[2] in (3, 4):
+        code = cv2.COLOR_BGR2GRAY if image.shape[2] == 3 else cv2.COLOR_BGRA2GRAY
+        return np.asarray(cv2.cvtColor(image, code), dtype=np.uint8)
+    raise BoardNotFound(f"image of shape {image.shape} is neither grey nor BGR")
+
+
+def detect_board(image: NDArray[np.uint8], board: Board, camera: CameraModel) -> BoardPose:
+    """The board's pose in one image.
+
+    Raises
+    ------
+    BoardNotFound
+        No complete board in view, or a degenerate detection (the reason says which).
+    """
+    gray = to_gray(image)
+    if (gray.shape[1], gray.shape[0]) != camera.size_px:
+        raise BoardNotFound(f"image is {gray.shape[1]}x{gray.shape[0]} px but the camera intrinsics are for "
+                            f"{camera.size_px[0]}x{camera.size_px[1]} px")
+    corners = find_corners(gray, board)
+    obj = board.object_points()
+    ok, rvec0, tvec0 = cv2.solvePnP(obj, corners, camera.matrix, camera.distortion, flags=cv2.SOLVEPNP_IPPE)
+    if not ok:
+        raise BoardNotFound("solvePnP found no pose for the detected corners")
+    refined = cv2.solvePnPRefineLM(obj, corners, camera.matrix, camera.distortion, rvec0, tvec0)
+    rvec: FloatArray = np.asarray(refined[0], dtype=np.float64).reshape(3)
+    tvec: FloatArray = np.asarray(refined[1], dtype=np.float64).reshape(3)
+    projected, jac = cv2.projectPoints(obj, rvec, tvec, camera.matrix, camera.distortion)
+    points = np.asarray(corners, dtype=float).reshape(-1, 2)
+    residual = (np.asarray(projected, dtype=float).reshape(-1, 2) - points).reshape(-1)
+    covariance = _pose_covariance(residual, np.asarray(jac, dtype=float)[:, :6])
+    m = np.eye(4)
+    m[:3, :3], m[:3, 3] = cv2.Rodrigues(rvec)[0], tvec
+    rms = float(np.sqrt(np.mean(np.sum(residual.reshape(-1, 2) ** 2, axis=1))))
+    return BoardPose(Pose.from_matrix(m), rvec, tvec, covariance, points, rms)
+
+
+def find_corners(gray: NDArray[np.uint8], board: Board) -> NDArray[np.float32]:
+    """Refined inner corners (N, 1, 2) in OpenCV's row order, starting at the reference corner."""
+    found, coarse = cv2.findChessboardCorners(gray, board.pattern_size, flags=FIND_FLAGS)
+    if not found or coarse is None:
+        raise BoardNotFound(f"no {board.cols}x{board.rows} checkerboard (inner corners) in view")
+    corners = np.asarray(coarse, dtype=np.float32)
+    spacing = _min_spacing_px(corners, board)
+    if spacing < 4.0:
+        raise BoardNotFound(f"board too small in the image (corner spacing {spacing:.1f} px < 4 px)")
+    half = int(np.clip(spacing / 3.0, 2, 11))
+    corners = np.asarray(cv2.cornerSubPix(gray, corners, (half, half), (-1, -1), SUBPIX_CRITERIA), dtype=np.float32)
+    if _first_square_is_white(gray, corners, board):
+        corners = np.ascontiguousarray(corners[::-1])  # OpenCV began at the opposite corner: restore the reference
+    return corners
+
+
+def _min_spacing_px(corners: NDArray[np.float32], board: Board) -> float:
+    grid = corners.reshape(board.rows, board.cols, 2)
+    along = np.linalg.norm(np.diff(grid, axis=1), axis=2).min()
+    across = np.linalg.norm(np.diff(grid, axis=0), axis=2).min()
+    return float(min(along, across))
+
+
+def _first_square_is_white(gray: NDArray[np.uint8], corners: NDArray[np.float32], board: Board) -> bool:
+    """Whether the square diagonal to corner 0 (board square (1, 1)) is lighter than its neighbour (0, 1)."""
+    obj = board.object_points()[:, :2].astype(np.float32)
+    homography, _ = cv2.findHomography(obj, corners.reshape(-1, 2))
+    if homography is None:
+        raise BoardNotFound("detected corners do not form a plane grid")
+    probes = np.array([[board.square_center(1, 1)[:2], board.square_center(0, 1)[:2]]], dtype=np.float32)
+    inner, outer = cv2.perspectiveTransform(probes, homography)[0]
+    return _mean_around(gray, inner) > _mean_around(gray, outer)
+
+
+def _mean_around(gray: NDArray[np.uint8], point: FloatArray, radius: int = 1) -> float:
+    x, y = round(float(point[0])), round(float(point[1]))
+    h, w = gray.shape
+    patch = gray[max(0, y - radius):min(h, y + radius + 1), max(0, x - radius):min(w, x + radius + 1)]
+    return float(patch.mean()) if patch.size else 0.0
+
+
+def _pose_covariance(residual: FloatArray, jac: FloatArray) -> FloatArray:
+    """Gauss-Newton covariance (6, 6) of (rvec, tvec) from residuals (2N,) and their Jacobian (2N, 6)."""
+    dof = max(residual.size - 6, 1)
+    s2 = float(residual @ residual) / dof
+    info = jac.T @ jac
+    try:
+        return np.asarray(s2 * np.linalg.inv(info), dtype=float)
+    except np.linalg.LinAlgError:
+        raise BoardNotFound("board pose is degenerate (singular Jacobian)") from None
