@@ -78,7 +78,7 @@ def test_ctrl_c_stops_every_process(system: tuple[str, int, ProcessGroup]) -> No
 
 
 def test_status_lists_every_service_with_counters(system: tuple[str, int, ProcessGroup]) -> None:
-    endpoint, _, group = system
+    endpoint, _, _ = system
     with zenoh.open(zenoh_config("client", connect=endpoint)) as session:
         Collector(session, keys.sources("lab"), lambda b: b).wait_for(lambda items: len(items) > 0, 15.0)
     out = subprocess.run([sys.executable, "-m", "services.cli", "status", "--connect", endpoint],
