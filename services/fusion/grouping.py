@@ -7,7 +7,8 @@ moment they arrive in (each sensor's own frames arrive in order, as zenoh delive
 
 * ``complete``: every live sensor has a frame in the group or has sent one at or after its end, the
   pose of every member is settled (see ``PoseHistory.settled``), and at least ``min_members`` sensors
-  are in it (a lone frame at start-up does not close on its own) — the usual case, with no waiting;
+  are in it — the usual case, with no waiting (not during the first ``latency`` of message time, while
+  every sensor is still new and unknown);
 * ``watermark``: the newest DOA time seen is ``latency`` past the group's end, so a lagging or silent
   sensor holds nobody up (its frame, if it still comes, is late);
 * ``timeout``: only when the caller is idle (it passes ``now_ns``), ``timeout`` of wall time beyond
@@ -71,12 +72,14 @@ class Grouper:
         self._gone: set[str] = set()
         self._closed_until_ns: int | None = None
         self.watermark_ns: int | None = None
+        self._first_t_ns: int | None = None
 
     def add(self, frame: DoaFrame, arrival_ns: int = 0) -> str:
         """Queue a frame: "ok", or "late" (its window is closed) or "duplicate" (same sensor and time queued)."""
         self._last_t[frame.sensor_id] = max(frame.t_ns, self._last_t.get(frame.sensor_id, frame.t_ns))
         self._gone.discard(frame.sensor_id)
         self.watermark_ns = frame.t_ns if self.watermark_ns is None else max(self.watermark_ns, frame.t_ns)
+        self._first_t_ns = frame.t_ns if self._first_t_ns is None else min(self._first_t_ns, frame.t_ns)
         if self._closed_until_ns is not None and frame.t_ns < self._closed_until_ns:
             return "late"
         key = (frame.sensor_id, frame.t_ns)
@@ -140,8 +143,9 @@ class Grouper:
 
     def _complete(self, frames: list[DoaFrame], end: int) -> bool:
         inside = {f.sensor_id for f in frames}
-        if len(inside) < self.min_members:
-            return False
+        assert self._first_t_ns is not None
+        if len(inside) < self.min_members or frames[0].t_ns < self._first_t_ns + self.latency_ns:
+            return False  # at start-up every sensor is new: let the watermark gather them first
         waiting = any(self._last_t[s] < end for s in self.live_sensors() if s not in inside)
         return not waiting and all(self._settled(f.sensor_id, f.t_ns) for f in frames)
 

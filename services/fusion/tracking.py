@@ -28,14 +28,17 @@ class TrackerSettings:
     accel_sigma_m_s2 : white-noise acceleration of a source (how fast it may change velocity), m/s^2.
     speed_sigma_m_s : velocity uncertainty of a newborn track, m/s.
     measurement_floor_m : added in quadrature to each measurement's CRB sigma (what the bound does not model).
-    gate_probability : chi-square gate on the innovation; a measurement outside it starts a new track.
+    gate_probability : chi-square gate on the innovation; a measurement outside it starts a new track...
+    birth_exclusion_m : ...unless it lies this close to a confirmed track, whose outlier it then is (two
+        sources closer than this share one track).
     """
 
     dims: int = 2
-    accel_sigma_m_s2: float = 0.5
+    accel_sigma_m_s2: float = 0.2
     speed_sigma_m_s: float = 1.0
-    measurement_floor_m: float = 0.05
+    measurement_floor_m: float = 0.1
     gate_probability: float = 0.999
+    birth_exclusion_m: float = 0.5
     confirm_hits: int = 3
     tentative_timeout_ns: int = 500_000_000
     delete_after_ns: int = 1_000_000_000
@@ -95,18 +98,25 @@ class Tracker:
         for tr in self.tracks:
             self._predict(tr, t_ns)
         pairs = self._assign(measurements)
-        out = []
         for m, k in pairs:
-            tr = self.tracks[k]
-            self._update(tr, measurements[m], t_ns)
+            self._update(self.tracks[k], measurements[m], t_ns)
+        taken = {m for m, _ in pairs}
+        born = [(m, self._birth(measurements[m], t_ns)) for m in range(len(measurements))
+                if m not in taken and not self._near_confirmed(measurements[m])]
+        self.tracks.extend(tr for _, tr in born)
+        out = []
+        for m, tr in [(m, self.tracks[k]) for m, k in pairs] + born:
             if not tr.track_id and tr.hits >= self.settings.confirm_hits:
                 self.confirmed += 1
                 tr.track_id = self.confirmed
             if tr.track_id:
                 out.append((m, tr))
-        taken = {m for m, _ in pairs}
-        self.tracks.extend(self._birth(measurements[m], t_ns) for m in range(len(measurements)) if m not in taken)
         return sorted(out, key=lambda pair: pair[1].track_id)
+
+    def _near_confirmed(self, meas: Measurement) -> bool:
+        d = self.settings.dims
+        return any(float(np.linalg.norm(meas.position_m[:d] - tr.position_m)) < self.settings.birth_exclusion_m
+                   for tr in self.tracks if tr.track_id)
 
     def _stale(self, tr: Track, t_ns: int) -> bool:
         limit = self.settings.delete_after_ns if tr.track_id else self.settings.tentative_timeout_ns
@@ -132,19 +142,30 @@ class Tracker:
         return np.asarray(meas.covariance_m2[:d, :d] + self.settings.measurement_floor_m**2 * np.eye(d), dtype=float)
 
     def _assign(self, measurements: list[Measurement]) -> list[tuple[int, int]]:
-        if not measurements or not self.tracks:
+        """Confirmed tracks choose first, so a tentative duplicate cannot steal a source's measurements."""
+        confirmed = [k for k, tr in enumerate(self.tracks) if tr.track_id]
+        pairs = self._assign_to(measurements, list(range(len(measurements))), confirmed)
+        taken = {m for m, _ in pairs}
+        tentative = [k for k, tr in enumerate(self.tracks) if not tr.track_id]
+        free = [m for m in range(len(measurements)) if m not in taken]
+        return sorted(pairs + self._assign_to(measurements, free, tentative))
+
+    def _assign_to(self, measurements: list[Measurement], rows: list[int], tracks: list[int]) -> list[tuple[int, int]]:
+        """Optimal gated assignment of measurements ``rows`` to tracks ``tracks`` (indices into the lists)."""
+        if not rows or not tracks:
             return []
         d = self.settings.dims
-        cost = np.full((len(measurements), len(self.tracks)), NOT_ASSIGNED)
-        for m, meas in enumerate(measurements):
-            r = self._noise(meas)
-            for k, tr in enumerate(self.tracks):
-                nu = meas.position_m[:d] - tr.position_m
+        cost = np.full((len(rows), len(tracks)), NOT_ASSIGNED)
+        for i, m in enumerate(rows):
+            r = self._noise(measurements[m])
+            for j, k in enumerate(tracks):
+                tr = self.tracks[k]
+                nu = measurements[m].position_m[:d] - tr.position_m
                 d2 = float(nu @ np.linalg.solve(tr.covariance_m2 + r, nu))
                 if d2 <= self._gate:
-                    cost[m, k] = d2
-        rows, cols = linear_sum_assignment(cost)
-        return [(int(m), int(k)) for m, k in zip(rows, cols, strict=True) if cost[m, k] < NOT_ASSIGNED]
+                    cost[i, j] = d2
+        picked = linear_sum_assignment(cost)
+        return [(rows[i], tracks[j]) for i, j in zip(*picked, strict=True) if cost[i, j] < NOT_ASSIGNED]
 
     def _update(self, tr: Track, meas: Measurement, t_ns: int) -> None:
         d = self.settings.dims

@@ -37,15 +37,18 @@ def _fusion(**kw: int) -> Fusion:
 
 def test_noise_free_group_localizes_exactly() -> None:
     fusion = _fusion()
-    for s in SENSORS:
-        fusion.on_pose(_pose(s, 1000 * MS))
-        fusion.on_doa(_doa(s, 1000 * MS + 5 * MS))
-    [emitted] = fusion.poll(None)  # every sensor heard and posed: complete, no waiting
-    out = emitted.estimates
+    emitted = []
+    for t in (1000, 1100, 1200, 1300):
+        for s in SENSORS:
+            fusion.on_pose(_pose(s, t * MS))
+            fusion.on_doa(_doa(s, t * MS + 5 * MS))
+        emitted += fusion.poll(None)  # past the start-up latency a group is complete at once: no waiting
+    assert [e.closed_by for e in emitted] == ["watermark", "complete", "complete", "complete"]
+    out = emitted[-1].estimates
     [src] = out.sources
     assert np.allclose(src.position_m[:2], SOURCE[:2], atol=1e-6)
     assert sorted(src.sensor_ids) == ["a", "b", "c"] and out.dims == 2
-    assert fusion.counters.get("estimates") == 1 and fusion.counters.get("used") == 3
+    assert fusion.counters.get("estimates") == 4 and fusion.counters.get("used") == 12
 
 
 def test_doa_without_a_pose_near_its_time_is_stale() -> None:
