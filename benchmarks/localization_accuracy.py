@@ -88,6 +88,26 @@ def sim5(rng: np.random.Generator, trials: int) -> dict[str, Any]:
     return sweep(rng, runners, [3, 5, 8, 10, 15, 20], trials, sigma=SIGMA5, dims=3)
 
 
+def crb_target(rng: np.random.Generator, trials: int) -> dict[str, Any]:
+    """Many trials of ML and WLS only (batched: the same ml() as localize()) for the issue's CRB targets."""
+    from common.localization import localize_batch
+
+    res: dict[str, Any] = {}
+    for dims in (2, 3):
+        for n in (5, 10, 20):
+            scs = [scene(rng, n, SIGMA5, dims=dims) for _ in range(trials)]
+            pos = np.stack([s.sensors_m for s in scs])
+            az = np.stack([s.azimuth_rad for s in scs])
+            el = None if dims == 2 else np.stack([s.elevation_rad for s in scs])  # type: ignore[misc]
+            row: dict[str, Any] = {"crb": crb_stats([crb_reference(s, SIGMA5) for s in scs])}
+            truth = np.stack([s.source_m for s in scs])
+            for method in ("ml", "wls"):
+                out = localize_batch(pos, az, SIGMA5, elevation_rad=el, method=method)  # type: ignore[arg-type]
+                row[method] = stats(list(np.linalg.norm(out.position_m - truth, axis=1)))
+            res[f"{dims}d_N{n}"] = row
+    return res
+
+
 def _multi_scene(rng: np.random.Generator, n: int, s: int, dims: int, miss: float = 0.0,
                  spurious: float = 0.0) -> tuple[np.ndarray, np.ndarray, list, list | None, list]:
     sensors = rng.uniform(0.0, 10.0, (n, dims))
@@ -132,7 +152,8 @@ def sim6(rng: np.random.Generator, trials: int) -> dict[str, Any]:
                 t0 = time.perf_counter()
                 for _ in range(trials):
                     sensors, sources, az, el, lab = _multi_scene(rng, n, s, 3)
-                    out = locate_sources(sensors, az, SIGMA5, elevation_rad=el, method=method)  # type: ignore[arg-type]
+                    out = locate_sources(sensors, az, SIGMA5, elevation_rad=el, method=method,  # type: ignore[arg-type]
+                                         n_sources=s)  # known, as Algorithm 1 assumes
                     e, _, _, k = _score(out, sources, lab)
                     errs += e + [float("nan")] * (s - k)
                 row[method] = {**stats(errs), "ms_per_scene": (time.perf_counter() - t0) / trials * 1e3}
@@ -184,6 +205,8 @@ def plot(results: dict[str, Any], path: str) -> None:
     import matplotlib.pyplot as plt
 
     panels = [(k, v) for k, v in results.items() if k.startswith("sim") and k not in ("sim6",)]
+    if not panels:
+        return
     fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 4), squeeze=False)
     for ax, (name, res) in zip(axes[0], panels, strict=True):
         xs = list(res)
@@ -205,12 +228,12 @@ def plot(results: dict[str, Any], path: str) -> None:
 def targets(results: dict[str, Any]) -> list[str]:
     """The issue's accuracy targets, each as a PASS/FAIL line."""
     lines = []
-    for sim, tol_mean, tol_rmse in (("sim2", 0.03, 0.05), ("sim5", 0.05, 0.05)):
-        for n, row in results.get(sim, {}).items():
-            if int(n) >= 5:
-                rm, rr = row["ml"]["mean"] / row["crb"]["mean"], row["ml"]["rmse"] / row["crb"]["rmse"]
-                ok = abs(rm - 1) <= tol_mean and abs(rr - 1) <= tol_rmse
-                lines.append(f"{'PASS' if ok else 'FAIL'} {sim} N={n}: ml mean/CRB {rm:.3f}, rmse/CRB-rmse {rr:.3f}")
+    for key, row in results.get("crb_target", {}).items():
+        tol_mean, tol_rmse = (0.03, 0.05) if key.startswith("2d") else (0.05, 0.05)
+        rm, rr = row["ml"]["mean"] / row["crb"]["mean"], row["ml"]["rmse"] / row["crb"]["rmse"]
+        ok = abs(rm - 1) <= tol_mean and abs(rr - 1) <= tol_rmse
+        lines.append(f"{'PASS' if ok else 'FAIL'} {key} ({row['ml']['n']} trials): ml mean/CRB {rm:.3f}, "
+                     f"rmse/CRB-rmse {rr:.3f}; wls mean/CRB {row['wls']['mean'] / row['crb']['mean']:.3f}")
     for sim in (k for k in results if k.startswith(("sim3", "sim4"))):
         for x, row in results[sim].items():
             best = min(row["wls"]["mean"], row["gp-fast"]["mean"])
@@ -231,14 +254,15 @@ def main(trials: int, sims: list[str], seed: int) -> None:
         "sim5": lambda: sim5(rng, max(50, trials // 3)),
         "sim6": lambda: sim6(rng, max(20, trials // 10)),
         "multi": lambda: multi_target(rng, max(50, trials // 3)),
+        "crb_target": lambda: crb_target(rng, 10 * trials),
     }
     for name, job in jobs.items():
-        if name.split("_")[0] not in sims:
+        if name.split("_")[0] not in sims and not (name == "crb_target" and "crb" in sims):
             continue
         t = time.perf_counter()
         results[name] = job()
         print(f"[{name}: {time.perf_counter() - t:.0f} s]")
-        if name.startswith("sim") and name != "sim6":
+        if (name.startswith("sim") and name != "sim6") or name == "crb_target":
             print_table(name, results[name], "x" if name.startswith(("sim3", "sim4")) else "N")
         else:
             for k, v in results[name].items():
@@ -254,7 +278,7 @@ def main(trials: int, sims: list[str], seed: int) -> None:
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--trials", type=int, default=300)
-    parser.add_argument("--sims", default="sim1,sim2,sim3,sim4,sim5,sim6,multi")
+    parser.add_argument("--sims", default="sim1,sim2,sim3,sim4,sim5,sim6,multi,crb")
     parser.add_argument("--seed", type=int, default=2015)
     args = parser.parse_args()
     main(args.trials, args.sims.split(","), args.seed)

@@ -15,7 +15,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import linear_sum_assignment
-from scipy.stats import binom
+from scipy.stats import binom, norm
+from scipy.stats import chi2 as chi2_dist
 
 from .checks import finish
 from .detections import DetectionTable, candidates
@@ -26,11 +27,21 @@ from .model import FloatArray
 IntArray = NDArray[np.intp]
 
 
+def gate_sq(tab: DetectionTable, gate: float) -> float:
+    """Threshold on a detection's squared normalised residual with the coverage of +-gate sigma in 1-D.
+
+    A 3-D detection has two angles, so its residual is chi^2 with 2 degrees of freedom: gating it at gate^2
+    would drop inliers about four times as often as in 2-D.
+    """
+    dof = 1 if tab.elevation_rad is None else 2
+    return float(chi2_dist.ppf(2.0 * norm.cdf(gate) - 1.0, dof))
+
+
 def _gate(tab: DetectionTable, point_m: FloatArray, used: NDArray[np.bool_], gate: float) -> IntArray:
     """Best unused detection per sensor within the gate at ``point_m``, -1 where none; shape (N,)."""
     z2 = np.where(used, np.inf, tab.normalised_sq(point_m[None])[:, 0, :].T)  # (N, M)
     best = np.argmin(z2, axis=1)
-    ok = z2[np.arange(len(best)), best] < gate**2
+    ok = z2[np.arange(len(best)), best] < gate_sq(tab, gate)
     return np.where(ok, best, -1).astype(np.intp)
 
 
@@ -89,7 +100,7 @@ def associate(
     estimates: list[FloatArray] = []
     rows: list[IntArray] = []
     used = ~tab.valid.copy()
-    g2 = gate_sigma**2
+    g2 = gate_sq(tab, gate_sigma)
     z2 = tab.normalised_sq(pts)  # (M, C, N); entries of used detections are set to inf as we go
     for i, m in zip(*np.nonzero(used), strict=True):
         z2[m, :, i] = np.inf
@@ -133,11 +144,12 @@ def _reassign(tab: DetectionTable, positions_m: FloatArray, gate: float, min_sen
     n = len(tab.positions_m)
     assignment = np.full((len(positions_m), n), -1, dtype=np.intp)
     for _ in range(rounds):
-        z2 = np.minimum(tab.normalised_sq(positions_m), gate**2).transpose(1, 2, 0)  # (S, N, M), clipped
+        g2 = gate_sq(tab, gate)
+        z2 = np.minimum(tab.normalised_sq(positions_m), g2).transpose(1, 2, 0)  # (S, N, M), clipped
         assignment[:] = -1
         for i in range(n):
             src, det = linear_sum_assignment(z2[:, i, :])
-            hit = z2[src, i, det] < gate**2
+            hit = z2[src, i, det] < g2
             assignment[src[hit], i] = det[hit]
         for s in range(len(positions_m)):
             if np.sum(assignment[s] >= 0) >= min_sensors:
