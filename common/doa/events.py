@@ -56,6 +56,6 @@ def detect_events(
     mask = np.zeros(p.shape, dtype=bool)
     state = bool(active)
     for t, value in enumerate(p):
-        state = value >= threshold_db - hysteresis_db if state else value >= threshold_db
+        state = bool(value >= threshold_db - hysteresis_db) if state else bool(value >= threshold_db)
         mask[t] = state
     return mask, state

@@ -127,10 +127,16 @@ def simulate_array(
             out[m] += np.convolve(dry, rirs[m][j])[:n]
     if snr_db is None:
         return out
-    rng = rng or np.random.default_rng()
-    sig_power = float(np.mean(out[:, active] ** 2)) if active.any() else float(np.mean(out**2))
+    return add_sensor_noise(out, snr_db, active, rng or np.random.default_rng())
+
+
+def add_sensor_noise(
+    signals: FloatArray, snr_db: float, active: NDArray[np.bool_], rng: np.random.Generator
+) -> FloatArray:
+    """Add independent white noise to every mic (n_mics, n) at ``snr_db`` re the power over ``active`` samples."""
+    sig_power = float(np.mean(signals[:, active] ** 2)) if active.any() else float(np.mean(signals**2))
     noise_power = sig_power / 10.0 ** (snr_db / 10.0)
-    return np.asarray(out + rng.normal(0.0, np.sqrt(noise_power), out.shape), dtype=float)
+    return np.asarray(signals + rng.normal(0.0, np.sqrt(noise_power), signals.shape), dtype=float)
 
 
 def noise_burst(fs_hz: int, duration_s: float, rng: np.random.Generator) -> FloatArray:

@@ -1,0 +1,197 @@
+"""DOA accuracy and speed: doanet vs pyroomacoustics NormMUSIC and SRP-PHAT on identical simulated signals.
+
+Kinect array (thesis Table 6.1) at 16 kHz in a 6 x 5 x 3 m shoebox (pyroomacoustics image sources, absorption
+from RT60 by inverse Sabine). Per trial: array at a random position (0.8-1.6 m high) and yaw, source 1-4 m
+away at the array's height, azimuth uniform in [-80, 80] degrees (front half-plane), both >= 0.3 m from the
+walls; a 1 s block with the source starting at 0.1 s (noise: 0.5 s white burst; clap; speech: espeak-ng or
+the fallback model, 0.9 s). White sensor noise at each SNR is added to the same reverberant signals. Anchors:
+pyroomacoustics NormMUSIC and SRP on the issue's planning setup (nfft 512, hop 256, 300-3500 Hz, 1 degree grid
+over [-90, 90]); NormMUSIC is also run on doanet's band so the band's share of the gain is visible.
+
+    .venv/bin/python -m benchmarks.doa_accuracy --trials 50        # the full run (a few minutes)
+    .venv/bin/python -m benchmarks.doa_accuracy --trials 5         # a quick look
+
+Writes ``benchmarks/results/doa_accuracy.json`` and ``doa_accuracy.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pyroomacoustics as pra
+from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation
+
+from common.doa import DoaConfig, DoaProcessor, get_array
+from services.sim.acoustics import Room, SimSource, add_sensor_noise, make_signal, simulate_array
+
+FloatArray = NDArray[np.float64]
+FS_HZ = 16000
+ROOM_M = (6.0, 5.0, 3.0)
+BLOCK_S = 1.0
+ONSET_S = 0.1
+PRA_NFFT = 512
+ANCHOR_BAND = (300.0, 3500.0)
+Estimator = Callable[[FloatArray], float]
+
+
+def make_trial(rng: np.random.Generator, rt60_s: float, kind: str) -> tuple[FloatArray, float, NDArray[np.bool_]]:
+    """Noise-free reverberant block (4, 16000), true azimuth (rad, sensor frame) and active-sample mask."""
+    size = np.asarray(ROOM_M)
+    while True:
+        pos = np.array([rng.uniform(0.3, size[0] - 0.3), rng.uniform(0.3, size[1] - 0.3), rng.uniform(0.8, 1.6)])
+        yaw, az, dist = rng.uniform(-np.pi, np.pi), np.deg2rad(rng.uniform(-80, 80)), rng.uniform(1.0, 4.0)
+        src = pos + dist * np.array([np.cos(yaw + az), np.sin(yaw + az), 0.0])
+        if np.all(src > 0.3) and np.all(src < size - 0.3):
+            break
+    sig = make_signal(kind, FS_HZ, 0.5 if kind == "noise" else 0.9, rng)
+    quat = Rotation.from_euler("z", yaw).as_quat()
+    x = simulate_array(Room(ROOM_M, rt60_s), get_array("kinect").positions_m, pos, quat,
+                       [SimSource((src[0], src[1], src[2]), sig, ONSET_S)], BLOCK_S, FS_HZ, snr_db=None)
+    active = np.zeros(x.shape[1], dtype=bool)
+    start = int(ONSET_S * FS_HZ)
+    active[start : start + sig.size] = np.abs(sig[: x.shape[1] - start]) > 0
+    return x, float(az), active
+
+
+def pra_estimator(name: str, band: tuple[float, float]) -> Estimator:
+    """pyroomacoustics DOA object built once; each call runs its STFT and ``locate_sources``."""
+    mics_2d = get_array("kinect").positions_m[:, :2].T
+    grid = np.deg2rad(np.arange(-90.0, 91.0))
+    doa = pra.doa.algorithms[name](mics_2d, FS_HZ, PRA_NFFT, c=343.0, num_src=1, azimuth=grid)
+
+    def estimate(block: FloatArray) -> float:
+        spec = np.array([pra.transform.stft.analysis(ch, PRA_NFFT, PRA_NFFT // 2).T for ch in block])
+        doa.locate_sources(spec, freq_range=list(band))
+        return float(doa.azimuth_recon[0])
+
+    return estimate
+
+
+def doanet_estimator(config: DoaConfig) -> Estimator:
+    proc = DoaProcessor(get_array("kinect"), config)
+
+    def estimate(block: FloatArray) -> float:
+        dets = proc.analyze(block).detections
+        return dets[0].azimuth_rad if dets else float("nan")  # a miss scores as a 90 degree error
+
+    return estimate
+
+
+def azimuth_error_deg(estimate_rad: float, truth_rad: float) -> float:
+    if not np.isfinite(estimate_rad):
+        return 90.0
+    return float(np.rad2deg(abs(np.angle(np.exp(1j * (estimate_rad - truth_rad))))))
+
+
+def summarise(errors: list[float]) -> dict[str, float]:
+    e = np.asarray(errors)
+    return {"mean_deg": float(e.mean()), "median_deg": float(np.median(e)), "p90_deg": float(np.percentile(e, 90)),
+            "within_5deg": float(np.mean(e <= 5.0)), "n": int(e.size)}
+
+
+def run(trials: int, rt60s: list[float], snrs: list[float], kinds: list[str], seed: int) -> dict[str, object]:
+    methods: dict[str, Estimator] = {
+        "doanet": doanet_estimator(DoaConfig()),
+        "pra_normmusic": pra_estimator("NormMUSIC", ANCHOR_BAND),
+        "pra_srp": pra_estimator("SRP", ANCHOR_BAND),
+        "pra_normmusic_doanet_band": pra_estimator("NormMUSIC", DoaConfig().band_hz),
+    }
+    seconds = dict.fromkeys(methods, 0.0)
+    conditions = []
+    n_blocks = 0
+    for rt60 in rt60s:
+        for kind in kinds:
+            rng = np.random.default_rng([seed, int(rt60 * 1000), kinds.index(kind)])
+            cases = [make_trial(rng, rt60, kind) for _ in range(trials)]
+            for snr in snrs:
+                errors: dict[str, list[float]] = {m: [] for m in methods}
+                noise_rng = np.random.default_rng([seed, int(rt60 * 1000), kinds.index(kind), int(snr + 100)])
+                for clean, truth, active in cases:
+                    block = add_sensor_noise(clean, snr, active, noise_rng)
+                    block *= 0.5 / np.max(np.abs(block))
+                    n_blocks += 1
+                    for name, est in methods.items():
+                        t0 = time.perf_counter()
+                        az = est(block)
+                        seconds[name] += time.perf_counter() - t0
+                        errors[name].append(azimuth_error_deg(az, truth))
+                row = {"rt60_s": rt60, "snr_db": snr, "signal": kind,
+                       "methods": {m: summarise(e) for m, e in errors.items()}}
+                conditions.append(row)
+                means = "  ".join(f"{m}={row['methods'][m]['mean_deg']:5.2f}" for m in methods)  # type: ignore[index]
+                print(f"RT60 {rt60:.1f} s  SNR {snr:4.0f} dB  {kind:6s}  mean error: {means}", flush=True)
+    rtf = {m: n_blocks * BLOCK_S / max(s, 1e-12) for m, s in seconds.items()}
+    return {"setup": {"trials": trials, "seed": seed, "fs_hz": FS_HZ, "room_m": ROOM_M, "array": "kinect",
+                      "doanet_config": {k: v for k, v in vars(DoaConfig()).items()},
+                      "speech_source": "espeak-ng" if shutil.which("espeak-ng") else "synthetic fallback"},
+            "conditions": conditions, "real_time_factor": rtf, "targets": check_targets(conditions, rtf)}
+
+
+def check_targets(conditions: list[dict[str, object]], rtf: dict[str, float]) -> dict[str, object]:
+    """The issue's targets: never worse than NormMUSIC; <= 1/3 of its mean at RT60 0.4 (noise, speech); speed."""
+    worse, ratios = [], {}
+    for c in conditions:
+        m = c["methods"]
+        ours, anchor = m["doanet"]["mean_deg"], m["pra_normmusic"]["mean_deg"]  # type: ignore[index]
+        if ours > anchor:
+            worse.append(f"RT60 {c['rt60_s']} SNR {c['snr_db']} {c['signal']}")
+        if c["rt60_s"] == 0.4 and c["signal"] in ("noise", "speech"):
+            ratios[f"SNR {c['snr_db']} {c['signal']}"] = ours / max(anchor, 1e-9)
+    return {"never_worse": not worse, "worse_conditions": worse, "ratio_at_rt60_0.4": ratios,
+            "third_at_rt60_0.4": bool(ratios) and max(ratios.values()) <= 1 / 3,
+            "speedup_vs_normmusic": rtf["doanet"] / rtf["pra_normmusic"], "doanet_rtf": rtf["doanet"]}
+
+
+def plot(result: dict[str, object], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    conds: list[dict] = result["conditions"]  # type: ignore[assignment]
+    rt60s = sorted({c["rt60_s"] for c in conds})
+    kinds = list(dict.fromkeys(c["signal"] for c in conds))
+    fig, axes = plt.subplots(len(rt60s), len(kinds), figsize=(4 * len(kinds), 3 * len(rt60s)), squeeze=False)
+    for i, rt in enumerate(rt60s):
+        for j, kind in enumerate(kinds):
+            ax = axes[i][j]
+            rows = sorted((c for c in conds if c["rt60_s"] == rt and c["signal"] == kind), key=lambda c: c["snr_db"])
+            for m in rows[0]["methods"]:
+                ax.plot([c["snr_db"] for c in rows], [c["methods"][m]["mean_deg"] for c in rows], "o-", label=m)
+            ax.set_title(f"RT60 {rt} s, {kind}")
+            ax.set_xlabel("SNR [dB]")
+            ax.set_ylabel("mean |error| [deg]")
+            ax.grid(True, alpha=0.3)
+    axes[0][0].legend(fontsize=7)
+    rtf: dict[str, float] = result["real_time_factor"]  # type: ignore[assignment]
+    fig.suptitle("Kinect DOA in a 6x5x3 m room; real-time factor: "
+                 + ", ".join(f"{k} {v:.0f}x" for k, v in rtf.items()), fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--trials", type=int, default=50)
+    parser.add_argument("--seed", type=int, default=4)
+    parser.add_argument("--rt60", type=float, nargs="+", default=[0.2, 0.4, 0.6])
+    parser.add_argument("--snr", type=float, nargs="+", default=[30.0, 20.0, 10.0, 0.0])
+    parser.add_argument("--signals", nargs="+", default=["noise", "speech", "clap"])
+    parser.add_argument("--out-dir", type=Path, default=Path("benchmarks/results"))
+    args = parser.parse_args()
+    result = run(args.trials, args.rt60, args.snr, args.signals, args.seed)
+    args.out_dir.mkdir(parents=True, exist_ok=True)
+    (args.out_dir / "doa_accuracy.json").write_text(json.dumps(result, indent=1))
+    plot(result, args.out_dir / "doa_accuracy.png")
+    print(json.dumps({"real_time_factor": result["real_time_factor"], "targets": result["targets"]}, indent=1))
+
+
+if __name__ == "__main__":
+    main()
