@@ -13,10 +13,8 @@ AZ_ONLY = ["kinect", "respeaker_4mic", "respeaker_6mic"]
 
 def _directions(name: str) -> list[tuple[float, float]]:
     arr = get_array(name)
-    if arr.ambiguity == "front_back":
-        azs = np.arange(-85.0, 86.0, 17.0)
-    else:
-        azs = np.arange(-179.0, 180.0, 29.0)
+    front_only = arr.ambiguity == "front_back"
+    azs = np.arange(-85.0, 86.0, 17.0) if front_only else np.arange(-179.0, 180.0, 29.0)
     els = [-40.0, 0.0, 35.0, 65.0] if arr.measures_elevation else [0.0]
     out = []
     for az in azs:
