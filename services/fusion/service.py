@@ -169,11 +169,11 @@ def run(session: zenoh.Session, cfg: FusionConfig, stop: threading.Event) -> Non
     counters = Counters(log)
     fusion = Fusion(cfg.settings(), counters)
     inbox = Inbox(counters)
-    presence = Presence(session, cfg, "fusion", inbox)
     publisher = session.declare_publisher(keys.sources(cfg.site), congestion_control=zenoh.CongestionControl.BLOCK)
     departures = Departures(session, cfg.site)
     inbox.subscribe(session, keys.doa(cfg.site), "doa")
     inbox.subscribe(session, keys.pose(cfg.site), "pose")
+    presence = Presence(session, cfg, "fusion", inbox)  # alive only once it listens
     loop = Loop(fusion, cfg, inbox, presence, publisher.put)
     log.info("fusing %s and %s with %s in %dD", keys.doa(cfg.site), keys.pose(cfg.site), cfg.method, cfg.dims)
     try:

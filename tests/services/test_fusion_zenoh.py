@@ -64,3 +64,24 @@ def test_estimates_and_status_over_zenoh(running_fusion: None, client: zenoh.Ses
     assert replies and replies[0]["role"] == "fusion"
     assert replies[0]["rejected"]["bad_msgpack"] == 1
     assert replies[0]["estimates"] >= 1
+
+
+def _status(client: zenoh.Session) -> dict[str, Any]:
+    replies = [json.loads(r.ok.payload.to_bytes()) for r in client.get(keys.status("lab", "fusion", "f1"),
+                                                                       timeout=5.0) if r.ok is not None]
+    assert replies
+    reply: dict[str, Any] = replies[0]
+    return reply
+
+
+def test_a_sensor_whose_liveliness_token_vanishes_drops_out(running_fusion: None, client: zenoh.Session) -> None:
+    _wait_alive(client, "fusion")
+    token = client.liveliness().declare_token(keys.alive("lab", "doa-agent", "c"))
+    time.sleep(0.2)  # the token must be seen alive before its end can be
+    token.undeclare()
+    deadline = time.monotonic() + 10
+    while _status(client).get("sensors_gone", 0) < 1:
+        assert time.monotonic() < deadline, "the fusion never noticed the token vanish"
+        time.sleep(0.1)
+    status = _status(client)
+    assert {"p50", "p90", "p99", "max"} <= set(status["latency_ms"]) and status["live_sensors"] == 0

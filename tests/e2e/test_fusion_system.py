@@ -1,0 +1,63 @@
+"""Real processes: router, four robots' agents (one robot moving), fusion; two sources tracked with stable ids."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import zenoh
+
+from common import keys
+from common.codec import decode
+from common.messages import SourceEstimates
+from common.scene import load_scene
+from common.zenoh_session import REPO_ROOT
+from services.sim.launcher import ProcessGroup, ProcessSpec, free_port, scene_graph, wait_for_port
+from tests.conftest import Collector, zenoh_config
+
+pytestmark = pytest.mark.e2e
+TWO = REPO_ROOT / "deploy" / "scenes" / "two_sources.toml"
+
+
+def _truth_index(scene_truths: list[np.ndarray], position_m: tuple[float, float, float]) -> tuple[int, float]:
+    errors = [float(np.linalg.norm(np.subtract(position_m[:2], t[:2]))) for t in scene_truths]
+    return int(np.argmin(errors)), min(errors)
+
+
+def test_two_sources_and_a_moving_robot_are_tracked_with_stable_ids(tmp_path: Path) -> None:
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    group = ProcessGroup(tmp_path / "logs")
+    try:
+        group.start(ProcessSpec("router", ("router", "--listen", endpoint)))
+        wait_for_port(port)
+        epoch = time.time_ns()
+        scene = load_scene(TWO, epoch)
+        assert len(scene.robots) == 4 and len(scene.sources) == 2
+        for spec in scene_graph(scene, str(TWO), "lab", endpoint, epoch, doa_source="bearings"):
+            group.start(spec)
+        with zenoh.open(zenoh_config("client", connect=endpoint)) as session:
+            collector = Collector(session, keys.sources("lab"), lambda b: decode(b, SourceEstimates))
+            collector.wait_for(lambda items: any(len(m.sources) == 2 for m in items), timeout_s=20.0)
+            start = len(collector.items)
+            collector.wait_for(lambda items: len(items) >= start + 40, timeout_s=15.0)  # ~4 s more
+            collector.close()
+        assert group.dead() == [], f"processes died: {group.dead()}"
+    finally:
+        group.stop()
+        for log in sorted((tmp_path / "logs").glob("*.log")):
+            print(f"--- {log.name}\n{log.read_text()[-1500:]}")
+    source_of_track: dict[int, set[int]] = {}
+    errors, rover_used = [], 0
+    for msg in collector.items[start:]:
+        truths = [p for _, p in scene.active_sources(msg.t_ns)]
+        for src in msg.sources:
+            index, error = _truth_index(truths, src.position_m)
+            source_of_track.setdefault(src.track_id, set()).add(index)
+            errors.append(error)
+            rover_used += "rover-mic" in src.sensor_ids
+    assert len(source_of_track) == 2, f"tracks {source_of_track}: two sources, two ids for the whole run"
+    assert all(len(s) == 1 for s in source_of_track.values()) and set().union(*source_of_track.values()) == {0, 1}
+    assert np.median(errors) < 0.3 and rover_used > 0.8 * len(errors)
