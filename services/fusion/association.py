@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from common.localization import Estimate, Method, localize
-from services.fusion.observations import FloatArray, Observation
+from services.fusion.observations import Bearings, FloatArray
 
 MIN_CROSSING_SIN = float(np.sin(np.deg2rad(2.0)))  # near-parallel ray pairs make no useful candidate
 TRIES_PER_ROUND = 3
@@ -49,20 +49,17 @@ class Located:
 
 
 class Table:
-    """All hypotheses of a group flattened: row h belongs to observation ``obs[h]``, detection ``det[h]``."""
+    """All hypotheses of a group with the per-sensor values spread to rows; ``used`` marks spent detections."""
 
-    def __init__(self, observations: list[Observation], dims: int) -> None:
-        self.observations = observations
-        self.obs = np.concatenate([np.full(o.n_hypotheses, i, dtype=np.intp) for i, o in enumerate(observations)])
-        self.hyp = np.concatenate([np.arange(o.n_hypotheses, dtype=np.intp) for o in observations])
-        self.det = np.concatenate([o.detection for o in observations])
-        self.pos = np.concatenate([np.repeat(o.position_m[None, :dims], o.n_hypotheses, 0) for o in observations])
-        self.az = np.concatenate([o.azimuth_rad for o in observations])
-        self.el = None if dims == 2 else np.concatenate(
-            [o.elevation_rad for o in observations if o.elevation_rad is not None])
-        self.sigma = np.concatenate([np.full(o.n_hypotheses, o.sigma_rad) for o in observations])
-        self.psig = np.concatenate([np.full(o.n_hypotheses, o.position_sigma_m) for o in observations])
+    def __init__(self, bearings: Bearings, dims: int) -> None:
+        obs = bearings.observations
+        self.obs, self.det = bearings.obs, bearings.det
+        self.pos = np.array([o.position_m[:dims] for o in obs], dtype=float).reshape(-1, dims)[self.obs]
+        self.az, self.el = bearings.azimuth_rad, bearings.elevation_rad
+        self.sigma = np.array([o.sigma_rad for o in obs], dtype=float)[self.obs]
+        self.psig = np.array([o.position_sigma_m for o in obs], dtype=float)[self.obs]
         self.starts = np.flatnonzero(np.r_[True, self.obs[1:] != self.obs[:-1]])
+        self.hyp = np.arange(len(self.obs)) - np.repeat(self.starts, np.diff(np.r_[self.starts, len(self.obs)]))
         self.used = np.zeros(len(self.obs), dtype=bool)
 
     def directions(self, rows: NDArray[np.intp]) -> FloatArray:
@@ -86,13 +83,15 @@ class Table:
         return np.asarray(z2, dtype=float)
 
 
-def associate(observations: list[Observation], settings: AssociationSettings,
+def associate(bearings: Bearings, settings: AssociationSettings,
               priors: list[FloatArray] | None = None) -> list[Located]:
-    """Find up to ``max_sources`` sources in one group (deterministic: no randomness, stable orders)."""
-    observations = [o for o in observations if o.n_hypotheses]
-    if len(observations) < settings.min_sensors:
+    """Find up to ``max_sources`` sources in one group (deterministic: no randomness, stable orders).
+
+    ``Located.members`` are (observation index, hypothesis index within that observation) pairs.
+    """
+    if len(np.unique(bearings.obs)) < settings.min_sensors:
         return []
-    table = Table(observations, settings.dims)
+    table = Table(bearings, settings.dims)
     found: list[Located] = []
     while len(found) < settings.max_sources:
         result = _one_round(table, settings, priors or [])

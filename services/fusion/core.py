@@ -19,8 +19,8 @@ from common.localization import Method
 from common.messages import DoaFrame, SensorPose, SourceEstimate, SourceEstimates
 from services.fusion.association import AssociationSettings, Located, associate
 from services.fusion.grouping import Group, Grouper
-from services.fusion.observations import Observation, has_elevation, observe
-from services.fusion.poses import PoseHistory
+from services.fusion.observations import Observation, has_elevation, observe_all
+from services.fusion.poses import PoseAt, PoseHistory
 from services.fusion.tracking import Measurement, Tracker, TrackerSettings
 
 log = logging.getLogger("doanet.fusion")
@@ -102,7 +102,7 @@ class Fusion:
                 out.append(Emission(msg, group.last_arrival_ns, group.closed_by))
         return out
 
-    def _observation(self, frame: DoaFrame) -> Observation | None:
+    def _posed(self, frame: DoaFrame) -> tuple[DoaFrame, PoseAt] | None:
         if not frame.detections:
             return None
         if self.settings.dims == 3 and not has_elevation(frame):
@@ -112,14 +112,16 @@ class Fusion:
         if pose is None:
             self.counters.inc("stale_pose")
             return None
-        return observe(frame, pose, self.settings.dims)
+        return frame, pose
 
     def _fuse(self, group: Group) -> SourceEstimates | None:
-        observations = [o for o in (self._observation(f) for f in group.frames) if o is not None]
+        bearings = observe_all([p for p in (self._posed(f) for f in group.frames) if p is not None],
+                               self.settings.dims)
         priors = self.tracker.predicted(group.t0_ns) if self.settings.track else []
-        located = associate(observations, self.association, priors)
+        located = associate(bearings, self.association, priors)
         if not located:
             self.counters.inc("groups_without_source")
+        observations = bearings.observations
         if self.settings.track:
             updates = self.tracker.step(group.t0_ns, [_measurement(loc) for loc in located])
             sources = [self._source(located[m], observations, track.track_id, track.position_m, track.covariance_m2)
@@ -136,7 +138,7 @@ class Fusion:
         return SourceEstimates(self.settings.site, self._seq, group.t0_ns, self.settings.dims,
                                self.settings.method, tuple(sources))
 
-    def _source(self, loc: Located, observations: list[Observation], track_id: int, position_m: np.ndarray,
+    def _source(self, loc: Located, observations: tuple[Observation, ...], track_id: int, position_m: np.ndarray,
                 covariance_m2: np.ndarray) -> SourceEstimate:
         d = self.settings.dims
         members = [observations[o] for o, _ in loc.members]

@@ -1,6 +1,5 @@
 """Several sources from unlabelled bearings: missed, spurious and mirrored detections; every method; 3-D."""
 
-import math
 
 import numpy as np
 import pytest
@@ -9,8 +8,8 @@ from common.geometry import Pose, world_point_to_bearing
 from common.localization import METHODS
 from common.messages import Detection, DoaFrame
 from services.doa_agent.bearings import fold_front
-from services.fusion.association import AssociationSettings, associate
-from services.fusion.observations import Observation, observe
+from services.fusion.association import AssociationSettings, Located, associate
+from services.fusion.observations import observe_all
 from services.fusion.poses import PoseAt
 
 SENSORS = {"a": Pose.from_xy_yaw(0.0, 0.0, 0.6, 1.0), "b": Pose.from_xy_yaw(8.0, 0.0, 2.4, 1.0),
@@ -18,8 +17,11 @@ SENSORS = {"a": Pose.from_xy_yaw(0.0, 0.0, 0.6, 1.0), "b": Pose.from_xy_yaw(8.0,
 SOURCES = [np.array([2.0, 4.0, 1.5]), np.array([6.0, 4.0, 0.8])]  # >= 26 degrees apart from every sensor
 
 
+Posed = tuple[DoaFrame, PoseAt]
+
+
 def _obs(sensor: str, points: list[np.ndarray], rng: np.random.Generator | None = None, sigma: float = 0.03,
-         linear: bool = False, dims: int = 2, extra: tuple[float, ...] = ()) -> Observation:
+         linear: bool = False, dims: int = 2, extra: tuple[float, ...] = ()) -> Posed:
     pose = SENSORS[sensor]
     dets = []
     for p in points:
@@ -30,7 +32,11 @@ def _obs(sensor: str, points: list[np.ndarray], rng: np.random.Generator | None 
     dets += [Detection(a, 0.0 if dims == 3 else None) for a in extra]
     order = rng.permutation(len(dets)) if rng is not None else range(len(dets))  # unlabelled: any order
     frame = DoaFrame(sensor, 1, 0, tuple(dets[i] for i in order), sigma, "front_back" if linear else "none")
-    return observe(frame, PoseAt(pose, 0.0, 0.0), dims)
+    return frame, PoseAt(pose, 0.0, 0.0)
+
+
+def _run(items: list[Posed], settings: AssociationSettings, priors: list[np.ndarray] | None = None) -> list[Located]:
+    return associate(observe_all(items, settings.dims), settings, priors)
 
 
 def _found(located: list, dims: int = 2) -> list[np.ndarray]:
@@ -39,7 +45,7 @@ def _found(located: list, dims: int = 2) -> list[np.ndarray]:
 
 def test_two_sources_from_unlabelled_bearings_of_four_sensors() -> None:
     rng = np.random.default_rng(3)
-    located = associate([_obs(s, SOURCES, rng) for s in SENSORS], AssociationSettings())
+    located = _run([_obs(s, SOURCES, rng) for s in SENSORS], AssociationSettings())
     a, b = _found(located)
     assert np.linalg.norm(a - SOURCES[0][:2]) < 0.3 and np.linalg.norm(b - SOURCES[1][:2]) < 0.3
     assert all(len(loc.members) >= 3 for loc in located)  # a 3-sigma outlier may miss the gate
@@ -48,17 +54,17 @@ def test_two_sources_from_unlabelled_bearings_of_four_sensors() -> None:
 def test_a_sensor_that_hears_only_one_of_two_sources() -> None:
     rng = np.random.default_rng(4)
     obs = [_obs("a", SOURCES, rng), _obs("b", SOURCES, rng), _obs("c", SOURCES, rng), _obs("d", [SOURCES[1]], rng)]
-    located = associate(obs, AssociationSettings())
+    located = _run(obs, AssociationSettings())
     assert len(located) == 2
     near_first = min(located, key=lambda loc: np.linalg.norm(loc.estimate.position_m - SOURCES[0][:2]))
-    assert sorted(obs[i].sensor_id for i, _ in near_first.members) == ["a", "b", "c"]
+    assert sorted(obs[i][0].sensor_id for i, _ in near_first.members) == ["a", "b", "c"]
     assert np.linalg.norm(near_first.estimate.position_m - SOURCES[0][:2]) < 0.3
 
 
 def test_spurious_bearings_find_no_partner() -> None:
     rng = np.random.default_rng(5)
     obs = [_obs(s, [SOURCES[0]], rng, extra=(x,)) for s, x in zip(SENSORS, (-1.2, 2.9, 0.4, 1.7), strict=True)]
-    located = associate(obs, AssociationSettings(min_sensors=3))
+    located = _run(obs, AssociationSettings(min_sensors=3))
     [only] = located
     assert np.linalg.norm(only.estimate.position_m - SOURCES[0][:2]) < 0.3 and len(only.members) == 4
 
@@ -67,25 +73,24 @@ def test_front_back_mirrors_are_resolved_and_each_detection_used_once() -> None:
     rng = np.random.default_rng(6)
     behind_a = np.array([-1.5, -2.0, 1.0])  # behind sensor a's array: a reports it folded to the front
     obs = [_obs(s, [behind_a], rng, sigma=0.01, linear=True) for s in SENSORS]
-    [loc] = associate(obs, AssociationSettings())
+    [loc] = _run(obs, AssociationSettings())
     assert np.linalg.norm(loc.estimate.position_m - behind_a[:2]) < 0.3
     assert len({o for o, _ in loc.members}) == len(loc.members) == 4
-    hypothesis = dict(loc.members)
-    assert obs[0].detection[hypothesis[0]] == 0 and hypothesis[0] == 1  # a's kept bearing is the mirror
+    assert dict(loc.members)[0] == 1  # a's kept hypothesis is the mirror of its only detection
 
 
 @pytest.mark.parametrize("method", METHODS)
 def test_every_method_is_selectable_and_finds_a_noise_free_source(method: str) -> None:
     obs = [_obs(s, [SOURCES[0]]) for s in ("a", "b", "c")]
     options = {"precision_m": 0.01, "range_m": 2.0} if method in ("gp", "grid", "gp-fast") else {}
-    [loc] = associate(obs, AssociationSettings(method=method, options=options))  # type: ignore[arg-type]
+    [loc] = _run(obs, AssociationSettings(method=method, options=options))  # type: ignore[arg-type]
     tolerance = 0.6 if method == "centroid" else 0.05  # the centroid of intersections is biased by design
     assert np.linalg.norm(loc.estimate.position_m - SOURCES[0][:2]) < tolerance
 
 
 def test_three_dimensional_sources_use_elevations() -> None:
     rng = np.random.default_rng(7)
-    located = associate([_obs(s, SOURCES, rng, dims=3) for s in SENSORS], AssociationSettings(dims=3))
+    located = _run([_obs(s, SOURCES, rng, dims=3) for s in SENSORS], AssociationSettings(dims=3))
     a, b = _found(located)
     assert np.linalg.norm(a - SOURCES[0]) < 0.3 and np.linalg.norm(b - SOURCES[1]) < 0.3
     assert a.shape == (3,)
@@ -93,14 +98,12 @@ def test_three_dimensional_sources_use_elevations() -> None:
 
 def test_a_prior_point_finds_a_source_the_anchors_do_not_pair() -> None:
     obs = [_obs(s, [SOURCES[0]]) for s in SENSORS]
-    located = associate(obs, AssociationSettings(anchors=1), priors=[SOURCES[0][:2] + 0.05])
+    located = _run(obs, AssociationSettings(anchors=1), priors=[SOURCES[0][:2] + 0.05])
     [loc] = located  # one anchor makes no pairs: only the prior point can be the candidate
     assert np.linalg.norm(loc.estimate.position_m - SOURCES[0][:2]) < 1e-6
 
 
 def test_fewer_sensors_than_needed_give_nothing() -> None:
-    assert associate([_obs("a", SOURCES)], AssociationSettings()) == []
-    assert associate([], AssociationSettings()) == []
-    silent = _obs("b", [])
-    assert associate([_obs("a", [SOURCES[0]]), silent], AssociationSettings()) == []
-    assert math.isclose(silent.sigma_rad, 0.03)
+    assert _run([_obs("a", SOURCES)], AssociationSettings()) == []
+    assert _run([], AssociationSettings()) == []
+    assert _run([_obs("a", [SOURCES[0]]), _obs("b", [])], AssociationSettings()) == []

@@ -7,7 +7,7 @@ import pytest
 
 from common.geometry import Pose
 from common.messages import Detection, DoaFrame, SensorPose
-from services.fusion.observations import observe
+from services.fusion.observations import observe_all
 from services.fusion.poses import PoseAt, PoseHistory
 
 MS = 1_000_000
@@ -78,14 +78,17 @@ def test_interpolated_pose_carries_the_larger_sigma_and_yaw_sigma_widens_the_bea
     h.add(_msg(100, 1.0, pos_sigma=0.03, yaw_sigma=0.01))
     at = h.at("a", 50 * MS)
     assert at is not None and at.position_sigma_m == 0.03 and at.yaw_sigma_rad == 0.02
-    obs = observe(DoaFrame("a", 1, 50 * MS, (Detection(0.3),), 0.05), at, 2)
+    [obs] = observe_all([(DoaFrame("a", 1, 50 * MS, (Detection(0.3),), 0.05), at)], 2).observations
     assert obs.sigma_rad == pytest.approx(math.hypot(0.05, 0.02)) and obs.position_sigma_m == 0.03
 
 
 def test_observation_rotates_into_the_world_and_mirrors_front_back() -> None:
     pose = PoseAt(Pose.from_xy_yaw(1.0, 2.0, math.pi / 2, 0.5), 0.0, 0.0)
-    obs = observe(DoaFrame("a", 1, 0, (Detection(0.2), Detection(math.pi / 2)), 0.05, "front_back"), pose, 2)
-    # 0.2 becomes pi/2 + 0.2; its mirror pi - 0.2 becomes 3pi/2 - 0.2; the on-axis pi/2 is its own mirror.
-    expected = np.angle(np.exp(1j * np.array([math.pi / 2 + 0.2, math.pi, 1.5 * math.pi - 0.2])))
-    assert np.allclose(obs.azimuth_rad, expected) and obs.detection.tolist() == [0, 1, 0]
-    assert obs.position_m.tolist() == [1.0, 2.0, 0.5]
+    frame = DoaFrame("a", 1, 0, (Detection(0.2), Detection(math.pi / 2)), 0.05, "front_back")
+    other = PoseAt(Pose.from_xy_yaw(0.0, 0.0, 0.0), 0.0, 0.0)
+    bearings = observe_all([(frame, pose), (DoaFrame("b", 1, 0, (Detection(0.1),), 0.05), other)], 2)
+    # 0.2 becomes pi/2 + 0.2 and its mirror pi - 0.2 becomes 3pi/2 - 0.2; the on-axis pi/2 is its own mirror.
+    expected = np.angle(np.exp(1j * np.array([math.pi / 2 + 0.2, 1.5 * math.pi - 0.2, math.pi, 0.1])))
+    assert np.allclose(bearings.azimuth_rad, expected)
+    assert bearings.det.tolist() == [0, 0, 1, 0] and bearings.obs.tolist() == [0, 0, 0, 1]
+    assert bearings.observations[0].position_m.tolist() == [1.0, 2.0, 0.5] and bearings.elevation_rad is None
