@@ -16,15 +16,18 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from types import FrameType
-from typing import Any
+from typing import Any, TypeVar
 
 import zenoh
 
 from common import keys
 from common.config import ServiceConfig
 from common.counters import Counters
+from common.zenoh_session import open_session
 
 INBOX_SIZE = 200_000
+C = TypeVar("C", bound=ServiceConfig)
+R = TypeVar("R")
 
 
 def setup_logging(level: str) -> None:
@@ -41,6 +44,14 @@ def stop_event() -> threading.Event:
     signal.signal(signal.SIGINT, _handler)
     signal.signal(signal.SIGTERM, _handler)
     return stop
+
+
+def serve(cfg: C, run: Callable[[zenoh.Session, C, threading.Event], R]) -> R:
+    """A service's life: logging, SIGINT/SIGTERM, one zenoh session (always closed), its ``run`` loop."""
+    setup_logging(cfg.log_level)
+    stop = stop_event()
+    with open_session(cfg) as session:
+        return run(session, cfg, stop)
 
 
 @dataclass(frozen=True)

@@ -23,10 +23,9 @@ from common.config import ServiceConfig, require, setting
 from common.counters import Counters
 from common.messages import DoaFrame, SensorPose, SourceEstimates
 from common.scene import Scene, load_scene
-from common.zenoh_session import open_session
 from services.clients.map_render import MapCanvas, SiteState, render
 from services.command import Command
-from services.runtime import Envelope, Inbox, Presence, setup_logging, stop_event
+from services.runtime import Envelope, Inbox, Presence, serve
 
 log = logging.getLogger("doanet.view")
 
@@ -99,10 +98,7 @@ def run(session: zenoh.Session, cfg: ViewConfig, stop: threading.Event) -> int:
 
 
 def main(cfg: ViewConfig) -> int:
-    setup_logging(cfg.log_level)
-    stop = stop_event()
-    with open_session(cfg) as session:
-        run(session, cfg, stop)
+    serve(cfg, run)
     return 0
 
 

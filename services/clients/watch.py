@@ -24,9 +24,8 @@ from common.config import ServiceConfig, require, setting
 from common.counters import Counters
 from common.messages import SourceEstimates
 from common.scene import Scene, load_scene
-from common.zenoh_session import open_session
 from services.command import Command
-from services.runtime import Inbox, Presence, setup_logging, stop_event
+from services.runtime import Inbox, Presence, serve
 
 log = logging.getLogger("doanet.watch")
 
@@ -129,10 +128,7 @@ def run(session: object, cfg: WatchConfig, stop: threading.Event, out: TextIO = 
 
 
 def main(cfg: WatchConfig) -> int:
-    setup_logging(cfg.log_level)
-    stop = stop_event()
-    with open_session(cfg) as session:
-        table = run(session, cfg, stop)
+    table = serve(cfg, run)
     summary = table.print_summary()
     if cfg.summary_json:
         with open(cfg.summary_json, "w") as fh:

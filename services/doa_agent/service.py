@@ -20,11 +20,10 @@ from common.codec import encode
 from common.counters import Counters
 from common.doa.processor import DoaProcessor
 from common.messages import Detection, DoaFrame
-from common.zenoh_session import open_session
 from services.command import Command
 from services.doa_agent.config import DoaAgentConfig
 from services.doa_agent.detectors import Sensor, audio_detections, make_audio_source, make_bearings, sensor_and_array
-from services.runtime import Inbox, Presence, setup_logging, stop_event
+from services.runtime import Inbox, Presence, serve
 
 log = logging.getLogger("doanet.doa_agent")
 
@@ -94,11 +93,8 @@ def run(session: zenoh.Session, cfg: DoaAgentConfig, stop: threading.Event) -> N
 
 
 def main(cfg: DoaAgentConfig) -> int:
-    setup_logging(cfg.log_level)
     sensor_and_array(cfg)  # a bad scene, sensor or array stops start-up before zenoh is touched
-    stop = stop_event()
-    with open_session(cfg) as session:
-        run(session, cfg, stop)
+    serve(cfg, run)
     return 0
 
 

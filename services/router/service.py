@@ -10,9 +10,9 @@ import zenoh
 
 from common.config import ServiceConfig, setting
 from common.counters import Counters
-from common.zenoh_session import DEPLOY_ZENOH, open_session
+from common.zenoh_session import DEPLOY_ZENOH
 from services.command import Command
-from services.runtime import Inbox, Presence, setup_logging, stop_event
+from services.runtime import Inbox, Presence, serve
 
 log = logging.getLogger("doanet.router")
 
@@ -41,10 +41,7 @@ def run(session: zenoh.Session, cfg: RouterConfig, stop: threading.Event) -> Non
 
 
 def main(cfg: RouterConfig) -> int:
-    setup_logging(cfg.log_level)
-    stop = stop_event()
-    with open_session(cfg) as session:
-        run(session, cfg, stop)
+    serve(cfg, run)
     return 0
 
 
