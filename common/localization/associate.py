@@ -3,66 +3,63 @@
 Every pair of detections from different sensors whose rays cross in front of both is a candidate source.
 A candidate is scored by the truncated cost sum_i min(z_i^2, g^2), where z_i is the normalised residual of
 sensor i's best-fitting unused detection and g the gate (in sigmas): inliers count by their fit, missing or
-spurious detections cost a constant. The best candidate is refined by ML on its inliers, re-gated and
-refined again, accepted if at least ``min_sensors`` sensors agree, and its detections are marked used.
-This repeats until no candidate reaches ``min_sensors`` inliers (or ``n_sources`` are found), so the
-number of sources need not be known and missed or spurious detections only lower a candidate's support.
-Cost: O(C N M) once for C ~ (N M)^2 / 2 candidates plus O(C N) per source, polynomial in N and M.
+spurious detections cost a constant. The best candidate is refined by ML on its inliers and re-gated
+against the refined estimate and its uncertainty (:func:`.assign.inflated_sq`); it is accepted if at least
+``min_sensors`` sensors agree, and its detections are marked used. This repeats until no candidate reaches
+``min_sensors`` inliers (or ``n_sources`` are found), so the number of sources need not be known and missed
+or spurious detections only lower a candidate's support. Finally all sources are polished jointly
+(:func:`.assign.polish`): per-sensor optimal assignment with a missed-detection cost, batched ML, repeated,
+which undoes greedy choices made before later sources were known and re-admits borderline sensors.
+Cost: O(C N M) once for C ~ N partners M^2 candidates plus O(C N) per source, polynomial in N and M.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import linear_sum_assignment
-from scipy.stats import binom, norm
-from scipy.stats import chi2 as chi2_dist
+from scipy.special import bdtrc
 
+from .assign import assign, gate_sq, inflated_sq, polish
 from .checks import finish
 from .detections import DetectionTable, candidates
 from .estimate import Estimate
-from .ml import levenberg_marquardt, robust_start
-from .model import FloatArray
+from .ml import levenberg_marquardt
+from .model import FloatArray, covariance_from, information_from, linearise
+from .scoring import plane_minimum, plane_residuals
 
 IntArray = NDArray[np.intp]
 
+__all__ = ["associate", "chance_support", "gate_sq"]
 
-def gate_sq(tab: DetectionTable, gate: float) -> float:
-    """Threshold on a detection's squared normalised residual with the coverage of +-gate sigma in 1-D.
-
-    A 3-D detection has two angles, so its residual is chi^2 with 2 degrees of freedom: gating it at gate^2
-    would drop inliers about four times as often as in 2-D.
-    """
-    dof = 1 if tab.elevation_rad is None else 2
-    return float(chi2_dist.ppf(2.0 * norm.cdf(gate) - 1.0, dof))
+# The search only needs its fits to gate with; the joint polish solves to the full precision.
+SEARCH_TOL_M = 1e-3
+# Sources a second search may propose among the detections the first polish left unassigned.
+RECOVER = 2
+Polished = tuple[FloatArray, FloatArray, IntArray]  # positions (S, d), covariances (S, d, d), assignment (S, N)
 
 
-def _gate(tab: DetectionTable, point_m: FloatArray, used: NDArray[np.bool_], gate: float) -> IntArray:
-    """Best unused detection per sensor within the gate at ``point_m``, -1 where none; shape (N,)."""
-    z2 = np.where(used, np.inf, tab.normalised_sq(point_m[None])[:, 0, :].T)  # (N, M)
+def _gate(tab: DetectionTable, point_m: FloatArray, cov_m2: FloatArray, used: NDArray[np.bool_],
+          g2: float) -> IntArray:
+    """Best unused detection per sensor within the gate of the estimate (point, covariance); -1 if none."""
+    z2 = np.where(used, np.inf, inflated_sq(tab, point_m[None], cov_m2[None])[0])  # (N, M)
     best = np.argmin(z2, axis=1)
-    ok = z2[np.arange(len(best)), best] < gate_sq(tab, gate)
+    ok = z2[np.arange(len(best)), best] < g2
     return np.where(ok, best, -1).astype(np.intp)
 
 
-def _refine(tab: DetectionTable, choice: IntArray, used: NDArray[np.bool_], gate: float,
-            rounds: int = 2) -> tuple[FloatArray, IntArray]:
-    """ML on the chosen detections, re-gated ``rounds`` times; returns the position (d,) and final choice."""
-    r = np.full(tab.dims, np.nan)
-    for _ in range(rounds):
-        if np.sum(choice >= 0) < 2:
-            break
-        problem = tab.problem(choice)
-        start = r if np.all(np.isfinite(r)) else _start(tab, choice)
-        r = levenberg_marquardt(problem, start[None])[0][0]
-        if not np.all(np.isfinite(r)):
-            break
-        choice = _gate(tab, r, used, gate)
-    return r, choice
-
-
-def _start(tab: DetectionTable, choice: IntArray) -> FloatArray:
-    return robust_start(tab.problem(choice))[0][0]
+def _refine(tab: DetectionTable, point_m: FloatArray, choice: IntArray, used: NDArray[np.bool_],
+            g2: float) -> tuple[FloatArray, FloatArray, IntArray]:
+    """ML on a candidate's inliers ``choice`` (N,) from the candidate, re-gated against the fit and its
+    covariance. Returns the position (d,) (NaN if the fit failed), its covariance (d, d) and the inliers."""
+    d = tab.dims
+    if np.sum(choice >= 0) < 2:
+        return np.full(d, np.nan), np.full((d, d), np.nan), choice
+    problem = tab.problem(choice)
+    r = levenberg_marquardt(problem, point_m[None], tol_m=SEARCH_TOL_M)[0]
+    if not np.all(np.isfinite(r)):
+        return np.full(d, np.nan), np.full((d, d), np.nan), choice
+    cov = covariance_from(information_from(linearise(problem, r)))[0][0]
+    return r[0], cov, _gate(tab, r[0], cov, used, g2)
 
 
 def chance_support(tab: DetectionTable, used: NDArray[np.bool_], support: int, gate: float) -> float:
@@ -76,14 +73,101 @@ def chance_support(tab: DetectionTable, used: NDArray[np.bool_], support: int, g
     w = np.minimum(1.0, gate * tab.sigma_rad / np.pi)
     m = np.sum(~used, axis=1)
     p = float(np.mean(1.0 - (1.0 - w) ** m))
-    return float(binom.sf(support - 3, len(m) - 2, p)) if support > 2 else 1.0
+    return float(bdtrc(support - 3, len(m) - 2, p)) if support > 2 else 1.0
+
+
+def _search(tab: DetectionTable, pts: FloatArray, z2: FloatArray, used: NDArray[np.bool_], n_sources: int | None,
+            min_sensors: int, gate: float, false_alarm: float | None,
+            seed_support: int | None = None) -> tuple[list[FloatArray], list[FloatArray]]:
+    """The greedy consensus loop over candidates ``pts`` (C, d) with residuals ``z2`` (M, C, N, overwritten)
+    and the detections not ``used`` (N, M; updated in place): positions (d,) and covariances (d, d) of the
+    sources found, in order. A candidate is refined if ``seed_support`` (default ``min_sensors``) sensors
+    are within the gate of the candidate point itself, and accepted if ``min_sensors`` are within the gate
+    of its fit."""
+    seed = min_sensors if seed_support is None else seed_support
+    found: list[FloatArray] = []
+    covs: list[FloatArray] = []
+    g2 = gate_sq(tab, gate)
+    for j in range(len(z2)):
+        z2[j][:, used[:, j]] = np.inf
+    best, arg = plane_minimum(z2)  # (C, N)
+    while len(pts) and (n_sources is None or len(found) < n_sources):
+        alive = np.sum(best < g2, axis=1) >= seed  # support only falls: drop the rest for good
+        if not alive.all():
+            pts, best, arg, z2 = pts[alive], best[alive], arg[alive], z2[:, alive]
+        if len(pts) == 0:
+            break
+        c = int(np.argmin(np.sum(np.minimum(best, g2), axis=1)))
+        r, cov, choice = _refine(tab, pts[c], np.where(best[c] < g2, arg[c], -1), used, g2)
+        k = int(np.sum(choice >= 0))
+        if k < min_sensors or not np.all(np.isfinite(r)):
+            best[c] = np.inf  # this candidate does not survive refinement: never try it again
+            continue
+        if false_alarm is not None and chance_support(tab, used, k, gate) > false_alarm:
+            break  # the best remaining candidate is explained by clutter: so is every other
+        found.append(r)
+        covs.append(cov)
+        hit = np.flatnonzero(choice >= 0)
+        used[hit, choice[hit]] = True
+        z2[choice[hit], :, hit] = np.inf
+        best, arg = plane_minimum(z2)  # cheaper than patching the stale minima by fancy indexing
+    return found, covs
+
+
+def _used_by_others(tab: DetectionTable, assignment: IntArray, s: int | None = None) -> NDArray[np.bool_]:
+    """Detections (N, M) that are padding or assigned to a source (other than ``s``)."""
+    used = ~tab.valid
+    others = assignment if s is None else np.delete(assignment, s, axis=0)
+    src, sensor = np.nonzero(others >= 0)
+    used[sensor, others[src, sensor]] = True
+    return used
+
+
+def _own_support(z2: FloatArray, assignment: IntArray, s: int, g2: float) -> int:
+    """Sensors at which source ``s`` explains a detection that would be clutter without it.
+
+    ``z2`` (S, N, M) and ``assignment`` (S, N) as from :func:`.assign.assign`. Without s each sensor is
+    assigned again: a ghost at a crossing of real rays only takes bearings the real sources take back, a
+    real source's bearings (even within the gate of a neighbour that has its own) stay unexplained.
+    """
+    without = assign(np.delete(z2, s, axis=0), g2)
+    return int(np.count_nonzero(assignment >= 0)) - int(np.count_nonzero(without >= 0))
+
+
+def _recover(tab: DetectionTable, pts: FloatArray, z2: FloatArray, state: Polished, n_sources: int | None,
+             min_sensors: int, gate: float, false_alarm: float | None) -> Polished:
+    """Second search among the detections the polish left unassigned, then a joint polish with the sources
+    found there (up to ``RECOVER``), which gives back bearings a source grabbed before its neighbour was
+    known; a recovered source is kept if its polished support passes the clutter test."""
+    positions, cov, assignment = state
+    room = RECOVER if n_sources is None else min(RECOVER, n_sources - len(positions))
+    if room <= 0:
+        return state
+    used = _used_by_others(tab, assignment)
+    # A known count not yet reached also tries candidates whose third ray misses the gate of the bare
+    # intersection but meets that of the fit (few sensors: the pair intersection is poorly placed).
+    found, covs = _search(tab, pts, z2, used, room, min_sensors, gate, None, None if n_sources is None else 2)
+    if not found:
+        return state
+    positions, cov, assignment = polish(tab, np.concatenate([positions, np.stack(found)]),
+                                        np.concatenate([cov, np.stack(covs)]), gate_sq(tab, gate))
+    keep = np.ones(len(positions), dtype=bool)
+    z2_all = inflated_sq(tab, positions, cov)  # (S, N, M)
+    for s in range(len(state[0]), len(positions)):
+        k = _own_support(z2_all, assignment, s, gate_sq(tab, gate))
+        clutter = false_alarm is not None and n_sources is None and \
+            chance_support(tab, _used_by_others(tab, assignment, s), k, gate) > false_alarm
+        keep[s] = k >= min_sensors and not clutter
+    if keep.all():
+        return positions, cov, assignment
+    return polish(tab, positions[keep], cov[keep], gate_sq(tab, gate))
 
 
 def associate(
     tab: DetectionTable, *, n_sources: int | None = None, min_sensors: int = 3, gate_sigma: float = 3.0,
     max_range_m: float = 1000.0, partners: int | None = 4, false_alarm: float | None = 1e-3,
 ) -> tuple[list[Estimate], IntArray]:
-    """Greedy association of unlabelled detections to sources.
+    """Greedy association of unlabelled detections to sources, then a joint polish.
 
     ``partners`` bounds the candidate pairs (see :func:`.detections.candidates`). When ``n_sources`` is
     unknown, a source is only accepted if clutter would give its support with probability below
@@ -96,64 +180,18 @@ def associate(
     assignment : ndarray of int, shape (S, N)
         Detection index of each sensor used by each source, -1 where the sensor did not contribute.
     """
+    n = len(tab.positions_m)
     pts = candidates(tab, partners)
-    estimates: list[FloatArray] = []
-    rows: list[IntArray] = []
-    used = ~tab.valid.copy()
-    g2 = gate_sq(tab, gate_sigma)
-    z2 = tab.normalised_sq(pts)  # (M, C, N); entries of used detections are set to inf as we go
-    for i, m in zip(*np.nonzero(used), strict=True):
-        z2[m, :, i] = np.inf
-    best, arg = np.min(z2, axis=0), np.argmin(z2, axis=0)  # (C, N)
-    while len(pts) and (n_sources is None or len(rows) < n_sources):
-        alive = np.sum(best < g2, axis=1) >= min_sensors  # support only falls: drop the rest for good
-        if not alive.all():
-            pts, best, arg = pts[alive], best[alive], arg[alive]
-            z2 = z2[:, alive]
-        if len(pts) == 0:
-            break
-        c = int(np.argmin(np.sum(np.minimum(best, g2), axis=1)))
-        r, choice = _refine(tab, _gate(tab, pts[c], used, gate_sigma), used, gate_sigma)
-        k = int(np.sum(choice >= 0))
-        if k < min_sensors or not np.all(np.isfinite(r)):
-            best[c] = np.inf  # this candidate does not survive refinement: never try it again
-            continue
-        if n_sources is None and false_alarm is not None and chance_support(tab, used, k, gate_sigma) > false_alarm:
-            break  # the best remaining candidate is explained by clutter: so is every other
-        rows.append(choice)
-        estimates.append(r)
-        hit = np.flatnonzero(choice >= 0)
-        used[hit, choice[hit]] = True
-        z2[choice[hit], :, hit] = np.inf
-        stale = arg[:, hit] == choice[hit][None, :]  # only these (candidate, sensor) minima changed
-        cc, ii = np.nonzero(stale)
-        best[cc, hit[ii]] = np.min(z2[:, cc, hit[ii]], axis=0)
-        arg[cc, hit[ii]] = np.argmin(z2[:, cc, hit[ii]], axis=0)
-    if not rows:
-        return [], np.zeros((0, len(tab.positions_m)), dtype=np.intp)
-    positions, assignment = _reassign(tab, np.stack(estimates), gate_sigma, min_sensors)
+    z2 = plane_residuals(tab, pts)
+    found, covs = _search(tab, pts, z2.copy(), ~tab.valid, n_sources, min_sensors, gate_sigma,
+                          false_alarm if n_sources is None else None)
+    d = tab.dims
+    state: Polished = (np.zeros((0, d)), np.zeros((0, d, d)), np.zeros((0, n), dtype=np.intp))
+    if found:
+        state = polish(tab, np.stack(found), np.stack(covs), gate_sq(tab, gate_sigma))
+    elif n_sources is None:
+        return [], state[2]
+    positions, _, assignment = _recover(tab, pts, z2, state, n_sources, min_sensors, gate_sigma, false_alarm)
     keep = np.sum(assignment >= 0, axis=1) >= min_sensors  # a source may lose its support to another
     return [finish(tab.problem(a), r, "ml", max_range_m=max_range_m) for r, a in
             zip(positions[keep], assignment[keep], strict=True)], assignment[keep]
-
-
-def _reassign(tab: DetectionTable, positions_m: FloatArray, gate: float, min_sensors: int,
-              rounds: int = 2) -> tuple[FloatArray, IntArray]:
-    """Jointly re-assign each sensor's detections to the found sources (one-to-one per sensor, gated),
-    then re-solve each source; this undoes greedy choices made before later sources were known."""
-    n = len(tab.positions_m)
-    assignment = np.full((len(positions_m), n), -1, dtype=np.intp)
-    for _ in range(rounds):
-        g2 = gate_sq(tab, gate)
-        z2 = np.minimum(tab.normalised_sq(positions_m), g2).transpose(1, 2, 0)  # (S, N, M), clipped
-        assignment[:] = -1
-        for i in range(n):
-            src, det = linear_sum_assignment(z2[:, i, :])
-            hit = z2[src, i, det] < g2
-            assignment[src[hit], i] = det[hit]
-        for s in range(len(positions_m)):
-            if np.sum(assignment[s] >= 0) >= min_sensors:
-                r = levenberg_marquardt(tab.problem(assignment[s]), positions_m[s][None])[0][0]
-                if np.all(np.isfinite(r)):
-                    positions_m[s] = r
-    return positions_m, assignment

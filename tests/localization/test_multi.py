@@ -118,3 +118,41 @@ def test_front_back_hypotheses_are_resolved(n_ambiguous: int) -> None:
 def test_front_back_needs_yaw() -> None:
     with pytest.raises(ValueError, match="sensor_yaw_rad is required"):
         localize(np.eye(2), [0.0, 1.0], 0.1, front_back=True)
+
+
+def test_assign_is_the_optimal_one_to_one_assignment_with_a_miss_cost() -> None:
+    from itertools import permutations
+
+    from common.localization.assign import assign
+
+    rng = np.random.default_rng(2)
+    g2 = 9.0
+    for _ in range(200):
+        z2 = rng.uniform(0.0, 14.0, (3, 1, 3)) * rng.choice([1.0, 0.1], (3, 1, 3))
+        got = assign(z2, g2)[:, 0]
+        cost = sum(z2[s, 0, d] if d >= 0 else g2 for s, d in enumerate(got))
+        best = min(sum(min(z2[s, 0, d], g2) for s, d in enumerate(p)) for p in permutations(range(3)))
+        assert abs(cost - best) < 1e-12
+        assert len({d for d in got if d >= 0}) == np.sum(got >= 0)  # one-to-one
+        assert np.all(z2[got >= 0, 0, got[got >= 0]] < g2)  # nothing beyond the gate
+
+
+def test_greedy_uses_every_consistent_sensor_like_algorithm1() -> None:
+    # Few sensors, one source: every bearing belongs to it, so the greedy fit must use all of them and
+    # equal Algorithm 1 (a sensor gated out against an early, poorer fit is checked again at the end).
+    rng = np.random.default_rng(4)
+    same = 0
+    for _ in range(40):
+        sensors = rng.uniform(0.0, 10.0, (5, 3))
+        source = rng.uniform(0.0, 10.0, 3)
+        d = source - sensors
+        az = np.arctan2(d[:, 1], d[:, 0]) + rng.normal(0.0, np.deg2rad(5.0), 5)
+        el = np.arctan2(d[:, 2], np.hypot(d[:, 0], d[:, 1])) + rng.normal(0.0, np.deg2rad(5.0), 5)
+        kw = {"elevation_rad": [[e] for e in el], "n_sources": 1}
+        g = locate_sources(sensors, [[a] for a in az], np.deg2rad(5.0), **kw)  # type: ignore[arg-type]
+        e = locate_sources(sensors, [[a] for a in az], np.deg2rad(5.0), method="exhaustive", **kw)  # type: ignore[arg-type]
+        assert len(g) == 1
+        same += int(np.all(g.assignment >= 0) and np.allclose(g.estimates[0].position_m, e.estimates[0].position_m,
+                                                                 atol=1e-3))
+    assert same >= 38
+
