@@ -41,8 +41,7 @@ class RecordConfig(ServiceConfig):
     def validate(self) -> None:
         super().validate()
         require(bool(self.file), "file", "give the MCAP file to write")
-        require(Path(self.file).parent.is_dir() if Path(self.file).parent != Path() else True, "file",
-                f"folder of {self.file!r} does not exist")
+        require(Path(self.file).parent.is_dir(), "file", f"folder of {self.file!r} does not exist")
         require(self.duration_s >= 0, "duration_s", "must be >= 0")
 
 

@@ -2,7 +2,10 @@
 
 The payloads go out byte for byte in the order they were recorded; only the site of their keys may
 change (``--site``). Message time stamps are the recorded ones, and the fusion groups and tracks by
-message time, so a fresh fusion fed a replay gives the estimates the live one gave, at any ``speed``.
+message time, so a fresh fusion fed a replay gives the estimates the live one gave. That holds while
+the reordering the network adds (a few ms between different keys) times ``speed`` stays well inside the
+fusion's ``latency_s``: recorded pace or a few times faster reproduces a run exactly; ``speed 0`` (as
+fast as possible) is for a quick look.
 """
 
 from __future__ import annotations

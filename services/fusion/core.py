@@ -123,7 +123,8 @@ class Fusion:
             self.counters.inc("groups_without_source")
         observations = bearings.observations
         if self.settings.track:
-            updates = self.tracker.step(group.t0_ns, [_measurement(loc) for loc in located])
+            need = min(self.tracker.settings.birth_min_sensors, max(2, len(self.grouper.live_sensors())))
+            updates = self.tracker.step(group.t0_ns, [_measurement(loc) for loc in located], need)
             sources = [self._source(located[m], observations, track.track_id, track.position_m, track.covariance_m2)
                        for m, track in updates]
         else:
@@ -156,4 +157,4 @@ class Fusion:
 
 def _measurement(loc: Located) -> Measurement:
     return Measurement(np.asarray(loc.estimate.position_m, dtype=float),
-                       np.asarray(loc.estimate.covariance_m2, dtype=float))
+                       np.asarray(loc.estimate.covariance_m2, dtype=float), len(loc.members))

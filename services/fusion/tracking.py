@@ -31,6 +31,8 @@ class TrackerSettings:
     gate_probability : chi-square gate on the innovation; a measurement outside it starts a new track...
     birth_exclusion_m : ...unless it lies this close to a confirmed track, whose outlier it then is (two
         sources closer than this share one track).
+    birth_min_sensors : sensors a measurement needs to start a track; two rays always cross somewhere, so
+        with several sources a two-sensor estimate may be a ghost (thesis Figure 4.7); it can still update.
     """
 
     dims: int = 2
@@ -39,17 +41,19 @@ class TrackerSettings:
     measurement_floor_m: float = 0.1
     gate_probability: float = 0.999
     birth_exclusion_m: float = 0.5
+    birth_min_sensors: int = 3
     confirm_hits: int = 3
     tentative_timeout_ns: int = 500_000_000
-    delete_after_ns: int = 1_000_000_000
+    delete_after_ns: int = 2_000_000_000
 
 
 @dataclass(frozen=True)
 class Measurement:
-    """A located source: world position (d,) in m and its covariance (d, d) in m^2."""
+    """A located source: world position (d,) in m, its covariance (d, d) in m^2, how many sensors saw it."""
 
     position_m: FloatArray
     covariance_m2: FloatArray
+    n_sensors: int = 3
 
 
 @dataclass
@@ -90,8 +94,13 @@ class Tracker:
         """Where every live track is expected at ``t_ns`` (no state change): priors for the association."""
         return [self._transition(t_ns - tr.t_ns)[0] @ tr.x for tr in self.tracks if not self._stale(tr, t_ns)]
 
-    def step(self, t_ns: int, measurements: list[Measurement]) -> list[tuple[int, Track]]:
-        """Process the measurements of one instant; (measurement index, track) of every confirmed update."""
+    def step(self, t_ns: int, measurements: list[Measurement], birth_min_sensors: int | None = None,
+             ) -> list[tuple[int, Track]]:
+        """Process the measurements of one instant; (measurement index, track) of every confirmed update.
+
+        ``birth_min_sensors`` overrides the setting (e.g. when fewer sensors than that are live at all).
+        """
+        need = self.settings.birth_min_sensors if birth_min_sensors is None else birth_min_sensors
         before = len(self.tracks)
         self.tracks = [tr for tr in self.tracks if not self._stale(tr, t_ns)]
         self.deleted += before - len(self.tracks)
@@ -101,8 +110,8 @@ class Tracker:
         for m, k in pairs:
             self._update(self.tracks[k], measurements[m], t_ns)
         taken = {m for m, _ in pairs}
-        born = [(m, self._birth(measurements[m], t_ns)) for m in range(len(measurements))
-                if m not in taken and not self._near_confirmed(measurements[m])]
+        born = [(m, self._birth(measurements[m], t_ns)) for m in range(len(measurements)) if m not in taken
+                and measurements[m].n_sensors >= need and not self._near_confirmed(measurements[m])]
         self.tracks.extend(tr for _, tr in born)
         out = []
         for m, tr in [(m, self.tracks[k]) for m, k in pairs] + born:
