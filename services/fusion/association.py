@@ -8,8 +8,9 @@ sensors' bearings, and every detection it used is removed before the next round 
 most once, a sensor may hear only some of the sources, and spurious bearings simply find no partner.
 The mirror hypothesis of a ``front_back`` detection is removed together with it.
 
-This wraps ``common.localization.localize``; when ``locate_sources`` grows priors and mirror pairs it
-can replace :func:`associate` behind the same result type.
+:func:`associate` wraps ``common.localization.localize``. :func:`associate_library` hands the same
+bearings to ``common.localization.locate_sources`` instead (its greedy consensus; no priors, all ray
+pairs as candidates, mirror hypotheses as extra detections of which only the first used one counts).
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from common.localization import Estimate, Method, localize
+from common.localization import Estimate, Method, localize, locate_sources
 from services.fusion.observations import Bearings, FloatArray
 
 MIN_CROSSING_SIN = float(np.sin(np.deg2rad(2.0)))  # near-parallel ray pairs make no useful candidate
@@ -38,6 +39,7 @@ class AssociationSettings:
     max_sources: int = 8
     anchors: int = 8
     options: dict[str, Any] = field(default_factory=dict)
+    associator: str = "consensus"
 
 
 @dataclass(frozen=True)
@@ -102,6 +104,31 @@ def associate(bearings: Bearings, settings: AssociationSettings,
         for h in rows:  # the detection is spent, its mirror hypothesis with it
             table.used |= (table.obs == table.obs[h]) & (table.det == table.det[h])
     return found
+
+
+def associate_library(bearings: Bearings, settings: AssociationSettings,
+                      priors: list[FloatArray] | None = None) -> list[Located]:
+    """The same contract as :func:`associate`, computed by ``locate_sources`` (``priors`` are not used)."""
+    n = len(bearings.observations)
+    if len(np.unique(bearings.obs)) < settings.min_sensors:
+        return []
+    table = Table(bearings, settings.dims)
+    rows = [np.flatnonzero(table.obs == o) for o in range(n)]
+    el = None if table.el is None else [table.el[r] for r in rows]
+    result = locate_sources(np.array([o.position_m[: settings.dims] for o in bearings.observations]),
+                            [table.az[r] for r in rows], [o.sigma_rad for o in bearings.observations],
+                            elevation_rad=el, position_sigma_m=[o.position_sigma_m for o in bearings.observations],
+                            min_sensors=settings.min_sensors, gate_sigma=settings.gate_sigma, false_alarm=None,
+                            n_sources=None)
+    found: list[Located] = []
+    spent: set[tuple[int, int]] = set()
+    for estimate, picks in zip(result.estimates, result.assignment, strict=True):
+        members = [(o, int(k)) for o, k in enumerate(picks) if k >= 0
+                   and (o, int(table.det[rows[o][k]])) not in spent]  # a mirror twin of a used detection
+        spent |= {(o, int(table.det[rows[o][k]])) for o, k in members}
+        if len(members) >= settings.min_sensors and estimate.ok:
+            found.append(Located(estimate, tuple(members)))
+    return found[: settings.max_sources]
 
 
 def _one_round(table: Table, settings: AssociationSettings,

@@ -7,8 +7,8 @@ from services.fusion.tracking import Measurement, Tracker, TrackerSettings
 MS = 1_000_000
 
 
-def _m(x: float, y: float, sd: float = 0.1) -> Measurement:
-    return Measurement(np.array([x, y]), sd**2 * np.eye(2))
+def _m(x: float, y: float, sd: float = 0.1, n_sensors: int = 3) -> Measurement:
+    return Measurement(np.array([x, y]), sd**2 * np.eye(2), n_sensors)
 
 
 def test_filtered_track_beats_raw_measurements_and_learns_the_velocity() -> None:
@@ -68,3 +68,14 @@ def test_a_measurement_outside_the_gate_starts_its_own_track() -> None:
     out = tracker.step(100 * MS, [_m(3, 0)])  # 3 m in 0.1 s: not the same source
     assert [tr.track_id for _, tr in out] == [2] and a.track_id == 1
     assert len(tracker.predicted(200 * MS)) == 2
+
+
+def test_two_sensor_estimates_update_tracks_but_never_start_one() -> None:
+    tracker = Tracker(TrackerSettings(confirm_hits=2, birth_min_sensors=3))
+    for k in range(5):
+        assert tracker.step(k * 100 * MS, [_m(7, 7, n_sensors=2)]) == []  # two rays: maybe a ghost
+    assert tracker.tracks == []
+    tracker.step(600 * MS, [_m(1, 1)])
+    [(_, track)] = tracker.step(700 * MS, [_m(1, 1, n_sensors=2)])
+    assert track.track_id == 1 and track.hits == 2
+    assert tracker.step(800 * MS, [_m(7, 7, n_sensors=2)], birth_min_sensors=2) == [] and len(tracker.tracks) == 2
