@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
-FloatArray = NDArray[np.float64]
-ComplexArray = NDArray[np.complex128]
+FloatArray = NDArray[np.floating[Any]]  # float32 on the fast path, float64 accepted
+ComplexArray = NDArray[np.complexfloating[Any, Any]]
 
 
 def spatial_covariance(spec: ComplexArray, weights: FloatArray | None = None) -> ComplexArray:

@@ -9,10 +9,12 @@ sound hovering at the threshold does not flicker. Pure numpy.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
-FloatArray = NDArray[np.float64]
+FloatArray = NDArray[np.floating[Any]]  # float32 on the fast path, float64 accepted
 BoolArray = NDArray[np.bool_]
 
 
@@ -53,9 +55,9 @@ def detect_events(
     if hysteresis_db < 0 or not np.isfinite(threshold_db):
         raise ValueError(f"need a finite threshold and hysteresis_db >= 0, got {threshold_db}, {hysteresis_db}")
     p = np.asarray(power_db, dtype=float)
-    mask = np.zeros(p.shape, dtype=bool)
-    state = bool(active)
-    for t, value in enumerate(p):
-        state = bool(value >= threshold_db - hysteresis_db) if state else bool(value >= threshold_db)
-        mask[t] = state
-    return mask, state
+    # Inside the hysteresis band a frame keeps the previous state, so the state at t is that of the last
+    # frame at or before t outside the band (or the carried-in state): a forward fill, without a Python loop.
+    decisive = (p >= threshold_db) | (p < threshold_db - hysteresis_db)
+    last = np.maximum.accumulate(np.where(decisive, np.arange(p.size), -1)) if p.size else np.zeros(0, int)
+    mask = np.where(last >= 0, p[np.maximum(last, 0)] >= threshold_db, bool(active))
+    return mask, bool(mask[-1]) if mask.size else bool(active)

@@ -3,16 +3,19 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from common.doa.grid import DirectionGrid, unit_vectors
 
-FloatArray = NDArray[np.float64]
+FloatArray = NDArray[np.floating[Any]]  # float32 on the fast path, float64 accepted
 Scorer = Callable[[FloatArray], FloatArray]
 #: Successive local-search scales, in grid steps: each zooms in five-fold around the previous optimum.
 ZOOMS = (1.0, 0.2, 0.04)
+#: Points per grid step of the one-shot azimuth refinement (:func:`refine_azimuth`).
+AZIMUTH_SUBSTEPS = 20
 
 
 def local_maxima(spectrum: FloatArray, wraps: bool) -> NDArray[np.intp]:
@@ -20,6 +23,8 @@ def local_maxima(spectrum: FloatArray, wraps: bool) -> NDArray[np.intp]:
 
     ``spectrum`` has shape (n_el, n_az); azimuth wraps around when ``wraps``, elevation never does.
     """
+    if spectrum.shape[0] == 1:
+        return _local_maxima_1d(spectrum[0], wraps)
     padded = np.pad(spectrum, 1, mode="constant", constant_values=-np.inf)
     if wraps:
         padded[1:-1, 0] = spectrum[:, -1]
@@ -31,6 +36,15 @@ def local_maxima(spectrum: FloatArray, wraps: bool) -> NDArray[np.intp]:
             if de or da:
                 is_max &= spectrum >= padded[1 + de : 1 + de + n_el, 1 + da : 1 + da + n_az]
     return np.asarray(np.flatnonzero(is_max))
+
+
+def _local_maxima_1d(values: FloatArray, wraps: bool) -> NDArray[np.intp]:
+    """:func:`local_maxima` of a single row (azimuth-only grids), without padding."""
+    left = np.roll(values, 1)
+    right = np.roll(values, -1)
+    if not wraps:
+        left[0] = right[-1] = -np.inf
+    return np.asarray(np.flatnonzero((values >= left) & (values >= right)))
 
 
 def select_peaks(
@@ -45,8 +59,7 @@ def select_peaks(
     flat = local_maxima(spectrum, grid.wraps)
     flat = flat[np.isfinite(spectrum.ravel()[flat])]
     order = flat[np.argsort(spectrum.ravel()[flat])[::-1]]
-    dirs = grid.directions()
-    base = float(np.median(spectrum[grid.valid]))
+    base = _median(spectrum[grid.valid])
     chosen: list[int] = []
     for idx in order:
         if len(chosen) == max_peaks:
@@ -55,12 +68,25 @@ def select_peaks(
             top_rise = spectrum.ravel()[chosen[0]] - base
             if spectrum.ravel()[idx] - base < min_relative * top_rise:
                 break
-            cosines = dirs[chosen] @ dirs[idx]
+            cosines = _direction(grid, chosen) @ _direction(grid, np.array([idx]))[0]
             if np.any(np.arccos(np.clip(cosines, -1.0, 1.0)) < min_separation_rad):
                 continue
         chosen.append(int(idx))
     n_az = grid.shape[1]
     return [(i // n_az, i % n_az) for i in chosen]
+
+
+def _median(values: FloatArray) -> float:
+    """``np.median`` of a 1-D array by one partial sort (several times faster on small grids)."""
+    n = values.size
+    part = np.partition(values, (n // 2 - (n % 2 == 0), n // 2))
+    return float(0.5 * (part[n // 2 - (n % 2 == 0)] + part[n // 2]))
+
+
+def _direction(grid: DirectionGrid, flat: list[int] | NDArray[np.intp]) -> FloatArray:
+    """Unit vectors (n, 3) of grid points given by flat (elevation-major) indices."""
+    ie, ia = np.divmod(np.asarray(flat), grid.shape[1])
+    return unit_vectors(grid.azimuth_rad[ia], grid.elevation_rad[ie])
 
 
 def _parabolic_offset(left: float, centre: float, right: float) -> float:
@@ -122,3 +148,36 @@ def refine_peak(
         best_el = float(np.clip(best_el, -np.pi / 2, np.pi / 2))
     score = float(scorer(unit_vectors(np.array([best_az]), np.array([best_el])))[0])
     return best_az, best_el, score
+
+
+def refine_azimuth(
+    scorer: Scorer, azimuth_rad: FloatArray, step_rad: float, max_moves: int = 4
+) -> tuple[FloatArray, FloatArray]:
+    """Sub-grid azimuths of grid peaks (n,), all in one scorer call, for arrays without elevation.
+
+    The scorer is evaluated on a dense mesh spanning +-1 grid step around every peak
+    (:data:`AZIMUTH_SUBSTEPS` points per step); a parabolic vertex through the best point and its neighbours
+    gives the azimuth. A grid local maximum has its true peak within one step; should the best point still
+    lie on a mesh border, that mesh moves there (at most ``max_moves`` times). Returns (azimuth_rad, score
+    at the best mesh point), each of shape (n,).
+    """
+    offsets = np.linspace(-1.0, 1.0, 2 * AZIMUTH_SUBSTEPS + 1) * step_rad
+    centre = np.array(azimuth_rad, dtype=float)
+    todo = np.arange(centre.size)
+    vals = np.zeros((centre.size, offsets.size))
+    best = np.zeros(centre.size, dtype=np.intp)
+    for attempt in range(max_moves + 1):
+        az = centre[todo, None] + offsets
+        vals[todo] = scorer(unit_vectors(az.ravel(), np.zeros(az.size))).reshape(az.shape)
+        best[todo] = np.argmax(vals[todo], axis=1)
+        todo = todo[(best[todo] == 0) | (best[todo] == offsets.size - 1)]
+        if todo.size == 0 or attempt == max_moves:
+            break
+        centre[todo] += offsets[best[todo]]
+    k = np.clip(best, 1, offsets.size - 2)
+    rows = np.arange(centre.size)
+    left, mid, right = vals[rows, k - 1], vals[rows, k], vals[rows, k + 1]
+    denom = left - 2.0 * mid + right
+    concave = denom < 0.0
+    shift = np.where(concave, np.clip(0.5 * (left - right) / np.where(concave, denom, -1.0), -0.5, 0.5), 0.0)
+    return centre + offsets[k] + shift * (offsets[1] - offsets[0]), mid

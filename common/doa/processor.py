@@ -8,8 +8,9 @@ numpy; streaming state (event open, onset memory) is an explicit :class:`StreamS
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, fields
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -17,12 +18,12 @@ from numpy.typing import NDArray
 from common.doa.arrays import MicArray
 from common.doa.events import detect_events, frame_power_db
 from common.doa.grid import fold_into_half_space, make_grid, unit_vectors
-from common.doa.peaks import refine_peak, select_peaks
-from common.doa.spectra import SpatialSpectrum, music_spectrum_for, srp_spectrum_for
-from common.doa.stft import band_bins, bin_frequencies_hz, stft
+from common.doa.peaks import refine_azimuth, refine_peak, select_peaks
+from common.doa.spectra import Scorer, SpatialSpectrum, music_spectrum_for, srp_spectrum_for
+from common.doa.stft import as_slice, band_bins, bin_frequencies_hz, stft
 from common.doa.weighting import bin_power, noise_floor, onset_weights
 
-FloatArray = NDArray[np.float64]
+FloatArray = NDArray[np.floating[Any]]  # float32 on the fast path, float64 accepted
 Method = Literal["srp", "music"]
 Weighting = Literal["onset", "none"]
 #: Grid peaks refined per wanted source: the exact scorer, not the interpolated grid, ranks them.
@@ -126,7 +127,7 @@ class BlockAnalysis:
 
 
 def _wrap(angle_rad: float) -> float:
-    return float(np.pi - np.mod(np.pi - angle_rad, 2.0 * np.pi))
+    return math.pi - (math.pi - angle_rad) % (2.0 * math.pi)
 
 
 class DoaProcessor:
@@ -141,6 +142,7 @@ class DoaProcessor:
         self.config = config or DoaConfig()
         cfg = self.config
         self.bins = band_bins(cfg.nfft, cfg.fs_hz, cfg.band_hz)
+        self.band = as_slice(self.bins)
         self.freqs_hz = bin_frequencies_hz(cfg.nfft, cfg.fs_hz)[self.bins]
         az_step = max(cfg.grid_step_deg, cfg.elevation_step_deg) if array.measures_elevation else cfg.grid_step_deg
         self.grid = make_grid(array, az_step, cfg.elevation_step_deg)
@@ -159,47 +161,66 @@ class DoaProcessor:
         x = self._validated(block)
         cfg = self.config
         state = state or StreamState()
-        spec = stft(x, cfg.nfft, cfg.hop)[:, :, self.bins]
+        spec = stft(x, cfg.nfft, cfg.hop)[:, :, self.band]
         power = bin_power(spec)
         frame_db = frame_power_db(power, cfg.nfft)
         gate, active_end = detect_events(frame_db, cfg.threshold_db, cfg.hysteresis_db, state.event_active)
         weights, hold = self._weights(power, gate, state.onset_hold)
         next_state = StreamState(active_end, hold)
-        n_active = int(gate.sum())
-        block_db = float(10 * np.log10(np.mean(10 ** (frame_db[gate if n_active else slice(None)] / 10))))
+        n_active = int(np.count_nonzero(gate))
+        block_db = float(10 * np.log10(np.mean(10 ** ((frame_db[gate] if n_active else frame_db) / 10))))
         if n_active == 0:
             return BlockAnalysis((), block_db, 0, int(gate.size), next_state)
         detections = self._detections(spec, weights, block_db)
         return BlockAnalysis(detections, block_db, n_active, int(gate.size), next_state)
 
     def _validated(self, block: FloatArray) -> FloatArray:
-        x = np.asarray(block, dtype=float)
+        x = np.asarray(block)
         if x.ndim != 2 or x.shape[0] != self.array.n_mics:
             raise ValueError(f"block must have shape ({self.array.n_mics}, n_samples) for {self.array.name}, "
                              f"got {x.shape}")
         if x.shape[1] < self.config.nfft:
             raise ValueError(f"block of {x.shape[1]} samples is shorter than one frame ({self.config.nfft})")
-        if not np.all(np.isfinite(x)):
+        if not np.isfinite(np.sum(x, dtype=np.float64)) and not np.all(np.isfinite(x)):  # the sum is cheaper
             raise ValueError("block contains NaN or inf samples")
-        return x
+        return np.asarray(x, dtype=np.float32)
 
     def _weights(
         self, power: FloatArray, gate: NDArray[np.bool_], hold: FloatArray | None
     ) -> tuple[FloatArray, FloatArray | None]:
         """Per-bin weights inside the event gate; falls back to the whole gate if too few onset bins."""
         cfg = self.config
-        gated = np.repeat(gate[:, None].astype(float), power.shape[1], axis=1)
+        gated = np.broadcast_to(gate[:, None].astype(power.dtype), power.shape)
         if cfg.weighting == "none":
             return gated, None
-        floor = noise_floor(power)
+        floor = noise_floor(power, stride=max(1, cfg.nfft // (2 * cfg.hop)))
         onset, new_hold = onset_weights(power, floor, cfg.onset_decay, cfg.onset_ratio, cfg.snr_ratio, hold)
         weights = onset * gated
-        if weights.sum() < 0.25 * power.shape[1]:  # under a quarter of a frame's bins: not enough evidence
+        if np.count_nonzero(weights) < 0.25 * power.shape[1]:  # under a quarter of a frame's bins: too little
             return gated, new_hold
         return weights, new_hold
 
+    def _refine(self, scorer: Scorer, candidates: list[tuple[int, int]]) -> list[tuple[float, float, float]]:
+        """(azimuth, elevation, score) of every grid peak (ie, ia) refined with the exact scorer, best first."""
+        az = self.grid.azimuth_rad[[ia for _, ia in candidates]]
+        if not self.array.measures_elevation:
+            best_az, scores = refine_azimuth(scorer, az, self.grid.step_rad)
+            refined = [(float(a), 0.0, float(s)) for a, s in zip(best_az, scores, strict=True)]
+        else:
+            el_step = np.deg2rad(self.config.elevation_step_deg)
+            refined = [refine_peak(scorer, float(a), float(self.grid.elevation_rad[ie]), self.grid.step_rad, el_step)
+                       for a, (ie, _) in zip(az, candidates, strict=True)]
+        return sorted(refined, key=lambda peak: -peak[2])
+
+    def _direction(self, az_raw: float, el_raw: float) -> tuple[FloatArray, float, float]:
+        """Unit vector, azimuth and elevation of a refined peak, folded into the searched half-space."""
+        if self.array.half_space is None and not self.array.measures_elevation:
+            return np.array([math.cos(az_raw), math.sin(az_raw), 0.0]), _wrap(az_raw), 0.0
+        u = fold_into_half_space(unit_vectors(np.array(az_raw), np.array(el_raw)), self.array.half_space)
+        return u, _wrap(float(np.arctan2(u[1], u[0]))), float(np.arcsin(np.clip(u[2], -1.0, 1.0)))
+
     def _detections(
-        self, spec: NDArray[np.complex128], weights: FloatArray, block_db: float
+        self, spec: NDArray[np.complexfloating[Any, Any]], weights: FloatArray, block_db: float
     ) -> tuple[DoaDetection, ...]:
         """Peaks of the spectrum: grid candidates, each refined with the exact scorer, then re-ranked."""
         cfg = self.config
@@ -207,22 +228,16 @@ class DoaProcessor:
         min_sep = np.deg2rad(cfg.min_separation_deg)
         candidates = select_peaks(values.reshape(self.grid.shape), self.grid, CANDIDATES_PER_SOURCE * cfg.max_sources,
                                   min_sep, cfg.min_relative)
-        el_step = np.deg2rad(cfg.elevation_step_deg) if self.array.measures_elevation else None
-        refined = sorted(
-            (refine_peak(scorer, float(self.grid.azimuth_rad[ia]), float(self.grid.elevation_rad[ie]),
-                         self.grid.step_rad, el_step) for ie, ia in candidates),
-            key=lambda peak: -peak[2],
-        )
         out: list[DoaDetection] = []
         kept: list[FloatArray] = []
-        for az_raw, el_raw, score in refined:
-            u = fold_into_half_space(unit_vectors(np.array(az_raw), np.array(el_raw)), self.array.half_space)
-            az, el = float(np.arctan2(u[1], u[0])), float(np.arcsin(np.clip(u[2], -1.0, 1.0)))
-            if len(out) == cfg.max_sources or any(np.arccos(np.clip(k @ u, -1, 1)) < min_sep for k in kept):
+        for az_raw, el_raw, score in self._refine(scorer, candidates) if candidates else []:
+            u, az, el = self._direction(az_raw, el_raw)
+            if len(out) == cfg.max_sources or any(math.acos(max(-1.0, min(1.0, float(k @ u)))) < min_sep
+                                                   for k in kept):
                 continue
             kept.append(u)
-            elevation = float(el) if self.array.measures_elevation else None
-            out.append(DoaDetection(_wrap(az), elevation, block_db, float(np.clip(score, 0.0, 1.0))))
+            elevation = el if self.array.measures_elevation else None
+            out.append(DoaDetection(az, elevation, block_db, min(1.0, max(0.0, score))))
         return tuple(out)
 
 

@@ -10,19 +10,28 @@ separately and their spectra averaged, so phases are never compared across unsyn
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
-from common.doa.arrays import MicArray
-from common.doa.covariance import phat_normalise, spatial_covariance
+from common.doa.arrays import SPEED_OF_SOUND_M_S, MicArray
+from common.doa.covariance import spatial_covariance
 from common.doa.grid import DirectionGrid, steering
 from common.doa.music import narrowband_music, noise_subspace
-from common.doa.srp import cross_spectra, gcc_lags, mic_pairs, pair_tdoa_s, srp_from_gcc
+from common.doa.srp import (
+    cubic_plan,
+    gcc_window,
+    lag_table,
+    mic_pairs,
+    pair_tdoa_s,
+    sparse_phat_cross_spectra,
+    srp_from_gcc,
+    srp_lookup,
+)
 
-FloatArray = NDArray[np.float64]
-ComplexArray = NDArray[np.complex128]
+FloatArray = NDArray[np.floating[Any]]  # float32 on the fast path, float64 accepted
+ComplexArray = NDArray[np.complexfloating[Any, Any]]
 Scorer = Callable[[FloatArray], FloatArray]
 GCC_OVERSAMPLE = 16
 MAX_STEERING_ENTRIES = 4_000_000  # above this (64 MB) grid steering is computed per call in chunks
@@ -46,25 +55,28 @@ class SpatialSpectrum(Protocol):
 
 
 class SrpSpectrum:
-    """SRP-PHAT through oversampled pair GCCs looked up at precomputed grid TDOAs."""
+    """SRP-PHAT: sparse PHAT cross-spectra, GCC at the physical lags, looked up at precomputed grid TDOAs."""
 
     def __init__(self, array: MicArray, grid: DirectionGrid, freqs_hz: FloatArray, bins: NDArray[np.intp],
                  cfg: _Config) -> None:
         self.array, self.bins, self.nfft, self.fs_hz = array, bins, cfg.nfft, cfg.fs_hz
         self.pairs = mic_pairs(array)
-        self.lag_index = pair_tdoa_s(array, self.pairs, grid.directions()) * cfg.fs_hz * GCC_OVERSAMPLE
+        self.lag_rate_hz = float(cfg.fs_hz * GCC_OVERSAMPLE)
+        self.lag_index = pair_tdoa_s(array, self.pairs, grid.directions()) * self.lag_rate_hz
+        baselines = array.positions_m[self.pairs[:, 0]] - array.positions_m[self.pairs[:, 1]]
+        max_lag = float(np.max(np.linalg.norm(baselines, axis=1))) / SPEED_OF_SOUND_M_S * self.lag_rate_hz
+        self.table, self.first_lag = lag_table(freqs_hz, max_lag, self.lag_rate_hz)
+        self.grid_plan = cubic_plan(self.lag_index - self.first_lag, self.table.shape[1])
 
     def evaluate(self, spec: ComplexArray, weights: FloatArray) -> tuple[FloatArray, Scorer]:
-        keep = weights.any(axis=1)  # PHAT only the frames that vote
-        cross = cross_spectra(phat_normalise(spec[:, keep]), self.pairs, weights[keep])
-        voting = (weights.sum(axis=0) > 0).astype(float)
-        gcc = gcc_lags(cross, self.bins, self.nfft, GCC_OVERSAMPLE, int(voting.sum()))
+        cross, bin_weight = sparse_phat_cross_spectra(spec, self.pairs, weights)
+        gcc = gcc_window(cross, self.table, float(np.count_nonzero(bin_weight)))
 
         def scorer(directions: FloatArray) -> FloatArray:
-            lags = pair_tdoa_s(self.array, self.pairs, directions) * self.fs_hz * GCC_OVERSAMPLE
+            lags = pair_tdoa_s(self.array, self.pairs, directions) * self.lag_rate_hz - self.first_lag
             return srp_from_gcc(gcc, lags)
 
-        return srp_from_gcc(gcc, self.lag_index), scorer
+        return srp_lookup(gcc, self.grid_plan), scorer
 
 
 class MusicSpectrum:

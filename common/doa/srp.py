@@ -5,10 +5,16 @@ for each candidate direction. It is computed here pair by pair: the weighted cro
 are turned into oversampled generalised cross-correlations with one inverse FFT per pair
 (:func:`gcc_lags`) and looked up at every grid direction's TDOA (:func:`srp_from_gcc`), which costs
 O(pairs x directions) instead of O(bins x directions x mics^2), also for sub-degree refinement.
+The fast path the processor uses computes the same numbers with less work: PHAT cross-spectra only over the
+time-frequency bins that carry weight (:func:`sparse_phat_cross_spectra`; onset weighting keeps a few
+percent of them), and the GCC only at the lags a pair can physically produce, by one matrix product with a
+precomputed cosine/sine table (:func:`lag_table`, :func:`gcc_window`) instead of a long inverse FFT.
 :func:`srp_exact` evaluates the same sum directly in the frequency domain (the reference the tests compare to).
 """
 
 from __future__ import annotations
+
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -16,8 +22,8 @@ from numpy.typing import NDArray
 from common.doa.arrays import SPEED_OF_SOUND_M_S, MicArray
 from common.doa.covariance import spatial_covariance
 
-FloatArray = NDArray[np.float64]
-ComplexArray = NDArray[np.complex128]
+FloatArray = NDArray[np.floating[Any]]  # float32 on the fast path, float64 accepted
+ComplexArray = NDArray[np.complexfloating[Any, Any]]
 IntArray = NDArray[np.intp]
 
 
@@ -61,20 +67,97 @@ def gcc_lags(cross: ComplexArray, bins: IntArray, nfft: int, oversample: int, n_
     return np.asarray(np.fft.irfft(full, n=n, axis=1) * (n / (2.0 * max(n_voting, 1))))
 
 
+def sparse_phat_cross_spectra(
+    spec: ComplexArray, pairs: IntArray, weights: FloatArray
+) -> tuple[ComplexArray, FloatArray]:
+    """PHAT cross-spectra from the weighted bins only, and the weight per bin.
+
+    Parameters
+    ----------
+    spec : ndarray, shape (n_mics, n_frames, n_bins), complex
+        Band STFT (not yet PHAT-normalised).
+    pairs : ndarray, shape (n_pairs, 2)
+        Mic pairs (:func:`mic_pairs`).
+    weights : ndarray, shape (n_frames, n_bins)
+        Non-negative weight of every time-frequency bin; zeros cost nothing.
+
+    Returns
+    -------
+    cross : ndarray, shape (n_pairs, n_bins), complex
+        ``C_ij(f) = sum_t w X_i X_j^* / (|X_i| |X_j| sum_t w)``: equal to :func:`cross_spectra` of the PHAT
+        spectrum; zero for bins without weight.
+    bin_weight : ndarray, shape (n_bins,)
+        ``sum_t w[t, f]`` (> 0 for the bins that vote).
+    """
+    n_bins, n_pairs = spec.shape[2], pairs.shape[0]
+    flat = np.flatnonzero(weights != 0)  # a boolean mask is scanned several times faster
+    t_idx, f_idx = np.divmod(flat, n_bins)
+    w = weights.reshape(-1)[flat]
+    x = spec[:, t_idx, f_idx]  # (M, n): the only bins that vote
+    x = x / np.maximum(np.abs(x), np.float32(1e-12))
+    prod = x[pairs[:, 0]] * np.conj(x[pairs[:, 1]]) * w.astype(x.real.dtype)
+    idx = (f_idx[None, :] + n_bins * np.arange(n_pairs)[:, None]).ravel()
+    re = np.bincount(idx, prod.real.ravel(), minlength=n_pairs * n_bins)
+    im = np.bincount(idx, prod.imag.ravel(), minlength=n_pairs * n_bins)
+    bin_weight = np.bincount(f_idx, w, minlength=n_bins)
+    scale = 1.0 / np.where(bin_weight > 0, bin_weight, 1.0)
+    cross = (re + 1j * im).reshape(n_pairs, n_bins) * scale
+    return np.asarray(cross), np.asarray(bin_weight)
+
+
+def lag_table(freqs_hz: FloatArray, max_lag: float, lag_rate_hz: float) -> tuple[NDArray[np.float32], int]:
+    """Cosine/sine table for the GCC at integer lags ``k`` in ``[-max_lag - 2, max_lag + 2]``.
+
+    Returns ``table`` of shape (2 n_bins, n_lags), rows ``cos(2 pi f tau_k)`` then ``sin(2 pi f tau_k)`` with
+    ``tau_k = k / lag_rate_hz``, and the first lag ``k``. Two lags of margin serve cubic interpolation.
+    """
+    first = -int(np.ceil(max_lag)) - 2
+    tau = np.arange(first, -first + 1) / lag_rate_hz
+    arg = 2.0 * np.pi * np.asarray(freqs_hz, float)[:, None] * tau[None, :]
+    return np.vstack([np.cos(arg), np.sin(arg)]).astype(np.float32), first
+
+
+def gcc_window(cross: ComplexArray, table: NDArray[np.float32], n_voting: float) -> NDArray[np.float32]:
+    """GCC of every pair at the table's lags, shape (n_pairs, n_lags): the numbers of :func:`gcc_lags`.
+
+    ``sum_f Re(C(f) exp(-2j pi f tau_k)) / n_voting = (Re C cos + Im C sin) / n_voting``, one matrix product.
+    """
+    stacked = np.hstack([cross.real, cross.imag]).astype(np.float32)
+    return np.asarray((stacked @ table) * np.float32(1.0 / max(n_voting, 1.0)))
+
+
+def cubic_plan(lag_index: FloatArray, n_lags: int) -> tuple[IntArray, FloatArray]:
+    """Where and how much each GCC sample counts in the SRP at fractional lags (Catmull-Rom cubic).
+
+    ``lag_index`` (n_pairs, n_dirs) are fractional indices into GCC rows of ``n_lags`` samples (wrapping).
+    Returns flat indices into the (n_pairs, n_lags) GCC and their weights, both (4 n_pairs, n_dirs), with the
+    ``1 / n_pairs`` of the pair mean folded in: the SRP is ``sum(gcc.ravel()[idx] * coef, axis=0)``. A grid's
+    plan is built once; evaluating it is one gather and one weighted sum.
+    """
+    lo = np.floor(lag_index)
+    t = lag_index - lo
+    t2, t3 = t * t, t * t * t
+    coef = 0.5 * np.stack([-t + 2.0 * t2 - t3, 2.0 - 5.0 * t2 + 3.0 * t3, t + 4.0 * t2 - 3.0 * t3, t3 - t2])
+    rows = n_lags * np.arange(lag_index.shape[0])[:, None]
+    base = lo.astype(np.intp)
+    idx = np.stack([rows + (base + k) % n_lags for k in (-1, 0, 1, 2)])
+    n_rows = 4 * lag_index.shape[0]
+    return idx.reshape(n_rows, -1), (coef / lag_index.shape[0]).reshape(n_rows, -1)
+
+
+def srp_lookup(gcc: FloatArray, plan: tuple[IntArray, FloatArray]) -> FloatArray:
+    """SRP at the plan's directions (:func:`cubic_plan`), shape (n_dirs,), in [-1, 1]."""
+    idx, coef = plan
+    return np.asarray(np.einsum("kg,kg->g", gcc.ravel()[idx], coef))
+
+
 def srp_from_gcc(gcc: FloatArray, lag_index: FloatArray) -> FloatArray:
     """SRP at every direction from pair GCCs by cubic (Catmull-Rom) interpolation, shape (n_dirs,), in [-1, 1].
 
     ``lag_index`` (n_pairs, n_dirs) is ``tdoa_s * fs * oversample`` (fractional, any sign). With 16-fold
     oversampling the lag step is 1/32 of a period at 8 kHz, where cubic interpolation is accurate to ~1e-4.
     """
-    n = gcc.shape[1]
-    lo = np.floor(lag_index)
-    t = lag_index - lo
-    base = lo.astype(np.intp)
-    rows = np.arange(gcc.shape[0])[:, None]
-    p0, p1, p2, p3 = (gcc[rows, (base + k) % n] for k in (-1, 0, 1, 2))
-    vals = p1 + 0.5 * t * (p2 - p0 + t * (2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3 + t * (3.0 * (p1 - p2) + p3 - p0)))
-    return np.asarray(vals.mean(axis=0))
+    return srp_lookup(gcc, cubic_plan(lag_index, gcc.shape[1]))
 
 
 def srp_exact(cross: ComplexArray, freqs_hz: FloatArray, tdoa_s: FloatArray, bin_weights: FloatArray) -> FloatArray:

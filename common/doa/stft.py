@@ -1,15 +1,31 @@
-"""Short-time Fourier transform of multichannel blocks, vectorised over mics and frames. Pure numpy."""
+"""Short-time Fourier transform of multichannel blocks, vectorised over mics and frames. Pure numpy/scipy.
+
+Single precision by default: the DOA cores never need more than float32's 24-bit mantissa (audio is at most
+24-bit), and every later stage runs twice as fast on half the memory.
+"""
 
 from __future__ import annotations
 
+from functools import lru_cache
+from typing import Any
+
 import numpy as np
-from numpy.typing import NDArray
+import scipy.fft
+from numpy.typing import DTypeLike, NDArray
 
-FloatArray = NDArray[np.float64]
-ComplexArray = NDArray[np.complex128]
+FloatArray = NDArray[np.floating[Any]]  # float32 on the fast path, float64 accepted
+ComplexArray = NDArray[np.complexfloating[Any, Any]]
 
 
-def stft(block: FloatArray, nfft: int, hop: int) -> ComplexArray:
+@lru_cache(maxsize=8)
+def hann(nfft: int, dtype: str = "float32") -> NDArray[np.floating]:
+    """Periodic Hann window of ``nfft`` samples (read-only, cached)."""
+    window = np.hanning(nfft + 1)[:-1].astype(dtype)
+    window.flags.writeable = False
+    return window
+
+
+def stft(block: FloatArray, nfft: int, hop: int, dtype: DTypeLike = np.float32) -> ComplexArray:
     """Hann-windowed STFT of a (n_mics, n_samples) block.
 
     Parameters
@@ -20,15 +36,17 @@ def stft(block: FloatArray, nfft: int, hop: int) -> ComplexArray:
         Frame length in samples (also the FFT length); even.
     hop : int
         Frame advance in samples, ``0 < hop <= nfft``.
+    dtype : float32 or float64
+        Precision of the transform (complex64 or complex128 out).
 
     Returns
     -------
-    ndarray, shape (n_mics, n_frames, nfft // 2 + 1), complex
+    ndarray, shape (n_mics, n_frames, nfft // 2 + 1), complex64 (complex128 for float64)
         ``n_frames = 1 + (n_samples - nfft) // hop``; samples after the last full frame are ignored. The
         sign convention is numpy's (``X[k] = sum x[n] exp(-2j pi k n / nfft)``), so a signal that arrives
         ``tau`` seconds *earlier* at a mic is multiplied by ``exp(+2j pi f tau)``.
     """
-    x = np.asarray(block, dtype=float)
+    x = np.asarray(block, dtype=dtype)
     if x.ndim != 2:
         raise ValueError(f"block must have shape (n_mics, n_samples), got {x.shape}")
     if nfft < 2 or nfft % 2 or not 0 < hop <= nfft:
@@ -36,8 +54,7 @@ def stft(block: FloatArray, nfft: int, hop: int) -> ComplexArray:
     if x.shape[1] < nfft:
         raise ValueError(f"block of {x.shape[1]} samples is shorter than one frame ({nfft})")
     frames = np.lib.stride_tricks.sliding_window_view(x, nfft, axis=1)[:, ::hop, :]
-    window = np.hanning(nfft + 1)[:-1]
-    return np.fft.rfft(frames * window, axis=-1)
+    return np.asarray(scipy.fft.rfft(frames * hann(nfft, x.dtype.name), axis=-1))
 
 
 def bin_frequencies_hz(nfft: int, fs_hz: float) -> FloatArray:
@@ -55,3 +72,11 @@ def band_bins(nfft: int, fs_hz: float, band_hz: tuple[float, float]) -> NDArray[
     if idx.size == 0:
         raise ValueError(f"band {band_hz} Hz holds no FFT bin at fs={fs_hz} Hz, nfft={nfft}")
     return idx
+
+
+def as_slice(bins: NDArray[np.intp]) -> slice:
+    """The contiguous run of bin indices as a slice (a view, not a copy, when indexing); raises if not one."""
+    lo, hi = int(bins[0]), int(bins[-1]) + 1
+    if bins.size != hi - lo or np.any(np.diff(bins) != 1):
+        raise ValueError("bins are not one contiguous run")
+    return slice(lo, hi)

@@ -10,21 +10,48 @@ floor; the rest of the block is ignored by the spatial spectrum.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
-FloatArray = NDArray[np.float64]
+FloatArray = NDArray[np.floating[Any]]  # float32 on the fast path, float64 accepted
 BoolArray = NDArray[np.bool_]
 
 
-def bin_power(spec: NDArray[np.complex128]) -> FloatArray:
+def bin_power(spec: NDArray[np.complexfloating[Any, Any]]) -> FloatArray:
     """Power of every time-frequency bin averaged over mics, shape (n_frames, n_bins)."""
-    return np.asarray(np.mean(spec.real**2 + spec.imag**2, axis=0))
+    mag = np.abs(spec)
+    mag *= mag
+    return np.asarray(np.mean(mag, axis=0))
 
 
-def noise_floor(power: FloatArray, percentile: float = 10.0) -> FloatArray:
-    """Per-bin noise power, shape (n_bins,): a low percentile over the block's frames (floored at 1e-20)."""
-    return np.asarray(np.percentile(power, percentile, axis=0) + 1e-20)
+def noise_floor(power: FloatArray, percentile: float = 10.0, stride: int = 1) -> FloatArray:
+    """Per-bin noise power, shape (n_bins,): a low percentile over the block's frames (floored at 1e-20).
+
+    ``np.percentile(power[::stride], percentile, axis=0)`` (linear interpolation), by a partial sort of each
+    bin's frames, several times cheaper. Frames that overlap by more than half carry little new information
+    about the noise, so the processor passes ``stride = nfft // (2 hop)`` and sorts half or a quarter of them.
+    """
+    power = power[::stride]
+    n = power.shape[0]
+    pos = (n - 1) * percentile / 100.0
+    lo = int(np.floor(pos))
+    hi = min(lo + 1, n - 1)
+    part = np.partition(power.T, (lo, hi), axis=1)
+    frac = power.dtype.type(pos - lo)
+    floor = part[:, lo] + frac * (part[:, hi] - part[:, lo])
+    return np.asarray(floor + power.dtype.type(1e-20))
+
+
+def running_max(values: FloatArray) -> FloatArray:
+    """``np.maximum.accumulate(values, axis=0)`` by doubling: log2(n) vectorised steps, faster on (n, m)."""
+    out = np.array(values, copy=True)
+    shift = 1
+    while shift < out.shape[0]:
+        np.maximum(out[shift:], out[:-shift].copy(), out=out[shift:])
+        shift *= 2
+    return out
 
 
 def decaying_peak_hold(power: FloatArray, decay: float, initial: FloatArray) -> FloatArray:
@@ -33,13 +60,15 @@ def decaying_peak_hold(power: FloatArray, decay: float, initial: FloatArray) -> 
     ``hold[t] = max(initial * decay**t, max_{s<t} power[s] * decay**(t-1-s))``, computed without a Python loop
     in the log domain (a running maximum of ``log P[s] - s log(decay)``).
     """
-    n_frames = power.shape[0]
-    log_dec = np.log(decay)
-    t = np.arange(n_frames, dtype=float)[:, None]
-    logp = np.log(np.maximum(power, 1e-30)) - t * log_dec
-    past = np.maximum.accumulate(logp, axis=0)
-    shifted = np.vstack([np.full((1, power.shape[1]), -np.inf), past[:-1]])  # strictly before t
-    hold_log = np.maximum(np.log(initial)[None, :] + t * log_dec, shifted + (t - 1.0) * log_dec)
+    n_frames, dtype = power.shape[0], power.dtype
+    log_dec = dtype.type(np.log(decay))
+    t = np.arange(n_frames, dtype=dtype)[:, None]
+    logp = np.log(np.maximum(power, dtype.type(1e-30))) - t * log_dec
+    past = running_max(logp)
+    hold_log = np.empty_like(logp)
+    hold_log[0] = -np.inf  # strictly before t
+    hold_log[1:] = past[:-1] + (t[1:] - 1) * log_dec
+    np.maximum(hold_log, np.log(np.asarray(initial, dtype))[None, :] + t * log_dec, out=hold_log)
     return np.asarray(np.exp(hold_log))
 
 
@@ -67,7 +96,7 @@ def onset_weights(
     snr_ratio : float
         ... and when ``power > snr_ratio * floor``.
     initial_hold : ndarray, shape (n_bins,), optional
-        Memory carried from the previous block (default: the noise floor).
+        Memory carried from the previous block (default: the first frame, which then is never an onset).
 
     Returns
     -------
@@ -78,8 +107,10 @@ def onset_weights(
     """
     if not 0.0 < decay < 1.0:
         raise ValueError(f"decay must be in (0, 1), got {decay}")
-    init = floor if initial_hold is None else np.maximum(initial_hold, 1e-30)
+    # Without memory from a previous block the first frame only primes it: nothing says it is an onset
+    # (treating it as one against the noise floor votes with noise or with reverberation already there).
+    init = np.maximum(floor, power[0]) if initial_hold is None else np.maximum(initial_hold, 1e-30)
     hold = decaying_peak_hold(power, decay, init)
     weights = (power > onset_ratio * (hold + floor[None, :])) & (power > snr_ratio * floor[None, :])
     final = np.maximum(hold[-1] * decay, power[-1])
-    return weights.astype(float), np.asarray(final)
+    return weights.astype(power.dtype), np.asarray(final)

@@ -1,0 +1,166 @@
+"""DOA speed: doanet vs pyroomacoustics NormMUSIC real-time factor on identical blocks, one core, STFT included.
+
+Blocks are cut from the accuracy benchmark's simulated Kinect rooms (RT60 0.4 s, SNR 20 dB, noise and
+speech, 16 kHz): every 1 s trial block is analysed whole, and as ten consecutive 0.1 s blocks (the
+doa-agent's block, streamed through :meth:`DoaProcessor.process` as the agent does). pyroomacoustics
+NormMUSIC runs its own STFT (nfft 512, hop 256) and ``locate_sources`` on the very same blocks, on the issue's
+planning setup (300-3500 Hz, 1 degree grid over [-90, 90]). The process pins itself to one core (as
+``taskset -c 0``). The machine may be shared, so each round times both methods back to back on all blocks,
+the ratio is taken per round, and the medians over rounds are reported.
+
+    .venv/bin/python -m benchmarks.doa_speed                 # 15 rounds on core 0
+    .venv/bin/python -m benchmarks.doa_speed --rounds 5      # a quick look
+
+Writes ``benchmarks/results/doa_speed.json`` and ``doa_speed.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from benchmarks.doa_accuracy import ANCHOR_BAND, FS_HZ, make_trial, pra_estimator
+from common.doa import DoaConfig, DoaProcessor, get_array
+from services.sim.acoustics import add_sensor_noise
+
+FloatArray = NDArray[np.float64]
+BLOCK_SIZES_S = (0.1, 1.0)
+Runner = Callable[[list[list[FloatArray]]], None]
+
+
+def make_streams(trials: int, seed: int) -> list[FloatArray]:
+    """1 s noisy reverberant Kinect blocks (4, 16000), half noise and half speech, scaled to 0.5 peak."""
+    out = []
+    for k, kind in enumerate(("noise", "speech")):
+        rng = np.random.default_rng([seed, k])
+        for _ in range(trials):
+            clean, _, active = make_trial(rng, 0.4, kind)
+            block = add_sensor_noise(clean, 20.0, active, rng)
+            out.append(block * (0.5 / np.max(np.abs(block))))
+    return out
+
+
+def split(streams: list[FloatArray], block_s: float) -> list[list[FloatArray]]:
+    """Every stream cut into consecutive blocks of ``block_s`` seconds."""
+    n = round(block_s * FS_HZ)
+    return [[s[:, i : i + n] for i in range(0, s.shape[1] - n + 1, n)] for s in streams]
+
+
+def doanet_runner(config: DoaConfig) -> Runner:
+    """Each stream through a fresh processor's ``process`` (state carried block to block, as in the agent)."""
+    array = get_array("kinect")
+
+    def run(streams: list[list[FloatArray]]) -> None:
+        for blocks in streams:
+            proc = DoaProcessor(array, config)
+            for block in blocks:
+                proc.process(block)
+
+    return run
+
+
+def pra_runner() -> Runner:
+    estimate = pra_estimator("NormMUSIC", ANCHOR_BAND)
+
+    def run(streams: list[list[FloatArray]]) -> None:
+        for blocks in streams:
+            for block in blocks:
+                estimate(block)
+
+    return run
+
+
+def time_rounds(runners: dict[str, Runner], streams: list[list[FloatArray]], rounds: int) -> dict[str, list[float]]:
+    """Real-time factor of every runner in every round (all runners back to back within a round)."""
+    audio_s = sum(b.shape[1] for s in streams for b in s) / FS_HZ
+    out: dict[str, list[float]] = {name: [] for name in runners}
+    for run in runners.values():  # warm-up: caches, lazy imports
+        run(streams[:1])
+    for _ in range(rounds):
+        for name, run in runners.items():
+            t0 = time.perf_counter()
+            run(streams)
+            out[name].append(audio_s / (time.perf_counter() - t0))
+    return out
+
+
+def measure(trials: int, rounds: int, seed: int) -> dict[str, object]:
+    streams = make_streams(trials, seed)
+    runners = {"doanet": doanet_runner(DoaConfig()), "pra_normmusic": pra_runner()}
+    rows = {}
+    for block_s in BLOCK_SIZES_S:
+        rtf = time_rounds(runners, split(streams, block_s), rounds)
+        ratios = np.asarray(rtf["doanet"]) / np.asarray(rtf["pra_normmusic"])
+        rows[f"{block_s:g}"] = {
+            "block_s": block_s,
+            "rtf_rounds": rtf,
+            "median_rtf": {name: float(np.median(v)) for name, v in rtf.items()},
+            "median_ratio": float(np.median(ratios)),
+            "min_ratio": float(np.min(ratios)),
+        }
+        med = rows[f"{block_s:g}"]["median_rtf"]
+        print(f"block {block_s:4.1f} s: doanet {med['doanet']:7.0f}x  NormMUSIC {med['pra_normmusic']:6.0f}x  "
+              f"ratio {np.median(ratios):5.2f} (min {np.min(ratios):.2f})", flush=True)
+    cpus = sorted(os.sched_getaffinity(0))
+    return {"setup": {"trials": 2 * trials, "rounds": rounds, "seed": seed, "fs_hz": FS_HZ, "array": "kinect",
+                      "cpus": cpus, "doanet_config": dict(vars(DoaConfig())),
+                      "pra": {"nfft": 512, "hop": 256, "band_hz": ANCHOR_BAND, "grid_deg": 1.0}},
+            "blocks": rows, "targets": targets(rows)}
+
+
+def targets(rows: dict[str, dict]) -> dict[str, object]:
+    """The issue's speed targets per block size: >= 3x NormMUSIC and >= 1000x real time."""
+    return {key: {"ratio_ge_3": row["median_ratio"] >= 3.0, "rtf_ge_1000": row["median_rtf"]["doanet"] >= 1000.0}
+            for key, row in rows.items()}
+
+
+def plot(result: dict[str, object], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows: dict[str, dict] = result["blocks"]  # type: ignore[assignment]
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    for k, row in enumerate(rows.values()):
+        for j, name in enumerate(("doanet", "pra_normmusic")):
+            vals = row["rtf_rounds"][name]
+            ax.scatter(np.full(len(vals), 3 * k + j), vals, s=8, color=f"C{j}", label=name if k == 0 else None)
+            ax.hlines(np.median(vals), 3 * k + j - 0.3, 3 * k + j + 0.3, color=f"C{j}")
+        ax.text(3 * k + 0.5, 1.3 * row["median_rtf"]["doanet"], f"{row['median_ratio']:.1f}x", ha="center")
+    ax.axhline(1000.0, color="grey", ls="--", lw=0.8)
+    ax.set_xticks([3 * k + 0.5 for k in range(len(rows))], [f"{key} s blocks" for key in rows])
+    ax.set_yscale("log")
+    ax.set_ylabel("real-time factor (one core)")
+    ax.legend(fontsize=8)
+    ax.set_title("Kinect, 16 kHz, STFT included; per-round values and medians", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--trials", type=int, default=10, help="1 s blocks per signal (noise, speech)")
+    parser.add_argument("--rounds", type=int, default=15)
+    parser.add_argument("--seed", type=int, default=7)
+    parser.add_argument("--core", type=int, default=0, help="pin to this core (-1: no pinning)")
+    parser.add_argument("--out-dir", type=Path, default=Path("benchmarks/results"))
+    args = parser.parse_args()
+    if args.core >= 0:
+        os.sched_setaffinity(0, {args.core})
+    result = measure(args.trials, args.rounds, args.seed)
+    args.out_dir.mkdir(parents=True, exist_ok=True)
+    (args.out_dir / "doa_speed.json").write_text(json.dumps(result, indent=1))
+    plot(result, args.out_dir / "doa_speed.png")
+    print(json.dumps(result["targets"], indent=1))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,121 @@
+"""The fast paths equal their plain references: sparse PHAT, lag-window GCC, lookup plans, partial sorts."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from common.doa.arrays import get_array
+from common.doa.covariance import phat_normalise
+from common.doa.events import detect_events
+from common.doa.grid import unit_vectors
+from common.doa.peaks import _median, refine_azimuth
+from common.doa.srp import (
+    cross_spectra,
+    gcc_lags,
+    gcc_window,
+    lag_table,
+    mic_pairs,
+    pair_tdoa_s,
+    sparse_phat_cross_spectra,
+    srp_exact,
+    srp_from_gcc,
+)
+from common.doa.stft import as_slice, band_bins, bin_frequencies_hz, stft
+from common.doa.weighting import noise_floor, onset_weights, running_max
+from tests.doa.conftest import FS_HZ, plane_wave
+
+
+def _spec_and_weights() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    arr = get_array("kinect")
+    x = plane_wave(arr, 0.4) + 0.05 * np.random.default_rng(4).normal(size=(4, 8000))
+    bins = band_bins(512, FS_HZ, (300.0, 7800.0))
+    spec = stft(x, 512, 128, dtype=np.float64)[:, :, bins]
+    weights = (np.random.default_rng(5).random(spec.shape[1:]) < 0.1).astype(float)
+    weights[:, 3] = 0.0  # a bin that does not vote
+    return spec, weights, bins
+
+
+def test_sparse_phat_cross_spectra_equal_the_dense_ones() -> None:
+    spec, weights, _ = _spec_and_weights()
+    pairs = mic_pairs(get_array("kinect"))
+    sparse, bin_weight = sparse_phat_cross_spectra(spec, pairs, weights)
+    dense = cross_spectra(phat_normalise(spec), pairs, weights)
+    assert np.allclose(sparse, dense, atol=1e-6)
+    assert bin_weight[3] == 0 and np.allclose(bin_weight, weights.sum(axis=0))
+
+
+def test_gcc_window_equals_the_oversampled_inverse_fft_and_the_exact_srp() -> None:
+    spec, weights, bins = _spec_and_weights()
+    arr = get_array("kinect")
+    pairs = mic_pairs(arr)
+    cross, bin_weight = sparse_phat_cross_spectra(spec, pairs, weights)
+    n_voting = int(np.count_nonzero(bin_weight))
+    freqs = bin_frequencies_hz(512, FS_HZ)[bins]
+    table, first = lag_table(freqs, 180.0, FS_HZ * 16.0)
+    window = gcc_window(cross, table, n_voting)
+    full = gcc_lags(cross, bins, 512, 16, n_voting)
+    lags = np.arange(first, first + table.shape[1])
+    assert np.allclose(window, full[:, lags % full.shape[1]], atol=1e-4)
+    dirs = unit_vectors(np.linspace(-1.5, 1.5, 31), np.zeros(31))
+    tdoa = pair_tdoa_s(arr, pairs, dirs)
+    exact = srp_exact(cross, freqs, tdoa, (bin_weight > 0).astype(float))
+    assert np.max(np.abs(srp_from_gcc(window, tdoa * FS_HZ * 16 - first) - exact)) < 2e-3
+
+
+def test_float32_stft_matches_float64() -> None:
+    x = np.random.default_rng(0).normal(size=(3, 4000))
+    single, double = stft(x, 512, 128), stft(x, 512, 128, dtype=np.float64)
+    assert single.dtype == np.complex64 and double.dtype == np.complex128
+    assert np.max(np.abs(single - double)) < 1e-4 * np.max(np.abs(double))
+
+
+def test_partial_sorts_equal_numpy() -> None:
+    rng = np.random.default_rng(2)
+    power = rng.exponential(size=(61, 7))
+    assert np.allclose(noise_floor(power, 10.0), np.percentile(power, 10.0, axis=0) + 1e-20)
+    assert np.allclose(noise_floor(power, 10.0, stride=2), np.percentile(power[::2], 10.0, axis=0) + 1e-20)
+    assert np.array_equal(running_max(power), np.maximum.accumulate(power, axis=0))
+    for n in (180, 181):
+        assert _median(power.ravel()[:n]) == pytest.approx(float(np.median(power.ravel()[:n])))
+
+
+def test_vectorised_gate_equals_the_recursion() -> None:
+    p = np.random.default_rng(3).uniform(-50, -30, size=200)
+    for active in (False, True):
+        state, ref = active, []
+        for v in p:
+            state = bool(v >= -46.0) if state else bool(v >= -40.0)
+            ref.append(state)
+        mask, end = detect_events(p, -40.0, 6.0, active)
+        assert mask.tolist() == ref and end == ref[-1]
+
+
+def test_refine_azimuth_finds_the_vertex_of_each_peak_in_one_call() -> None:
+    calls = []
+
+    def scorer(directions: np.ndarray) -> np.ndarray:
+        calls.append(directions.shape[0])
+        az = np.arctan2(directions[:, 1], directions[:, 0])
+        return 1.0 - np.minimum((az - 0.3012) ** 2, (az + 0.9) ** 2 + 0.1)
+
+    step = np.deg2rad(1.0)
+    az, score = refine_azimuth(scorer, np.array([0.30, -0.89]), step)
+    assert np.allclose(az, [0.3012, -0.9], atol=1e-6) and np.allclose(score, [1.0, 0.9], atol=1e-5)
+    assert len(calls) == 1
+    far, _ = refine_azimuth(scorer, np.array([0.30 - 3.5 * step]), step)  # off by more than a step: moves
+    assert abs(far[0] - 0.3012) < 1e-6
+
+
+def test_first_frame_without_memory_is_not_an_onset() -> None:
+    power = np.full((10, 4), 1.0)
+    weights, _ = onset_weights(power, np.full(4, 0.01))
+    assert not weights.any()
+    weights, _ = onset_weights(power, np.full(4, 0.01), initial_hold=np.full(4, 0.01))
+    assert weights[0].all() and not weights[1:].any()
+
+
+def test_as_slice_refuses_gaps() -> None:
+    assert as_slice(np.arange(3, 9)) == slice(3, 9)
+    with pytest.raises(ValueError):
+        as_slice(np.array([1, 2, 4]))
