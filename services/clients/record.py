@@ -23,9 +23,8 @@ from mcap.writer import CompressionType, Writer
 from common import keys
 from common.config import ServiceConfig, require, setting
 from common.counters import Counters
-from common.zenoh_session import open_session
 from services.command import Command
-from services.runtime import Inbox, Presence, setup_logging, stop_event
+from services.runtime import Inbox, Presence, serve
 
 log = logging.getLogger("doanet.record")
 MESSAGE_ENCODING = "msgpack"
@@ -118,10 +117,7 @@ def run(session: zenoh.Session, cfg: RecordConfig, stop: threading.Event, ready:
 
 
 def main(cfg: RecordConfig) -> int:
-    setup_logging(cfg.log_level)
-    stop = stop_event()
-    with open_session(cfg) as session:
-        run(session, cfg, stop)
+    serve(cfg, run)
     return 0
 
 

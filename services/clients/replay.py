@@ -22,10 +22,9 @@ from mcap.reader import make_reader
 
 from common import keys
 from common.config import ServiceConfig, require, setting
-from common.zenoh_session import open_session
 from services.clients.record import stream_of
 from services.command import Command
-from services.runtime import setup_logging, stop_event
+from services.runtime import serve
 
 log = logging.getLogger("doanet.replay")
 KEYS = {"doa": keys.doa, "pose": keys.pose}
@@ -103,11 +102,7 @@ def run(session: zenoh.Session, cfg: ReplayConfig, stop: threading.Event) -> int
 
 
 def main(cfg: ReplayConfig) -> int:
-    setup_logging(cfg.log_level)
-    stop = stop_event()
-    with open_session(cfg) as session:
-        sent = run(session, cfg, stop)
-    return 0 if sent else 1
+    return 0 if serve(cfg, run) else 1
 
 
 COMMAND = Command("replay", "play a recording back onto zenoh at recorded or faster speed", ReplayConfig, main)

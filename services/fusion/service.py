@@ -17,12 +17,11 @@ from common.config import ServiceConfig, require, setting
 from common.counters import Counters
 from common.localization import METHODS, Method
 from common.messages import DoaFrame, SensorPose
-from common.zenoh_session import open_session
 from services.command import Command
 from services.fusion.core import Emission, Fusion, FusionSettings
 from services.fusion.metrics import Percentiles
 from services.fusion.tracking import TrackerSettings
-from services.runtime import Envelope, Inbox, Presence, setup_logging, stop_event
+from services.runtime import Envelope, Inbox, Presence, serve
 
 log = logging.getLogger("doanet.fusion")
 S = 1_000_000_000
@@ -197,10 +196,7 @@ def run(session: zenoh.Session, cfg: FusionConfig, stop: threading.Event) -> Non
 
 
 def main(cfg: FusionConfig) -> int:
-    setup_logging(cfg.log_level)
-    stop = stop_event()
-    with open_session(cfg) as session:
-        run(session, cfg, stop)
+    serve(cfg, run)
     return 0
 
 
