@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 TSTAMP := $(VENV)/.installed-test
 
-.PHONY: demo test lint typecheck pytest bench clean
+.PHONY: demo test bench bench-quick clean
 
 $(PY):
 	./scripts/system-deps
@@ -28,8 +28,11 @@ test: $(TSTAMP)
 	$(VENV)/bin/mypy common services
 	$(VENV)/bin/pytest
 
-bench: $(TSTAMP)
+bench: $(TSTAMP)          # every benchmark at full size (tens of minutes); results in benchmarks/results/
 	$(PY) -m benchmarks.run_all
+
+bench-quick: $(TSTAMP)    # every benchmark at small size, saved results left as they were
+	$(PY) -m benchmarks.run_all --quick
 
 clean:
 	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache

@@ -1,0 +1,73 @@
+"""``make bench``: every benchmark, one after the other (they share the machine's two cores).
+
+Each script prints its figures and saves JSON (and PNG) under ``benchmarks/results/``. ``--quick`` runs
+each with small counts, to check they work, and puts the saved results back as they were afterwards:
+the figures kept in the repository come from full runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+FULL: list[list[str]] = [
+    ["localization_accuracy"],
+    ["localization_speed"],
+    ["localization_multi"],
+    ["doa_speed"],
+    ["doa_accuracy"],
+    ["pose_speed"],
+    ["pipeline"],
+]
+QUICK: dict[str, list[str]] = {
+    "localization_accuracy": ["--trials", "50"],
+    "localization_speed": ["--scenes", "20"],
+    "localization_multi": ["--scenes", "20", "--sim6-trials", "3"],
+    "doa_speed": ["--rounds", "3"],
+    "doa_accuracy": ["--trials", "3", "--rt60", "0.4", "--snr", "20"],
+    "pose_speed": ["--frames", "30"],
+    "pipeline": ["--sensors", "50", "--duration", "5"],
+}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--quick", action="store_true", help="small counts: check that every benchmark runs")
+    parser.add_argument("only", nargs="*", help="run only these benchmarks")
+    args = parser.parse_args()
+    results = Path(__file__).resolve().parent / "results"
+    keep = Path(tempfile.mkdtemp(prefix="doanet-results-"))
+    if args.quick:
+        shutil.copytree(results, keep, dirs_exist_ok=True)
+    try:
+        return run(args.only, args.quick)
+    finally:
+        if args.quick:
+            shutil.rmtree(results)
+            shutil.copytree(keep, results)
+        shutil.rmtree(keep, ignore_errors=True)
+
+
+def run(only: list[str], quick: bool) -> int:
+    failed = []
+    for name, *extra in FULL:
+        if only and name not in only:
+            continue
+        cmd = [sys.executable, "-m", f"benchmarks.{name}", *extra, *(QUICK[name] if quick else [])]
+        print(f"\n=== {' '.join(cmd[2:])}", flush=True)
+        start = time.monotonic()
+        if subprocess.run(cmd).returncode != 0:
+            failed.append(name)
+        print(f"=== {name}: {time.monotonic() - start:.0f} s", flush=True)
+    if failed:
+        print(f"failed: {', '.join(failed)}", file=sys.stderr)
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
