@@ -193,7 +193,7 @@ class DoaProcessor:
         gated = np.broadcast_to(gate[:, None].astype(power.dtype), power.shape)
         if cfg.weighting == "none":
             return gated, None
-        floor = noise_floor(power, stride=max(1, cfg.nfft // (2 * cfg.hop)))
+        floor = noise_floor(power)
         onset, new_hold = onset_weights(power, floor, cfg.onset_decay, cfg.onset_ratio, cfg.snr_ratio, hold)
         weights = onset * gated
         if np.count_nonzero(weights) < 0.25 * power.shape[1]:  # under a quarter of a frame's bins: too little

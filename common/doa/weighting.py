@@ -30,8 +30,9 @@ def noise_floor(power: FloatArray, percentile: float = 10.0, stride: int = 1) ->
     """Per-bin noise power, shape (n_bins,): a low percentile over the block's frames (floored at 1e-20).
 
     ``np.percentile(power[::stride], percentile, axis=0)`` (linear interpolation), by a partial sort of each
-    bin's frames, several times cheaper. Frames that overlap by more than half carry little new information
-    about the noise, so the processor passes ``stride = nfft // (2 hop)`` and sorts half or a quarter of them.
+    bin's frames, several times cheaper. ``stride > 1`` sorts every stride-th frame only (measured: at
+    RT60 0.4 s, 0 dB, stride 2 changed single outliers enough to move the mean either way, so the processor
+    keeps every frame).
     """
     power = power[::stride]
     n = power.shape[0]
@@ -96,7 +97,7 @@ def onset_weights(
     snr_ratio : float
         ... and when ``power > snr_ratio * floor``.
     initial_hold : ndarray, shape (n_bins,), optional
-        Memory carried from the previous block (default: the first frame, which then is never an onset).
+        Memory carried from the previous block (default: the noise floor).
 
     Returns
     -------
@@ -107,9 +108,7 @@ def onset_weights(
     """
     if not 0.0 < decay < 1.0:
         raise ValueError(f"decay must be in (0, 1), got {decay}")
-    # Without memory from a previous block the first frame only primes it: nothing says it is an onset
-    # (treating it as one against the noise floor votes with noise or with reverberation already there).
-    init = np.maximum(floor, power[0]) if initial_hold is None else np.maximum(initial_hold, 1e-30)
+    init = floor if initial_hold is None else np.maximum(initial_hold, 1e-30)
     hold = decaying_peak_hold(power, decay, init)
     weights = (power > onset_ratio * (hold + floor[None, :])) & (power > snr_ratio * floor[None, :])
     final = np.maximum(hold[-1] * decay, power[-1])

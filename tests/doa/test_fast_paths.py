@@ -22,7 +22,7 @@ from common.doa.srp import (
     srp_from_gcc,
 )
 from common.doa.stft import as_slice, band_bins, bin_frequencies_hz, stft
-from common.doa.weighting import noise_floor, onset_weights, running_max
+from common.doa.weighting import noise_floor, running_max
 from tests.doa.conftest import FS_HZ, plane_wave
 
 
@@ -105,14 +105,6 @@ def test_refine_azimuth_finds_the_vertex_of_each_peak_in_one_call() -> None:
     assert len(calls) == 1
     far, _ = refine_azimuth(scorer, np.array([0.30 - 3.5 * step]), step)  # off by more than a step: moves
     assert abs(far[0] - 0.3012) < 1e-6
-
-
-def test_first_frame_without_memory_is_not_an_onset() -> None:
-    power = np.full((10, 4), 1.0)
-    weights, _ = onset_weights(power, np.full(4, 0.01))
-    assert not weights.any()
-    weights, _ = onset_weights(power, np.full(4, 0.01), initial_hold=np.full(4, 0.01))
-    assert weights[0].all() and not weights[1:].any()
 
 
 def test_as_slice_refuses_gaps() -> None:
