@@ -20,14 +20,13 @@ from common.codec import DecodeError, decode, encode
 from common.config import ServiceConfig, require, setting
 from common.counters import Counters
 from common.messages import SensorPose
-from common.zenoh_session import open_session
 from services.command import Command
 from services.pose_agent.board import DEFAULT_BOARD_POSE, Board, parse_board_pose, parse_board_size
 from services.pose_agent.extrinsics import parse_extrinsics
 from services.pose_agent.factory import make_source
 from services.pose_agent.slam import SlamStreamSource
 from services.pose_agent.sources import PoseSource
-from services.runtime import Envelope, Inbox, Presence, setup_logging, stop_event
+from services.runtime import Envelope, Inbox, Presence, serve, setup_logging
 
 log = logging.getLogger("doanet.pose_agent")
 SOURCES = ("static", "scene", "checkerboard", "slam", "tum")
@@ -178,9 +177,7 @@ def main(cfg: PoseAgentConfig) -> int:
     setup_logging(cfg.log_level)
     counters = Counters(log)
     source = make_source(cfg, counters)  # a bad scene, camera or file stops start-up before zenoh is touched
-    stop = stop_event()
-    with open_session(cfg) as session:
-        run(session, cfg, stop, source, counters)
+    serve(cfg, lambda session, c, stop: run(session, c, stop, source, counters))
     return 0
 
 
