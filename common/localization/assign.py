@@ -78,20 +78,42 @@ def inflated_sq(tab: DetectionTable, positions_m: FloatArray, cov_m2: FloatArray
     return np.where(tab.valid[None], z2, np.inf)
 
 
-def assign(z2: FloatArray, g2: float) -> IntArray:
+def assign(z2: FloatArray, g2: float, group: IntArray | None = None) -> IntArray:
     """Per sensor, the one-to-one assignment of detections to sources of least total cost, shape (S, N).
 
     ``z2`` (S, N, M) are the costs; a source may instead be missed at cost ``g2`` (so nothing beyond the
-    gate is ever assigned), and a detection may stay unused (clutter) at no cost. -1 marks a miss. Where
-    every source's cheapest detection is distinct the row minima are optimal; only sensors where two
-    sources want the same detection are solved by the Hungarian method.
+    gate is ever assigned), and a detection may stay unused (clutter) at no cost. -1 marks a miss. With
+    ``group`` (N, M) (see :class:`.detections.DetectionTable`) the sources are assigned to exclusive groups
+    at the cost of a group's best member, which is then the detection used: still optimal, at most one per group.
     """
+    if group is None:
+        return _one_to_one(z2, g2)
+    per_group = np.full((*z2.shape[:2], int(group.max()) + 1), np.inf)
+    rows = np.arange(z2.shape[1])
+    for j in range(z2.shape[2]):  # a sensor's slot j is in exactly one group: no index repeats
+        per_group[:, rows, group[:, j]] = np.minimum(per_group[:, rows, group[:, j]], z2[:, :, j])
+    picked = _one_to_one(per_group, g2)
+    member = np.argmin(np.where(group[None] == picked[..., None], z2, np.inf), axis=2)
+    return np.where(picked >= 0, member, -1).astype(np.intp)
+
+
+def _one_to_one(z2: FloatArray, g2: float) -> IntArray:
+    """:func:`assign` without groups. Where every source's cheapest detection is distinct the row minima are
+    optimal; where two sources want the only detection within anyone's gate, the closer takes it; only the
+    other sensors where two sources want the same detection are solved by the Hungarian method."""
     s = z2.shape[0]
     best = np.argmin(z2, axis=2)
     inside = np.take_along_axis(z2, best[..., None], axis=2)[..., 0] < g2
     out = np.where(inside, best, -1).astype(np.intp)
     clash = (out[:, None, :] == out[None, :, :]) & inside[:, None, :] & ~np.eye(s, dtype=bool)[..., None]
-    for i in np.flatnonzero(clash.any(axis=(0, 1))):
+    clashed = clash.any(axis=(0, 1))
+    usable = np.asarray((z2 < g2).any(axis=0))  # (N, M)
+    lone = np.flatnonzero(clashed & (usable.sum(axis=1) == 1))  # many sensors x one source heard: vectorised
+    if len(lone):
+        det = np.argmax(usable[lone], axis=1)
+        out[:, lone] = -1
+        out[np.argmin(z2[:, lone, det], axis=0), lone] = det
+    for i in np.flatnonzero(clashed & (usable.sum(axis=1) > 1)):
         cost = np.hstack([np.minimum(z2[:, i, :], g2), np.where(np.eye(s, dtype=bool), g2, np.inf)])
         src, det = linear_sum_assignment(cost)
         out[src, i] = np.where((det < z2.shape[2]) & (cost[src, det] < g2), det, -1)
@@ -116,10 +138,10 @@ def polish(tab: DetectionTable, positions_m: FloatArray, cov_m2: FloatArray, g2:
     bearing gated against a poorer estimate) is checked again against the final one.
     Returns positions (S, d), covariances (S, d, d) and the assignment (S, N).
     """
-    assignment = assign(inflated_sq(tab, positions_m, cov_m2), g2)
+    assignment = assign(inflated_sq(tab, positions_m, cov_m2), g2, tab.group)
     for _ in range(rounds):
         positions_m, cov_m2 = refine(tab, positions_m, assignment)
-        again = assign(inflated_sq(tab, positions_m, cov_m2), g2)
+        again = assign(inflated_sq(tab, positions_m, cov_m2), g2, tab.group)
         if np.array_equal(again, assignment):
             break
         assignment = again

@@ -108,29 +108,33 @@ def _search(tab: DetectionTable, pts: FloatArray, z2: FloatArray, used: NDArray[
         found.append(r)
         covs.append(cov)
         hit = np.flatnonzero(choice >= 0)
-        used[hit, choice[hit]] = True
-        z2[choice[hit], :, hit] = np.inf
+        taken = np.zeros_like(used)
+        taken[hit, choice[hit]] = True
+        sensor, slot = np.nonzero(tab.spent(taken) & ~used)  # with their exclusive twins
+        used[sensor, slot] = True
+        z2[slot, :, sensor] = np.inf
         best, arg = plane_minimum(z2)  # cheaper than patching the stale minima by fancy indexing
     return found, covs
 
 
 def _used_by_others(tab: DetectionTable, assignment: IntArray, s: int | None = None) -> NDArray[np.bool_]:
-    """Detections (N, M) that are padding or assigned to a source (other than ``s``)."""
-    used = ~tab.valid
+    """Detections (N, M) that are padding or spent by a source (other than ``s``), exclusive twins included."""
+    used = np.zeros_like(tab.valid)
     others = assignment if s is None else np.delete(assignment, s, axis=0)
     src, sensor = np.nonzero(others >= 0)
     used[sensor, others[src, sensor]] = True
-    return used
+    return tab.spent(used) | ~tab.valid
 
 
-def _own_support(z2: FloatArray, assignment: IntArray, s: int, g2: float) -> int:
+def _own_support(z2: FloatArray, assignment: IntArray, s: int, g2: float, group: IntArray | None) -> int:
     """Sensors at which source ``s`` explains a detection that would be clutter without it.
 
     ``z2`` (S, N, M) and ``assignment`` (S, N) as from :func:`.assign.assign`. Without s each sensor is
     assigned again: a ghost at a crossing of real rays only takes bearings the real sources take back, a
     real source's bearings (even within the gate of a neighbour that has its own) stay unexplained.
+    ``group`` (N, M) as in :func:`.assign.assign`.
     """
-    without = assign(np.delete(z2, s, axis=0), g2)
+    without = assign(np.delete(z2, s, axis=0), g2, group)
     return int(np.count_nonzero(assignment >= 0)) - int(np.count_nonzero(without >= 0))
 
 
@@ -154,7 +158,7 @@ def _recover(tab: DetectionTable, pts: FloatArray, z2: FloatArray, state: Polish
     keep = np.ones(len(positions), dtype=bool)
     z2_all = inflated_sq(tab, positions, cov)  # (S, N, M)
     for s in range(len(state[0]), len(positions)):
-        k = _own_support(z2_all, assignment, s, gate_sq(tab, gate))
+        k = _own_support(z2_all, assignment, s, gate_sq(tab, gate), tab.group)
         clutter = false_alarm is not None and n_sources is None and \
             chance_support(tab, _used_by_others(tab, assignment, s), k, gate) > false_alarm
         keep[s] = k >= min_sensors and not clutter
@@ -166,12 +170,14 @@ def _recover(tab: DetectionTable, pts: FloatArray, z2: FloatArray, state: Polish
 def associate(
     tab: DetectionTable, *, n_sources: int | None = None, min_sensors: int = 3, gate_sigma: float = 3.0,
     max_range_m: float = 1000.0, partners: int | None = 4, false_alarm: float | None = 1e-3,
+    priors_m: FloatArray | None = None, anchors: int | None = None,
 ) -> tuple[list[Estimate], IntArray]:
     """Greedy association of unlabelled detections to sources, then a joint polish.
 
-    ``partners`` bounds the candidate pairs (see :func:`.detections.candidates`). When ``n_sources`` is
-    unknown, a source is only accepted if clutter would give its support with probability below
-    ``false_alarm`` (:func:`chance_support`); None disables the test.
+    ``partners`` and ``anchors`` bound the candidate pairs (see :func:`.detections.candidates`); ``priors_m``
+    (P, d) are further candidates (e.g. a tracker's predictions), tried like any ray intersection. When
+    ``n_sources`` is unknown, a source is only accepted if clutter would give its support with probability
+    below ``false_alarm`` (:func:`chance_support`); None disables the test.
 
     Returns
     -------
@@ -181,7 +187,9 @@ def associate(
         Detection index of each sensor used by each source, -1 where the sensor did not contribute.
     """
     n = len(tab.positions_m)
-    pts = candidates(tab, partners)
+    pts = candidates(tab, partners, anchors)
+    if priors_m is not None:
+        pts = np.concatenate([priors_m, pts])
     z2 = plane_residuals(tab, pts)
     found, covs = _search(tab, pts, z2.copy(), ~tab.valid, n_sources, min_sensors, gate_sigma,
                           false_alarm if n_sources is None else None)

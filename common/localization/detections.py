@@ -22,6 +22,8 @@ class DetectionTable:
 
     positions_m (N, d); azimuth_rad, elevation_rad (N, M) (elevation None in 2-D); valid (N, M);
     sigma_rad, elevation_sigma_rad, position_sigma_m (N,) (the last two may be None).
+    group (N, M) or None: detections of one sensor with the same label are exclusive (a front_back detection and
+    its mirror): a source uses at most one of them, and using one spends all. None: every detection alone.
     """
 
     positions_m: FloatArray
@@ -31,6 +33,7 @@ class DetectionTable:
     sigma_rad: FloatArray
     elevation_sigma_rad: FloatArray | None = None
     position_sigma_m: FloatArray | None = None
+    group: NDArray[np.intp] | None = None
 
     @property
     def dims(self) -> int:
@@ -43,6 +46,13 @@ class DetectionTable:
             return np.stack([np.cos(az), np.sin(az)], axis=-1)
         el = np.where(self.valid, self.elevation_rad, 0.0)
         return np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], axis=-1)
+
+    def spent(self, used: NDArray[np.bool_]) -> NDArray[np.bool_]:
+        """Detections (N, M) no source may take once those ``used`` are taken: each with its exclusive group."""
+        if self.group is None:
+            return used
+        same = self.group[:, :, None] == self.group[:, None, :]  # (N, M, M)
+        return np.asarray(np.any(same & used[:, None, :], axis=2))
 
     def problem(self, choice: NDArray[np.intp]) -> Problem:
         """The single-source problem using detection ``choice[i]`` of sensor i (rows with -1 dropped)."""
@@ -88,8 +98,12 @@ def table(
     elevation_rad: Sequence[ArrayLike] | None = None,
     elevation_sigma_rad: ArrayLike | None = None,
     position_sigma_m: ArrayLike | None = None,
+    exclusive_groups: Sequence[ArrayLike] | None = None,
 ) -> DetectionTable:
-    """Validate per-sensor detection lists into a :class:`DetectionTable` (ValueError on bad shapes)."""
+    """Validate per-sensor detection lists into a :class:`DetectionTable` (ValueError on bad shapes).
+
+    ``exclusive_groups[i]`` labels sensor i's detections (any integers, shape (M_i,)); equal labels are exclusive.
+    """
     pos = np.asarray(positions_m, dtype=np.float64)
     if pos.ndim != 2 or pos.shape[1] not in (2, 3):
         raise ValueError(f"positions_m must have shape (N, 2) or (N, 3), got shape {pos.shape}")
@@ -113,26 +127,51 @@ def table(
             el[i, : len(e)] = e
             valid[i, : len(a)] &= np.isfinite(e)
     valid &= np.all(np.isfinite(pos), axis=1, keepdims=True)
+    group = None if exclusive_groups is None else _groups(exclusive_groups, [len(a) for a in az_lists], m)
     esig = None if elevation_sigma_rad is None else per_sensor(elevation_sigma_rad, n, "elevation_sigma_rad",
                                                                 positive=True)
     psig = None if position_sigma_m is None else per_sensor(position_sigma_m, n, "position_sigma_m",
                                                              positive=False)
     return DetectionTable(np.nan_to_num(pos), np.nan_to_num(az), el, valid,
-                          per_sensor(sigma_rad, n, "sigma_rad", positive=True), esig, psig)
+                          per_sensor(sigma_rad, n, "sigma_rad", positive=True), esig, psig, group)
 
 
-def candidates(tab: DetectionTable, partners: int | None = None) -> FloatArray:
+def _groups(labels: Sequence[ArrayLike], counts: list[int], m: int) -> NDArray[np.intp]:
+    """Exclusive groups (N, M): each detection's group is the first slot with its label; padding its own slot."""
+    if len(labels) != len(counts):
+        raise ValueError(f"exclusive_groups must hold one sequence per sensor ({len(counts)}), got {len(labels)}")
+    lab = np.zeros((len(counts), m))
+    for i, (a, k) in enumerate(zip(labels, counts, strict=True)):
+        row = np.atleast_1d(np.asarray(a, dtype=np.float64))
+        if row.shape != (k,):
+            raise ValueError(f"exclusive_groups[{i}] must have shape ({k},), got {row.shape}")
+        lab[i, :k] = row
+    filled = np.arange(m)[None, :] < np.asarray(counts)[:, None]
+    same = (lab[:, :, None] == lab[:, None, :]) & filled[:, :, None] & filled[:, None, :]
+    return np.where(filled, np.argmax(same, axis=2), np.arange(m)).astype(np.intp)
+
+
+def candidates(tab: DetectionTable, partners: int | None = None, anchors: int | None = None) -> FloatArray:
     """Ray intersections of pairs of detections of different sensors, in front of both; shape (C, d).
 
     ``partners`` limits each sensor i to pairs with sensors i+1 .. i+partners (cyclically), so C grows as
-    N * partners * M^2 instead of (N M)^2 / 2; None pairs every sensor with every other.
+    N * partners * M^2 instead of (N M)^2 / 2; None pairs every sensor with every other. ``anchors`` pairs only
+    the rays of that many sensors with detections, evenly spread over their order (``partners`` then counts
+    among the anchors), so C stays bounded however large N grows; None uses every sensor.
     """
     n = len(tab.positions_m)
     sensor, slot = np.nonzero(tab.valid)
+    rank = sensor
+    heard = np.unique(sensor)
+    if anchors is not None and len(heard) > anchors:
+        chosen = heard[np.round(np.linspace(0, len(heard) - 1, anchors)).astype(np.intp)]
+        keep = np.isin(sensor, chosen)
+        sensor, slot, n = sensor[keep], slot[keep], len(chosen)
+        rank = np.searchsorted(chosen, sensor)
     k = tab.directions()[sensor, slot]
     s = tab.positions_m[sensor]
     i, j = np.triu_indices(len(sensor), k=1)
-    gap = (sensor[j] - sensor[i]) % n
+    gap = (rank[j] - rank[i]) % n
     keep = sensor[i] != sensor[j]
     if partners is not None and 2 * partners < n - 1:
         keep &= (gap <= partners) | (gap >= n - partners)

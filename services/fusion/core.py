@@ -17,7 +17,7 @@ import numpy as np
 from common.counters import Counters
 from common.localization import Method
 from common.messages import DoaFrame, SensorPose, SourceEstimate, SourceEstimates
-from services.fusion.association import AssociationSettings, Located, associate, associate_library
+from services.fusion.association import AssociationSettings, Located, associate
 from services.fusion.grouping import Group, Grouper
 from services.fusion.observations import Observation, has_elevation, observe_all
 from services.fusion.poses import PoseAt, PoseHistory
@@ -44,7 +44,6 @@ class FusionSettings:
     track: bool = True
     tracker: TrackerSettings = field(default_factory=TrackerSettings)
     localize_options: dict[str, Any] = field(default_factory=dict)
-    associator: str = "consensus"
 
 
 @dataclass(frozen=True)
@@ -68,8 +67,7 @@ class Fusion:
         self.tracker = Tracker(TrackerSettings(**{**settings.tracker.__dict__, "dims": settings.dims}))
         self.association = AssociationSettings(settings.dims, settings.method, settings.min_sensors,
                                                settings.gate_sigma, settings.max_sources,
-                                               options=dict(settings.localize_options),
-                                               associator=settings.associator)
+                                               options=dict(settings.localize_options))
         self._seq = 0
 
     def on_pose(self, msg: SensorPose) -> None:
@@ -120,8 +118,7 @@ class Fusion:
         bearings = observe_all([p for p in (self._posed(f) for f in group.frames) if p is not None],
                                self.settings.dims)
         priors = self.tracker.predicted(group.t0_ns) if self.settings.track else []
-        located = (associate_library if self.association.associator == "locate_sources" else associate)(
-            bearings, self.association, priors)
+        located = associate(bearings, self.association, priors)
         if not located:
             self.counters.inc("groups_without_source")
         observations = bearings.observations

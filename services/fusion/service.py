@@ -40,8 +40,6 @@ class FusionConfig(ServiceConfig):
     min_sensors: int = setting(2, "sensors needed for an estimate")
     gate_sigma: float = setting(3.0, "association gate on the normalised bearing residual")
     max_sources: int = setting(8, "most sources located per group")
-    associator: str = setting("consensus", "multi-source association: consensus (tracker-aided, front_back "
-                              "aware) or locate_sources (common.localization's)")
     range_m: float = setting(10.0, "grid methods: side of the search grid around the WLS solution (range)")
     precision_m: float = setting(0.0, "grid methods: grid spacing (precision_grid); 0: the method's default")
     max_subset_size: int = setting(0, "rwls: largest subset; 0: all sizes")
@@ -58,7 +56,6 @@ class FusionConfig(ServiceConfig):
         super().validate()
         require(self.method in METHODS, "method", f"must be one of {METHODS}")
         require(self.dims in (2, 3), "dims", "must be 2 or 3")
-        require(self.associator in ("consensus", "locate_sources"), "associator", "must be consensus or locate_sources")
         require(0 < self.window_s <= 5, "window_s", "must be in (0, 5]")
         require(0 <= self.latency_s <= 10, "latency_s", "must be in [0, 10]")
         require(0 <= self.timeout_s <= 60, "timeout_s", "must be in [0, 60]")
@@ -87,8 +84,7 @@ class FusionConfig(ServiceConfig):
         return FusionSettings(
             self.site, cast(Method, self.method), int(self.window_s * S), int(self.latency_s * S),
             int(self.pose_tolerance_s * S), self.min_sensors, self.dims, int(self.timeout_s * S),
-            int(self.sensor_timeout_s * S), self.gate_sigma, self.max_sources, self.track, tracker, options,
-            self.associator)
+            int(self.sensor_timeout_s * S), self.gate_sigma, self.max_sources, self.track, tracker, options)
 
 
 def handle(fusion: Fusion, envelope: Envelope, future_ns: int | None = None) -> None:

@@ -8,7 +8,7 @@ from common.geometry import Pose, world_point_to_bearing
 from common.localization import METHODS
 from common.messages import Detection, DoaFrame
 from services.doa_agent.bearings import fold_front
-from services.fusion.association import AssociationSettings, Located, associate, associate_library
+from services.fusion.association import AssociationSettings, Located, associate
 from services.fusion.observations import observe_all
 from services.fusion.poses import PoseAt
 
@@ -36,52 +36,44 @@ def _obs(sensor: str, points: list[np.ndarray], rng: np.random.Generator | None 
 
 
 def _run(items: list[Posed], settings: AssociationSettings, priors: list[np.ndarray] | None = None) -> list[Located]:
-    run = associate_library if settings.associator == "locate_sources" else associate
-    return run(observe_all(items, settings.dims), settings, priors)
-
-
-BOTH = pytest.mark.parametrize("associator", ["consensus", "locate_sources"])
+    return associate(observe_all(items, settings.dims), settings, priors)
 
 
 def _found(located: list, dims: int = 2) -> list[np.ndarray]:
     return sorted((np.asarray(loc.estimate.position_m) for loc in located), key=lambda p: p[0])
 
 
-@BOTH
-def test_two_sources_from_unlabelled_bearings_of_four_sensors(associator: str) -> None:
+def test_two_sources_from_unlabelled_bearings_of_four_sensors() -> None:
     rng = np.random.default_rng(3)
-    located = _run([_obs(s, SOURCES, rng) for s in SENSORS], AssociationSettings(associator=associator))
+    located = _run([_obs(s, SOURCES, rng) for s in SENSORS], AssociationSettings())
     a, b = _found(located)
     assert np.linalg.norm(a - SOURCES[0][:2]) < 0.3 and np.linalg.norm(b - SOURCES[1][:2]) < 0.3
     assert all(len(loc.members) >= 3 for loc in located)  # a 3-sigma outlier may miss the gate
 
 
-@BOTH
-def test_a_sensor_that_hears_only_one_of_two_sources(associator: str) -> None:
+def test_a_sensor_that_hears_only_one_of_two_sources() -> None:
     rng = np.random.default_rng(4)
     obs = [_obs("a", SOURCES, rng), _obs("b", SOURCES, rng), _obs("c", SOURCES, rng), _obs("d", [SOURCES[1]], rng)]
-    located = _run(obs, AssociationSettings(associator=associator))
+    located = _run(obs, AssociationSettings())
     assert len(located) == 2
     near_first = min(located, key=lambda loc: np.linalg.norm(loc.estimate.position_m - SOURCES[0][:2]))
     assert sorted(obs[i][0].sensor_id for i, _ in near_first.members) == ["a", "b", "c"]
     assert np.linalg.norm(near_first.estimate.position_m - SOURCES[0][:2]) < 0.3
 
 
-@BOTH
-def test_spurious_bearings_find_no_partner(associator: str) -> None:
+def test_spurious_bearings_find_no_partner() -> None:
     rng = np.random.default_rng(5)
     obs = [_obs(s, [SOURCES[0]], rng, extra=(x,)) for s, x in zip(SENSORS, (-1.2, 2.9, 0.4, 1.7), strict=True)]
-    located = _run(obs, AssociationSettings(min_sensors=3, associator=associator))
+    located = _run(obs, AssociationSettings(min_sensors=3))
     [only] = located
     assert np.linalg.norm(only.estimate.position_m - SOURCES[0][:2]) < 0.3 and len(only.members) == 4
 
 
-@BOTH
-def test_front_back_mirrors_are_resolved_and_each_detection_used_once(associator: str) -> None:
+def test_front_back_mirrors_are_resolved_and_each_detection_used_once() -> None:
     rng = np.random.default_rng(6)
     behind_a = np.array([-1.5, -2.0, 1.0])  # behind sensor a's array: a reports it folded to the front
     obs = [_obs(s, [behind_a], rng, sigma=0.01, linear=True) for s in SENSORS]
-    [loc] = _run(obs, AssociationSettings(associator=associator))
+    [loc] = _run(obs, AssociationSettings())
     assert np.linalg.norm(loc.estimate.position_m - behind_a[:2]) < 0.3
     assert len({o for o, _ in loc.members}) == len(loc.members) == 4
     assert dict(loc.members)[0] == 1  # a's kept hypothesis is the mirror of its only detection

@@ -127,14 +127,16 @@ def test_assign_is_the_optimal_one_to_one_assignment_with_a_miss_cost() -> None:
 
     rng = np.random.default_rng(2)
     g2 = 9.0
-    for _ in range(200):
-        z2 = rng.uniform(0.0, 14.0, (3, 1, 3)) * rng.choice([1.0, 0.1], (3, 1, 3))
+    for k in range(400):
+        m = 1 + k % 3  # one detection: the sources clash for it (solved without the Hungarian method)
+        z2 = rng.uniform(0.0, 14.0, (3, 1, m)) * rng.choice([1.0, 0.1], (3, 1, m))
         got = assign(z2, g2)[:, 0]
         cost = sum(z2[s, 0, d] if d >= 0 else g2 for s, d in enumerate(got))
-        best = min(sum(min(z2[s, 0, d], g2) for s, d in enumerate(p)) for p in permutations(range(3)))
+        best = min(sum(min(z2[s, 0, d], g2) if d < m else g2 for s, d in enumerate(p)) for p in permutations(range(3)))
         assert abs(cost - best) < 1e-12
         assert len({d for d in got if d >= 0}) == np.sum(got >= 0)  # one-to-one
         assert np.all(z2[got >= 0, 0, got[got >= 0]] < g2)  # nothing beyond the gate
+    assert assign(np.zeros((0, 2, 1)), g2).shape == (0, 2)  # no sources yet
 
 
 def test_greedy_uses_every_consistent_sensor_like_algorithm1() -> None:
@@ -156,3 +158,88 @@ def test_greedy_uses_every_consistent_sensor_like_algorithm1() -> None:
                                                                  atol=1e-3))
     assert same >= 38
 
+
+
+def _bearings(sensors: np.ndarray, sources: np.ndarray) -> list[np.ndarray]:
+    d = sources[None] - sensors[:, None]
+    return [np.arctan2(row[:, 1], row[:, 0]) for row in d]
+
+
+def test_a_prior_point_is_a_candidate_where_no_rays_are_paired() -> None:
+    sensors = np.array([[0.0, 0.0], [8.0, 0.0], [8.0, 6.0], [0.0, 6.0]])
+    source = np.array([[2.0, 4.0]])
+    az = _bearings(sensors, source)
+    kw = {"false_alarm": None}  # four bearings: no clutter test, only the candidates decide
+    assert len(locate_sources(sensors, az, SIGMA, max_anchor_sensors=1, **kw)) == 0  # no pair, no candidate
+    out = locate_sources(sensors, az, SIGMA, max_anchor_sensors=1, priors_m=source + 0.05, **kw)
+    [est] = out.estimates
+    assert np.linalg.norm(est.position_m - source[0]) < 1e-6 and np.all(out.assignment == 0)
+    same = locate_sources(sensors, az, SIGMA, priors_m=[[np.nan, np.nan]], **kw)  # non-finite priors are ignored
+    assert np.allclose(same.estimates[0].position_m, est.position_m)
+
+
+def test_anchors_bound_the_candidates_but_every_sensor_is_used() -> None:
+    from common.localization.detections import candidates, table
+
+    rng = np.random.default_rng(8)
+    sensors, az, _ = _scene(rng, 60, SOURCES)
+    tab = table(sensors, az, SIGMA)
+    assert len(candidates(tab, None, 6)) <= 15 * 9 < len(candidates(tab, 4))
+    out = locate_sources(sensors, az, SIGMA, max_anchor_sensors=6)
+    found = np.stack([e.position_m for e in out.estimates])
+    rows, cols = _match(found, SOURCES)
+    assert len(out) == 3 and np.max(np.linalg.norm(found[rows] - SOURCES[cols], axis=1)) < 0.1
+    assert np.all(np.sum(out.assignment >= 0, axis=1) >= 55)
+
+
+def test_exclusive_mirror_hypotheses_are_used_at_most_once() -> None:
+    # Every other array's axis bisects its bearings of the two sources, so the mirror of each source's
+    # bearing points at the other source: a detection and its mirror would each serve a source if not
+    # exclusive. (If every array did, two sources at one place would explain the bearings as well.)
+    rng = np.random.default_rng(9)
+    n, sources = 10, SOURCES[:2]
+    sensors = rng.uniform(0.0, 10.0, (n, 2))
+    true = np.stack(_bearings(sensors, sources))  # (N, 2)
+    yaw = np.where(np.arange(n) % 2 == 0, 0.5 * (true[:, 0] + true[:, 1] - np.pi), rng.uniform(-np.pi, np.pi, n))
+    noisy = true + rng.normal(0.0, SIGMA, true.shape)
+    both = [np.concatenate([a, mirror_azimuth(a, np.full(2, y))]) for a, y in zip(noisy, yaw, strict=True)]
+    groups = [np.array([0, 1, 0, 1])] * n
+    out = locate_sources(sensors, both, SIGMA, exclusive_groups=groups)
+    found = np.stack([e.position_m for e in out.estimates])
+    rows, cols = _match(found, sources)
+    assert len(out) == 2 and np.max(np.linalg.norm(found[rows] - sources[cols], axis=1)) < 0.3
+    assert np.all(out.assignment >= 0)
+    assert np.all(out.assignment[0] % 2 != out.assignment[1] % 2)  # never a detection and its mirror
+    free = locate_sources(sensors, both, SIGMA)
+    assert np.any(free.assignment[0] % 2 == free.assignment[1] % 2)  # what the groups prevent
+
+
+def test_grouped_assignment_is_optimal_with_one_member_per_group() -> None:
+    from itertools import product
+
+    from common.localization.assign import assign
+
+    rng = np.random.default_rng(12)
+    g2, group = 9.0, np.array([[0, 0, 1, 2]])
+    for _ in range(200):
+        z2 = rng.uniform(0.0, 14.0, (2, 1, 4)) * rng.choice([1.0, 0.1], (2, 1, 4))
+        got = assign(z2, g2, group)[:, 0]
+        cost = sum(z2[s, 0, d] if d >= 0 else g2 for s, d in enumerate(got))
+        best = min(sum(z2[s, 0, d] if d >= 0 else g2 for s, d in enumerate(p)) for p in product(range(-1, 4), repeat=2)
+                   if p[0] < 0 or p[1] < 0 or group[0, p[0]] != group[0, p[1]])
+        assert abs(cost - best) < 1e-12
+        taken = [group[0, d] for d in got if d >= 0]
+        assert len(taken) == len(set(taken)) and np.all(z2[got >= 0, 0, got[got >= 0]] < g2)
+
+
+def test_greedy_only_options_are_validated() -> None:
+    sensors = np.array([[0.0, 0.0], [8.0, 0.0], [8.0, 6.0]])
+    az = [[0.1], [2.0], [-2.0]]
+    with pytest.raises(ValueError, match="need method='greedy'"):
+        locate_sources(sensors, az, SIGMA, method="exhaustive", priors_m=[[1.0, 1.0]])
+    with pytest.raises(ValueError, match="priors_m must have shape"):
+        locate_sources(sensors, az, SIGMA, priors_m=[1.0, 1.0, 1.0])
+    with pytest.raises(ValueError, match="max_anchor_sensors"):
+        locate_sources(sensors, az, SIGMA, max_anchor_sensors=0)
+    with pytest.raises(ValueError, match=r"exclusive_groups\[1\] must have shape"):
+        locate_sources(sensors, az, SIGMA, exclusive_groups=[[0], [0, 1], [0]])
