@@ -40,7 +40,7 @@ from benchmarks.pipeline_motion import compare
 from common import keys
 from common.config import ServiceConfig
 from common.zenoh_session import REPO_ROOT, open_session
-from services.sim.launcher import ProcessGroup, ProcessSpec, free_port, wait_for_port
+from services.sim.launcher import ProcessGroup, ProcessSpec
 
 RESULTS = REPO_ROOT / "benchmarks" / "results"
 WINDOW_S = 0.06
@@ -64,13 +64,10 @@ def fusion_status(session: zenoh.Session) -> dict[str, Any]:
 
 def load(n_sensors: int, rate_hz: float, duration_s: float, publishers: int) -> dict[str, Any]:
     """One run of the load test; every number of the report but the motion ratio."""
-    port = free_port()
-    endpoint = f"tcp/127.0.0.1:{port}"
     group = ProcessGroup(Path(tempfile.mkdtemp(prefix="doanet-bench-")))
     arrivals = Arrivals()
     try:
-        group.start(ProcessSpec("router", ("router", "--listen", endpoint), {"DOANET_LOG_LEVEL": "WARNING"}))
-        wait_for_port(port)
+        endpoint = group.start_router(env={"DOANET_LOG_LEVEL": "WARNING"})
         group.start(ProcessSpec("fusion", ("fusion",), fusion_env(endpoint)))
         with open_session(ServiceConfig(connect=(endpoint,))) as session:
             probes = range(0, n_sensors, PROBE_EVERY)

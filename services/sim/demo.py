@@ -19,7 +19,7 @@ from common.config import ServiceConfig, require, setting
 from common.scene import load_scene
 from common.zenoh_session import REPO_ROOT
 from services.command import Command
-from services.sim.launcher import ProcessGroup, ProcessSpec, free_port, scene_graph, wait_for_port
+from services.sim.launcher import ProcessGroup, ProcessSpec, free_port, scene_graph
 
 DEFAULT_SCENE = REPO_ROOT / "deploy" / "scenes" / "default.toml"
 
@@ -57,8 +57,7 @@ def main(cfg: DemoConfig) -> int:
     try:
         print(f"doanet demo: scene {scene.name!r}, {len(scene.robots)} robots, "
               f"{sum(len(r.sensors) for r in scene.robots)} DOA sensors, router {endpoint}; logs in {log_dir}")
-        group.start(ProcessSpec("router", ("router", "--listen", endpoint), {"DOANET_SITE": cfg.site}))
-        wait_for_port(port)
+        group.start_router(port, env={"DOANET_SITE": cfg.site})
         epoch_ns = time.time_ns()
         print(f"  as a picture: doanet view --connect {endpoint} --scene {cfg.scene} --scene-epoch-ns {epoch_ns}")
         for spec in scene_graph(scene, cfg.scene, cfg.site, endpoint, epoch_ns, doa_source=cfg.doa_source):

@@ -94,6 +94,14 @@ class ProcessGroup:
         self.procs[spec.name] = proc
         return proc
 
+    def start_router(self, port: int = 0, *args: str, env: Mapping[str, str] | None = None) -> str:
+        """Start ``doanet router`` on 127.0.0.1 (a free port when 0), wait until it listens; its endpoint."""
+        port = port or free_port()
+        endpoint = f"tcp/127.0.0.1:{port}"
+        self.start(ProcessSpec("router", ("router", *args, "--listen", endpoint), env or {}))
+        wait_for_port(port)
+        return endpoint
+
     def dead(self) -> list[str]:
         return [name for name, p in self.procs.items() if p.poll() is not None]
 

@@ -14,7 +14,7 @@ from common.codec import decode
 from common.messages import SourceEstimates
 from common.scene import load_scene
 from common.zenoh_session import REPO_ROOT
-from services.sim.launcher import ProcessGroup, ProcessSpec, free_port, scene_graph, wait_for_port
+from services.sim.launcher import ProcessGroup, scene_graph
 from tests.conftest import Collector, zenoh_config
 
 pytestmark = pytest.mark.e2e
@@ -27,12 +27,9 @@ def _truth_index(scene_truths: list[np.ndarray], position_m: tuple[float, float,
 
 
 def test_two_sources_and_a_moving_robot_are_tracked_with_stable_ids(tmp_path: Path) -> None:
-    port = free_port()
-    endpoint = f"tcp/127.0.0.1:{port}"
     group = ProcessGroup(tmp_path / "logs")
     try:
-        group.start(ProcessSpec("router", ("router", "--listen", endpoint)))
-        wait_for_port(port)
+        endpoint = group.start_router()
         epoch = time.time_ns()
         scene = load_scene(TWO, epoch)
         assert len(scene.robots) == 4 and len(scene.sources) == 2

@@ -19,7 +19,7 @@ from common.messages import SourceEstimates
 from common.scene import load_scene
 from common.zenoh_session import DEPLOY_ZENOH
 from services.sim.demo import DEFAULT_SCENE
-from services.sim.launcher import ProcessGroup, ProcessSpec, free_port, scene_graph, wait_for_port
+from services.sim.launcher import ProcessGroup, ProcessSpec, scene_graph
 from tests.conftest import Collector
 
 pytestmark = pytest.mark.e2e
@@ -39,13 +39,10 @@ def test_estimates_flow_through_the_acl_router(tmp_path: Path) -> None:
     router_conf = tmp_path / "router.json5"
     router_conf.write_text((DEPLOY_ZENOH / "router-acl.json5").read_text().replace("/etc/doanet/users.txt",
                                                                                   str(users)))
-    port = free_port()
-    endpoint = f"tcp/127.0.0.1:{port}"
     group = ProcessGroup(tmp_path / "logs")
     roles = {"pose-agent": "robot", "doa-agent": "robot", "fusion": "fusion"}
     try:
-        group.start(ProcessSpec("router", ("router", "--zenoh-config", str(router_conf), "--listen", endpoint)))
-        wait_for_port(port)
+        endpoint = group.start_router(0, "--zenoh-config", str(router_conf))
         epoch = time.time_ns()
         specs = scene_graph(load_scene(DEFAULT_SCENE), str(DEFAULT_SCENE), "lab", endpoint, epoch,
                             doa_source="bearings")

@@ -19,7 +19,7 @@ from common.codec import decode
 from common.messages import SourceEstimates
 from common.scene import load_scene
 from services.sim.demo import DEFAULT_SCENE
-from services.sim.launcher import ProcessGroup, ProcessSpec, free_port, scene_graph, wait_for_port
+from services.sim.launcher import ProcessGroup, scene_graph
 from tests.conftest import Collector, zenoh_config
 
 pytestmark = pytest.mark.e2e
@@ -27,12 +27,9 @@ pytestmark = pytest.mark.e2e
 
 @pytest.fixture
 def system(tmp_path: Path) -> Iterator[tuple[str, int, ProcessGroup]]:
-    port = free_port()
-    endpoint = f"tcp/127.0.0.1:{port}"
     group = ProcessGroup(tmp_path / "logs")
     try:
-        group.start(ProcessSpec("router", ("router", "--listen", endpoint)))
-        wait_for_port(port)
+        endpoint = group.start_router()
         epoch = time.time_ns()
         for spec in scene_graph(load_scene(DEFAULT_SCENE), str(DEFAULT_SCENE), "lab", endpoint, epoch,
                                 doa_source="bearings"):
