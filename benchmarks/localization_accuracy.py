@@ -1,10 +1,13 @@
-"""Reproduce the thesis simulations 1-6 (Table 5.1) with every estimator beside the Cramér–Rao reference.
+"""Reproduce the thesis simulations 1-5 (Table 5.1) with every estimator beside the Cramér–Rao reference.
 
 Prints tables and saves ``results/localization_accuracy.json`` and ``.png``. See
 :mod:`benchmarks.localization_common` for how Table 5.1 is read. Trial counts are far below the thesis'
 10^5 so the whole run stays within minutes on a laptop core; ``--trials`` scales them.
 
-    python -m benchmarks.localization_accuracy [--trials 300] [--sims 1,2,3,4,5,6,multi]
+    python -m benchmarks.localization_accuracy [--trials 300] [--sims sim1,sim2,sim3,sim4,sim5,crb]
+
+Simulation 6 (3-D, several sources: Algorithm 1 against the scalable associator) and the issue's
+multi-source targets are in :mod:`benchmarks.localization_multi`.
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from benchmarks.localization_common import Scene, crb_reference, crb_stats, save, scene, stats
-from common.localization import localize, locate_sources
+from common.localization import localize
 
 SIGMA5 = np.deg2rad(5.0)
 Runner = Callable[[Scene, float, float], np.ndarray]
@@ -108,103 +111,13 @@ def crb_target(rng: np.random.Generator, trials: int) -> dict[str, Any]:
     return res
 
 
-def _multi_scene(rng: np.random.Generator, n: int, s: int, dims: int, miss: float = 0.0,
-                 spurious: float = 0.0) -> tuple[np.ndarray, np.ndarray, list, list | None, list]:
-    sensors = rng.uniform(0.0, 10.0, (n, dims))
-    sources = rng.uniform(0.0, 10.0, (s, dims))
-    az, el, lab = [], [] if dims == 3 else None, []
-    for p in sensors:
-        d = sources - p
-        a = np.arctan2(d[:, 1], d[:, 0]) + rng.normal(0.0, SIGMA5, s)
-        e = np.arctan2(d[:, 2], np.hypot(d[:, 0], d[:, 1])) + rng.normal(0.0, SIGMA5, s) if dims == 3 else a
-        keep = rng.uniform(size=s) >= miss
-        extra = rng.binomial(s, spurious)
-        order = rng.permutation(int(keep.sum()) + extra)
-        az.append(np.concatenate([a[keep], rng.uniform(-np.pi, np.pi, extra)])[order])
-        lab.append(np.concatenate([np.arange(s)[keep], -np.ones(extra, dtype=int)])[order])
-        if el is not None:
-            el.append(np.concatenate([e[keep], rng.uniform(-0.5, 0.5, extra)])[order])
-    return sensors, sources, az, el, lab
-
-
-def _score(out: Any, sources: np.ndarray, labels: list) -> tuple[list[float], int, int, int]:
-    """Matched errors, correctly associated true bearings, true bearings, sources found (matched)."""
-    from scipy.optimize import linear_sum_assignment
-
-    if len(out) == 0:
-        return [], 0, sum(int(np.sum(lab >= 0)) for lab in labels), 0
-    found = np.stack([e.position_m for e in out.estimates])
-    rows, cols = linear_sum_assignment(np.nan_to_num(np.linalg.norm(found[:, None] - sources[None], axis=-1), nan=1e9))
-    errs = [float(np.linalg.norm(found[r] - sources[c])) for r, c in zip(rows, cols, strict=True)]
-    right = sum(int(labels[i][out.assignment[r, i]] == c) for r, c in zip(rows, cols, strict=True)
-                for i in range(len(labels)) if out.assignment[r, i] >= 0)
-    return errs, right, sum(int(np.sum(lab >= 0)) for lab in labels), len(rows)
-
-
-def sim6(rng: np.random.Generator, trials: int) -> dict[str, Any]:
-    """3-D, up to 3 sources, N_S <= 8: Algorithm 1 (exhaustive, ML-scored) vs the greedy associator."""
-    res: dict[str, Any] = {}
-    for s in (1, 2, 3):
-        for n in (3, 5, 8):
-            row: dict[str, Any] = {}
-            for method in ("exhaustive", "greedy"):
-                errs: list[float] = []
-                t0 = time.perf_counter()
-                for _ in range(trials):
-                    sensors, sources, az, el, lab = _multi_scene(rng, n, s, 3)
-                    out = locate_sources(sensors, az, SIGMA5, elevation_rad=el, method=method,  # type: ignore[arg-type]
-                                         n_sources=s)  # known, as Algorithm 1 assumes
-                    e, _, _, k = _score(out, sources, lab)
-                    errs += e + [float("nan")] * (s - k)
-                row[method] = {**stats(errs), "ms_per_scene": (time.perf_counter() - t0) / trials * 1e3}
-            res[f"S{s}_N{n}"] = row
-    return res
-
-
-def _oracle_right(sensors: np.ndarray, sources: np.ndarray, az: list, labels: list, gate: float = 3.0) -> int:
-    """True bearings an associator that knew the true source positions would label correctly (same gate)."""
-    from scipy.optimize import linear_sum_assignment
-
-    right = 0
-    for p, a, lab in zip(sensors, az, labels, strict=True):
-        pred = np.arctan2(sources[:, 1] - p[1], sources[:, 0] - p[0])
-        z = np.minimum(np.abs((a[None, :] - pred[:, None] + np.pi) % (2 * np.pi) - np.pi) / SIGMA5, gate)
-        src, det = linear_sum_assignment(z)
-        right += int(np.sum((z[src, det] < gate) & (lab[det] == src)))
-    return right
-
-
-def multi_target(rng: np.random.Generator, trials: int) -> dict[str, Any]:
-    """Issue target: 20 sensors, 4 sources (2-D), clean and with 20% missed / 10% spurious detections."""
-    res: dict[str, Any] = {}
-    for label, miss, spur in (("clean", 0.0, 0.0), ("missed20_spurious10", 0.2, 0.1)):
-        errs: list[float] = []
-        right = total = missing = extra = oracle = 0
-        times = []
-        for _ in range(trials):
-            sensors, sources, az, _, lab = _multi_scene(rng, 20, 4, 2, miss, spur)
-            t0 = time.perf_counter()
-            out = locate_sources(sensors, az, SIGMA5)
-            times.append(time.perf_counter() - t0)
-            e, r, t, k = _score(out, sources, lab)
-            oracle += _oracle_right(sensors, sources, az, lab)
-            errs += e
-            right, total, missing, extra = right + r, total + t, missing + 4 - k, extra + len(out) - k
-        res[label] = {"median_error_m": float(np.median(errs)), "mean_error_m": float(np.mean(errs)),
-                      "associated_correctly": right / total,
-                      "associated_correctly_if_sources_known": oracle / total, "sources_missed": missing,
-                      "extra_sources": extra, "scenes": trials, "ms_per_scene_median": float(np.median(times)) * 1e3,
-                      "ms_per_scene_mean": float(np.mean(times)) * 1e3}
-    return res
-
-
 def plot(results: dict[str, Any], path: str) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    panels = [(k, v) for k, v in results.items() if k.startswith("sim") and k not in ("sim6",)]
+    panels = [(k, v) for k, v in results.items() if k.startswith("sim")]
     if not panels:
         return
     fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 4), squeeze=False)
@@ -252,8 +165,6 @@ def main(trials: int, sims: list[str], seed: int) -> None:
         "sim3_N10": lambda: sim3(rng, trials // 2, 10),
         "sim4_N10": lambda: sim4(rng, trials // 2, 10),
         "sim5": lambda: sim5(rng, max(50, trials // 3)),
-        "sim6": lambda: sim6(rng, max(20, trials // 10)),
-        "multi": lambda: multi_target(rng, max(50, trials // 3)),
         "crb_target": lambda: crb_target(rng, 10 * trials),
     }
     for name, job in jobs.items():
@@ -262,11 +173,7 @@ def main(trials: int, sims: list[str], seed: int) -> None:
         t = time.perf_counter()
         results[name] = job()
         print(f"[{name}: {time.perf_counter() - t:.0f} s]")
-        if (name.startswith("sim") and name != "sim6") or name == "crb_target":
-            print_table(name, results[name], "x" if name.startswith(("sim3", "sim4")) else "N")
-        else:
-            for k, v in results[name].items():
-                print(f"  {k}: {v}")
+        print_table(name, results[name], "x" if name.startswith(("sim3", "sim4")) else "N")
     results["targets"] = targets(results)
     results["seconds"] = time.perf_counter() - t0
     print("\n" + "\n".join(results["targets"]))
@@ -278,7 +185,7 @@ def main(trials: int, sims: list[str], seed: int) -> None:
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--trials", type=int, default=300)
-    parser.add_argument("--sims", default="sim1,sim2,sim3,sim4,sim5,sim6,multi,crb")
+    parser.add_argument("--sims", default="sim1,sim2,sim3,sim4,sim5,crb")
     parser.add_argument("--seed", type=int, default=2015)
     args = parser.parse_args()
     main(args.trials, args.sims.split(","), args.seed)
