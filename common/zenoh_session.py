@@ -52,9 +52,21 @@ def session_config(settings: ServiceConfig) -> zenoh.Config:
     return conf
 
 
+class ZenohUnavailable(RuntimeError):
+    """No session could be opened: the router is not there, or the endpoint is wrong."""
+
+
 def open_session(settings: ServiceConfig) -> zenoh.Session:
     """Open a session for ``settings``; use it as a context manager so it is always closed."""
-    return zenoh.open(session_config(settings))
+    conf = session_config(settings)
+    try:
+        return zenoh.open(conf)
+    except Exception as exc:  # zenoh raises its own ZError for every failure
+        where = ", ".join(settings.connect or settings.listen) or "the endpoints of " + settings.zenoh_config
+        reason = str(exc).split(" at /")[0].rstrip(".")  # drop zenoh's Rust source location
+        raise ZenohUnavailable(
+            f"cannot open a zenoh session ({settings.mode}) with {where}: {reason}. Is a router running there "
+            "(doanet router --listen ...)? Set --connect / DOANET_CONNECT to its endpoint.") from None
 
 
 def _insert(conf: zenoh.Config, key: str, value: object) -> None:

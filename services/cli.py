@@ -7,6 +7,7 @@ import sys
 from collections.abc import Sequence
 
 from common.config import ConfigError, add_arguments, load_config
+from common.zenoh_session import ZenohUnavailable
 from services.calibrate import sigma as calibrate_sigma
 from services.clients import record, replay, status, view, watch
 from services.command import Command
@@ -53,6 +54,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ConfigError as exc:
         print(f"doanet {command.name}: {exc}", file=sys.stderr)
         return 2
+    except ZenohUnavailable as exc:
+        print(f"doanet {command.name}: {exc}", file=sys.stderr)
+        return 3
 
 
 if __name__ == "__main__":

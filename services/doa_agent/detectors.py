@@ -11,7 +11,7 @@ from common.doa.arrays import MicArray
 from common.doa.processor import DoaProcessor
 from common.messages import Ambiguity, Detection
 from common.scene import Scene, load_scene
-from services.doa_agent.audio import AudioSource, FileSource, LiveSource
+from services.doa_agent.audio import AudioError, AudioSource, FileSource, LiveSource, find_device, import_sounddevice
 from services.doa_agent.bearings import BearingSimulator
 from services.doa_agent.config import DoaAgentConfig
 from services.doa_agent.sim_audio import SceneAudio
@@ -56,6 +56,17 @@ def sensor_and_array(cfg: DoaAgentConfig) -> tuple[Sensor, MicArray, Scene | Non
     else:
         sigma = spec.sigma_rad if spec else math.radians(DEFAULT_SIGMA_DEG)
     return Sensor(cfg.sensor_id, sigma, array.ambiguity), array, scene
+
+
+def check_audio(cfg: DoaAgentConfig, array: MicArray) -> None:
+    """Stop start-up with a clear message when the file or the device cannot serve this array."""
+    try:
+        if cfg.source == "file":
+            FileSource(cfg.file, array.n_mics, cfg.fs_hz, cfg.block_s, cfg.channels).close()
+        elif cfg.source == "live":
+            find_device(import_sounddevice(), cfg.device, max(list(cfg.channels) or [array.n_mics - 1]) + 1)
+    except AudioError as exc:
+        raise ConfigError(f"config key {'file' if cfg.source == 'file' else 'device'!r}: {exc}") from None
 
 
 def make_audio_source(cfg: DoaAgentConfig, array: MicArray, scene: Scene | None) -> AudioSource:

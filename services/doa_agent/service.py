@@ -22,7 +22,14 @@ from common.doa.processor import DoaProcessor
 from common.messages import Detection, DoaFrame
 from services.command import Command
 from services.doa_agent.config import DoaAgentConfig
-from services.doa_agent.detectors import Sensor, audio_detections, make_audio_source, make_bearings, sensor_and_array
+from services.doa_agent.detectors import (
+    Sensor,
+    audio_detections,
+    check_audio,
+    make_audio_source,
+    make_bearings,
+    sensor_and_array,
+)
 from services.runtime import Inbox, Presence, serve
 
 log = logging.getLogger("doanet.doa_agent")
@@ -93,7 +100,8 @@ def run(session: zenoh.Session, cfg: DoaAgentConfig, stop: threading.Event) -> N
 
 
 def main(cfg: DoaAgentConfig) -> int:
-    sensor_and_array(cfg)  # a bad scene, sensor or array stops start-up before zenoh is touched
+    _, array, _ = sensor_and_array(cfg)  # a bad scene, sensor or array stops start-up before zenoh is touched
+    check_audio(cfg, array)  # so does a missing device or a file that does not fit the array
     serve(cfg, run)
     return 0
 

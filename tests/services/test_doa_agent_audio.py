@@ -154,3 +154,12 @@ def test_file_replay_through_the_real_agent_over_zenoh(tmp_path: Path, router_en
     azimuths = [d.azimuth_rad for f in frames.items for d in f.detections]
     assert abs(math.degrees(float(np.median(azimuths)) - truth)) < 4.0
     assert frames.items[0].sigma_rad == pytest.approx(math.radians(5.0))
+
+
+def test_agent_with_no_such_device_stops_at_start_up_naming_it() -> None:
+    out = subprocess.run([sys.executable, "-m", "services.cli", "doa-agent", "--source", "live", "--device",
+                          "Kinect USB Audio", "--sensor-id", "k1", "--connect", "tcp/127.0.0.1:1"],
+                         capture_output=True, text=True, timeout=30)
+    assert out.returncode == 2, out.stderr
+    assert "config key 'device'" in out.stderr and "Kinect USB Audio" in out.stderr
+    assert "Traceback" not in out.stderr
