@@ -10,6 +10,7 @@ over [-90, 90]); NormMUSIC is also run on doanet's band so the band's share of t
 
     .venv/bin/python -m benchmarks.doa_accuracy --trials 50        # the full run (a few minutes)
     .venv/bin/python -m benchmarks.doa_accuracy --trials 5         # a quick look
+    .venv/bin/python -m benchmarks.doa_accuracy --rt60 0.4 --doanet hop=256 --out-dir /tmp/hop256  # a variant
 
 Writes ``benchmarks/results/doa_accuracy.json`` and ``doa_accuracy.png``.
 """
@@ -21,6 +22,7 @@ import json
 import shutil
 import time
 from collections.abc import Callable
+from dataclasses import fields
 from pathlib import Path
 
 import numpy as np
@@ -96,12 +98,27 @@ def summarise(errors: list[float]) -> dict[str, float]:
             "within_5deg": float(np.mean(e <= 5.0)), "n": int(e.size)}
 
 
-def run(trials: int, rt60s: list[float], snrs: list[float], kinds: list[str], seed: int) -> dict[str, object]:
+def parse_overrides(items: list[str]) -> dict[str, object]:
+    """``KEY=VALUE`` pairs for :class:`DoaConfig` fields (numbers parsed as such), e.g. ``hop=256``."""
+    types = {f.name: type(f.default) for f in fields(DoaConfig)}
+    out: dict[str, object] = {}
+    for item in items:
+        key, _, value = item.partition("=")
+        if key not in types or not value:
+            raise SystemExit(f"--doanet {item!r}: expected KEY=VALUE with KEY one of {sorted(types)}")
+        kind = types[key]
+        out[key] = tuple(float(v) for v in value.split(",")) if kind is tuple else kind(value)
+    return out
+
+
+def run(trials: int, rt60s: list[float], snrs: list[float], kinds: list[str], seed: int,
+        config: DoaConfig | None = None) -> dict[str, object]:
+    config = config or DoaConfig()
     methods: dict[str, Estimator] = {
-        "doanet": doanet_estimator(DoaConfig()),
+        "doanet": doanet_estimator(config),
         "pra_normmusic": pra_estimator("NormMUSIC", ANCHOR_BAND),
         "pra_srp": pra_estimator("SRP", ANCHOR_BAND),
-        "pra_normmusic_doanet_band": pra_estimator("NormMUSIC", DoaConfig().band_hz),
+        "pra_normmusic_doanet_band": pra_estimator("NormMUSIC", config.band_hz),
     }
     seconds = dict.fromkeys(methods, 0.0)
     conditions = []
@@ -129,7 +146,7 @@ def run(trials: int, rt60s: list[float], snrs: list[float], kinds: list[str], se
                 print(f"RT60 {rt60:.1f} s  SNR {snr:4.0f} dB  {kind:6s}  mean error: {means}", flush=True)
     rtf = {m: n_blocks * BLOCK_S / max(s, 1e-12) for m, s in seconds.items()}
     return {"setup": {"trials": trials, "seed": seed, "fs_hz": FS_HZ, "room_m": ROOM_M, "array": "kinect",
-                      "doanet_config": {k: v for k, v in vars(DoaConfig()).items()},
+                      "doanet_config": dict(vars(config)),
                       "speech_source": "espeak-ng" if shutil.which("espeak-ng") else "synthetic fallback"},
             "conditions": conditions, "real_time_factor": rtf, "targets": check_targets(conditions, rtf)}
 
@@ -184,9 +201,12 @@ def main() -> None:
     parser.add_argument("--rt60", type=float, nargs="+", default=[0.2, 0.4, 0.6])
     parser.add_argument("--snr", type=float, nargs="+", default=[30.0, 20.0, 10.0, 0.0])
     parser.add_argument("--signals", nargs="+", default=["noise", "speech", "clap"])
+    parser.add_argument("--doanet", nargs="*", default=[], metavar="KEY=VALUE",
+                        help="DoaConfig fields to change from the defaults, e.g. hop=256 band_hz=300,6000")
     parser.add_argument("--out-dir", type=Path, default=Path("benchmarks/results"))
     args = parser.parse_args()
-    result = run(args.trials, args.rt60, args.snr, args.signals, args.seed)
+    config = DoaConfig(**parse_overrides(args.doanet))  # type: ignore[arg-type]
+    result = run(args.trials, args.rt60, args.snr, args.signals, args.seed, config)
     args.out_dir.mkdir(parents=True, exist_ok=True)
     (args.out_dir / "doa_accuracy.json").write_text(json.dumps(result, indent=1))
     plot(result, args.out_dir / "doa_accuracy.png")

@@ -1,15 +1,21 @@
 """DOA speed: doanet vs pyroomacoustics NormMUSIC real-time factor on identical blocks, one core, STFT included.
 
-Blocks are cut from the accuracy benchmark's simulated Kinect rooms (RT60 0.4 s, SNR 20 dB, noise and
-speech, 16 kHz): every 1 s trial block is analysed whole, and as ten consecutive 0.1 s blocks (the
-doa-agent's block, streamed through :meth:`DoaProcessor.process` as the agent does). pyroomacoustics
-NormMUSIC runs its own STFT (nfft 512, hop 256) and ``locate_sources`` on the very same blocks, on the issue's
-planning setup (300-3500 Hz, 1 degree grid over [-90, 90]). The process pins itself to one core (as
-``taskset -c 0``). The machine may be shared, so each round times both methods back to back on all blocks,
-the ratio is taken per round, and the medians over rounds are reported.
+The issue's two speed targets, per block size: doanet's real-time factor over NormMUSIC's on the same blocks
+(>= 3) and doanet's real-time factor on one core (>= 1000). Blocks are cut from the accuracy benchmark's
+simulated Kinect rooms (RT60 0.4 s, SNR 20 dB, noise and speech, 16 kHz): every 1 s trial block is analysed
+whole, and as ten consecutive 0.1 s blocks (the doa-agent's block). doanet runs as the agent does: one
+:class:`DoaProcessor` built once, each stream's blocks analysed in turn with the stream state carried from
+block to block. pyroomacoustics NormMUSIC, likewise built once, runs its own STFT (nfft 512, hop 256) and
+``locate_sources`` on the very same blocks, on the issue's planning setup (300-3500 Hz, 1 degree grid over
+[-90, 90]). The process pins itself to one core (as ``taskset -c 0``) and BLAS to one thread: OpenBLAS's
+default of one thread per core of the machine, pinned to a single core, made the small matrix products of
+both methods several times slower and erratic. The machine may be shared, so each round times both methods
+back to back on all blocks, the ratio is taken per round, and the medians over rounds are reported (with
+the load average before and after).
 
-    .venv/bin/python -m benchmarks.doa_speed                 # 15 rounds on core 0
-    .venv/bin/python -m benchmarks.doa_speed --rounds 5      # a quick look
+    .venv/bin/python -m benchmarks.doa_speed                         # 15 rounds on core 0
+    .venv/bin/python -m benchmarks.doa_speed --rounds 5              # a quick look
+    .venv/bin/python -m benchmarks.doa_speed --doanet hop=256 --out-dir /tmp/hop256   # a variant
 
 Writes ``benchmarks/results/doa_speed.json`` and ``doa_speed.png``.
 """
@@ -23,12 +29,15 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-import numpy as np
-from numpy.typing import NDArray
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):  # before numpy loads BLAS
+    os.environ.setdefault(_var, "1")
 
-from benchmarks.doa_accuracy import ANCHOR_BAND, FS_HZ, make_trial, pra_estimator
-from common.doa import DoaConfig, DoaProcessor, get_array
-from services.sim.acoustics import add_sensor_noise
+import numpy as np  # noqa: E402
+from numpy.typing import NDArray  # noqa: E402
+
+from benchmarks.doa_accuracy import ANCHOR_BAND, FS_HZ, make_trial, parse_overrides, pra_estimator  # noqa: E402
+from common.doa import DoaConfig, DoaProcessor, StreamState, get_array  # noqa: E402
+from services.sim.acoustics import add_sensor_noise  # noqa: E402
 
 FloatArray = NDArray[np.float64]
 BLOCK_SIZES_S = (0.1, 1.0)
@@ -54,14 +63,14 @@ def split(streams: list[FloatArray], block_s: float) -> list[list[FloatArray]]:
 
 
 def doanet_runner(config: DoaConfig) -> Runner:
-    """Each stream through a fresh processor's ``process`` (state carried block to block, as in the agent)."""
-    array = get_array("kinect")
+    """One processor (built once, as the agent does); every stream from a fresh state, carried block to block."""
+    proc = DoaProcessor(get_array("kinect"), config)
 
     def run(streams: list[list[FloatArray]]) -> None:
         for blocks in streams:
-            proc = DoaProcessor(array, config)
+            state = StreamState()
             for block in blocks:
-                proc.process(block)
+                state = proc.analyze(block, state).state
 
     return run
 
@@ -91,9 +100,10 @@ def time_rounds(runners: dict[str, Runner], streams: list[list[FloatArray]], rou
     return out
 
 
-def measure(trials: int, rounds: int, seed: int) -> dict[str, object]:
+def measure(trials: int, rounds: int, seed: int, config: DoaConfig) -> dict[str, object]:
     streams = make_streams(trials, seed)
-    runners = {"doanet": doanet_runner(DoaConfig()), "pra_normmusic": pra_runner()}
+    load_before = os.getloadavg()
+    runners = {"doanet": doanet_runner(config), "pra_normmusic": pra_runner()}
     rows = {}
     for block_s in BLOCK_SIZES_S:
         rtf = time_rounds(runners, split(streams, block_s), rounds)
@@ -106,19 +116,24 @@ def measure(trials: int, rounds: int, seed: int) -> dict[str, object]:
             "min_ratio": float(np.min(ratios)),
         }
         med = rows[f"{block_s:g}"]["median_rtf"]
-        print(f"block {block_s:4.1f} s: doanet {med['doanet']:7.0f}x  NormMUSIC {med['pra_normmusic']:6.0f}x  "
-              f"ratio {np.median(ratios):5.2f} (min {np.min(ratios):.2f})", flush=True)
+        print(f"block {block_s:4.1f} s: doanet {med['doanet']:7.0f}x real time  "
+              f"NormMUSIC {med['pra_normmusic']:6.0f}x  ratio {np.median(ratios):5.2f} (min {np.min(ratios):.2f})",
+              flush=True)
     cpus = sorted(os.sched_getaffinity(0))
     return {"setup": {"trials": 2 * trials, "rounds": rounds, "seed": seed, "fs_hz": FS_HZ, "array": "kinect",
-                      "cpus": cpus, "doanet_config": dict(vars(DoaConfig())),
+                      "cpus": cpus, "blas_threads": os.environ["OPENBLAS_NUM_THREADS"],
+                      "load_average_1min": {"before": load_before[0], "after": os.getloadavg()[0]},
+                      "doanet_config": dict(vars(config)),
                       "pra": {"nfft": 512, "hop": 256, "band_hz": ANCHOR_BAND, "grid_deg": 1.0}},
             "blocks": rows, "targets": targets(rows)}
 
 
 def targets(rows: dict[str, dict]) -> dict[str, object]:
-    """The issue's speed targets per block size: >= 3x NormMUSIC and >= 1000x real time."""
-    return {key: {"ratio_ge_3": row["median_ratio"] >= 3.0, "rtf_ge_1000": row["median_rtf"]["doanet"] >= 1000.0}
-            for key, row in rows.items()}
+    """The issue's two speed targets per block size: >= 3x NormMUSIC's real-time factor, >= 1000x real time."""
+    return {f"{key} s blocks": {
+        "ratio_vs_normmusic": row["median_ratio"], "ratio_ge_3": row["median_ratio"] >= 3.0,
+        "doanet_x_real_time": row["median_rtf"]["doanet"], "x_real_time_ge_1000": row["median_rtf"]["doanet"] >= 1000.0,
+    } for key, row in rows.items()}
 
 
 def plot(result: dict[str, object], path: Path) -> None:
@@ -151,11 +166,14 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=15)
     parser.add_argument("--seed", type=int, default=7)
     parser.add_argument("--core", type=int, default=0, help="pin to this core (-1: no pinning)")
+    parser.add_argument("--doanet", nargs="*", default=[], metavar="KEY=VALUE",
+                        help="DoaConfig fields to change from the defaults, e.g. hop=256")
     parser.add_argument("--out-dir", type=Path, default=Path("benchmarks/results"))
     args = parser.parse_args()
+    config = DoaConfig(**parse_overrides(args.doanet))  # type: ignore[arg-type]
     if args.core >= 0:
         os.sched_setaffinity(0, {args.core})
-    result = measure(args.trials, args.rounds, args.seed)
+    result = measure(args.trials, args.rounds, args.seed, config)
     args.out_dir.mkdir(parents=True, exist_ok=True)
     (args.out_dir / "doa_speed.json").write_text(json.dumps(result, indent=1))
     plot(result, args.out_dir / "doa_speed.png")

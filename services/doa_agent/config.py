@@ -14,6 +14,11 @@ from common.doa.processor import DoaConfig
 SOURCES = ("bearings", "sim", "file", "live")
 
 
+def _nfft(fs_hz: int) -> int:
+    """STFT frame length for a sample rate: 32 ms at 16 kHz."""
+    return 512 if fs_hz <= 24000 else 1024
+
+
 @dataclass(frozen=True)
 class ProcessingConfig(ServiceConfig):
     """Array and processing settings (MUSIC/SRP-PHAT), common to every audio path."""
@@ -24,6 +29,7 @@ class ProcessingConfig(ServiceConfig):
     block_s: float = setting(0.1, "length of one analysed block")
     method: str = setting("srp", "spatial spectrum: srp (SRP-PHAT) or music (normalised MUSIC)")
     band: tuple[float, ...] = setting((300.0, 7800.0), "analysed band LO HI, Hz", nargs=2)
+    hop: int = setting(0, "STFT frame advance, samples (0: a quarter frame; half a frame is faster, less accurate)")
     weighting: str = setting("onset", "time-frequency weighting: onset (direct-path bins) or none")
     max_sources: int = setting(1, "at most this many DOAs per block")
     threshold_db: float = setting(-60.0, "sound-event gate on band power, dBFS (audio_signal_power_threshold)")
@@ -37,6 +43,7 @@ class ProcessingConfig(ServiceConfig):
                 "mic_positions_m", "array=custom needs x,y,z for at least two mics")
         require(self.block_s > 0 and self.fs_hz > 0, "block_s", "block_s and fs_hz must be > 0")
         require(len(self.band) == 2, "band", "must be two frequencies LO HI")
+        require(0 <= self.hop <= _nfft(self.fs_hz), "hop", f"must be in [0, nfft = {_nfft(self.fs_hz)}] samples")
         try:
             self.processing()
         except ValueError as exc:
@@ -48,9 +55,9 @@ class ProcessingConfig(ServiceConfig):
         return get_array(self.array or default)
 
     def processing(self) -> DoaConfig:
-        nfft = 512 if self.fs_hz <= 24000 else 1024
-        return DoaConfig(fs_hz=self.fs_hz, nfft=nfft, hop=nfft // 4, band_hz=(self.band[0], self.band[1]),
-                         method=self.method, weighting=self.weighting,  # type: ignore[arg-type]
+        nfft = _nfft(self.fs_hz)
+        return DoaConfig(fs_hz=self.fs_hz, nfft=nfft, hop=self.hop or nfft // 4,
+                         band_hz=(self.band[0], self.band[1]), method=self.method, weighting=self.weighting,  # type: ignore[arg-type]
                          grid_step_deg=self.grid_step_deg, max_sources=self.max_sources,
                          threshold_db=self.threshold_db, hysteresis_db=self.hysteresis_db)
 
