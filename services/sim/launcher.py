@@ -83,6 +83,9 @@ class ProcessGroup:
         env = {k: v for k, v in os.environ.items() if not k.startswith("DOANET_")}
         env.update(spec.env)
         env["PYTHONUNBUFFERED"] = "1"
+        # Many small services share few cores: one BLAS thread each, or they fight over every core.
+        for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+            env.setdefault(var, "1")
         out: int | IO[bytes] | None = stdout
         if out is None and self.log_dir is not None:
             self.log_dir.mkdir(parents=True, exist_ok=True)

@@ -104,3 +104,11 @@ def test_static_source() -> None:
     assert poses[0].pose.position_m == (1.0, 2.0, 0.5)
     assert poses[0].pose.yaw_rad == pytest.approx(math.pi / 2)
     assert isinstance(poses[0].pose, Pose)
+
+
+def test_hop_setting() -> None:
+    base = {"DOANET_SCENE": str(DEFAULT_SCENE), "DOANET_SENSOR_ID": "kinect-sw"}
+    assert load_config(DoaAgentConfig, env=base).processing().hop == 128  # a quarter of the 512-sample frame
+    assert load_config(DoaAgentConfig, env={**base, "DOANET_HOP": "256"}).processing().hop == 256
+    with pytest.raises(ConfigError, match="hop"):
+        load_config(DoaAgentConfig, env={**base, "DOANET_HOP": "600"})
