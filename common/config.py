@@ -128,13 +128,18 @@ def load_config(
     return config
 
 
-def _from_file(cls: type[ServiceConfig], path: Path) -> dict[str, Any]:
+def read_toml(path: str | Path, what: str = "config file") -> dict[str, Any]:
+    """A TOML file as a dict; a missing or malformed file is a ``ConfigError`` naming it."""
     try:
-        data = tomllib.loads(path.read_text())
+        return tomllib.loads(Path(path).read_text())
     except FileNotFoundError:
-        raise ConfigError(f"config file {str(path)!r} does not exist") from None
+        raise ConfigError(f"{what} {str(path)!r} does not exist") from None
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"config file {str(path)!r} is not valid TOML: {exc}") from None
+        raise ConfigError(f"{what} {str(path)!r} is not valid TOML: {exc}") from None
+
+
+def _from_file(cls: type[ServiceConfig], path: Path) -> dict[str, Any]:
+    data = read_toml(path)
     names = {f.name for f in dataclasses.fields(cls)}
     values = {}
     for key, raw in data.items():

@@ -11,14 +11,13 @@ from __future__ import annotations
 
 import itertools
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from common.config import ConfigError
+from common.config import ConfigError, read_toml
 from common.geometry import Pose, wrap_angle
 from common.keys import is_valid_id
 
@@ -132,12 +131,7 @@ class Scene:
 def load_scene(path: str | Path, epoch_ns: int = 0) -> Scene:
     """Parse a scene file; errors name the file and the offending key."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise ConfigError(f"scene file {str(path)!r} does not exist") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"scene file {str(path)!r} is not valid TOML: {exc}") from None
+    data = read_toml(path, "scene file")
     try:
         return _parse_scene(data, path.stem, epoch_ns)
     except (KeyError, TypeError, ValueError) as exc:
