@@ -22,6 +22,7 @@ from common.doa.peaks import refine_azimuth, refine_peak, select_peaks
 from common.doa.spectra import Scorer, SpatialSpectrum, music_spectrum_for, srp_spectrum_for
 from common.doa.stft import as_slice, band_bins, bin_frequencies_hz, stft
 from common.doa.weighting import bin_power, noise_floor, onset_weights
+from common.geometry import wrap_angle
 
 FloatArray = NDArray[np.floating[Any]]  # float32 on the fast path, float64 accepted
 Method = Literal["srp", "music"]
@@ -126,10 +127,6 @@ class BlockAnalysis:
     state: StreamState = field(default_factory=StreamState)
 
 
-def _wrap(angle_rad: float) -> float:
-    return math.pi - (math.pi - angle_rad) % (2.0 * math.pi)
-
-
 class DoaProcessor:
     """Analyses blocks for one array; precomputes the grid, steering and lag tables once.
 
@@ -215,9 +212,9 @@ class DoaProcessor:
     def _direction(self, az_raw: float, el_raw: float) -> tuple[FloatArray, float, float]:
         """Unit vector, azimuth and elevation of a refined peak, folded into the searched half-space."""
         if self.array.half_space is None and not self.array.measures_elevation:
-            return np.array([math.cos(az_raw), math.sin(az_raw), 0.0]), _wrap(az_raw), 0.0
+            return np.array([math.cos(az_raw), math.sin(az_raw), 0.0]), float(wrap_angle(az_raw)), 0.0
         u = fold_into_half_space(unit_vectors(np.array(az_raw), np.array(el_raw)), self.array.half_space)
-        return u, _wrap(float(np.arctan2(u[1], u[0]))), float(np.arcsin(np.clip(u[2], -1.0, 1.0)))
+        return u, float(wrap_angle(np.arctan2(u[1], u[0]))), float(np.arcsin(np.clip(u[2], -1.0, 1.0)))
 
     def _detections(
         self, spec: NDArray[np.complexfloating[Any, Any]], weights: FloatArray, block_db: float

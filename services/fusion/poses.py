@@ -46,13 +46,6 @@ class PoseHistory:
         if cut:
             del times[:cut], poses[:cut]
 
-    def sensors(self) -> list[str]:
-        return sorted(self._times)
-
-    def forget(self, sensor_id: str) -> None:
-        self._times.pop(sensor_id, None)
-        self._poses.pop(sensor_id, None)
-
     def settled(self, sensor_id: str, t_ns: int) -> bool:
         """True when no pose still to come can change ``at(sensor_id, t_ns)``.
 
