@@ -20,57 +20,82 @@ BoolArray = NDArray[np.bool_]
 
 
 def bin_power(spec: NDArray[np.complexfloating[Any, Any]]) -> FloatArray:
-    """Power of every time-frequency bin averaged over mics, shape (n_frames, n_bins)."""
-    mag = np.abs(spec)
-    mag *= mag
-    return np.asarray(np.mean(mag, axis=0))
+    """Power of every time-frequency bin averaged over mics, shape (n_frames, n_bins).
+
+    ``spec`` (n_mics, n_frames, n_bins) is read as interleaved real and imaginary parts (a view, no copy):
+    one sum of squares over mics, then re^2 + im^2: twice as fast as ``np.abs`` and a mean.
+    """
+    if spec.strides[-1] != spec.itemsize:
+        spec = np.ascontiguousarray(spec)
+    parts = spec.view(spec.real.dtype)  # (M, T, 2F): re, im, re, im, ...
+    squares = np.einsum("mtk,mtk->tk", parts, parts).reshape(*spec.shape[1:], 2)
+    power = np.add(squares[..., 0], squares[..., 1])
+    power *= power.dtype.type(1.0 / spec.shape[0])
+    return np.asarray(power)
 
 
 def noise_floor(power: FloatArray, percentile: float = 10.0, stride: int = 1) -> FloatArray:
     """Per-bin noise power, shape (n_bins,): a low percentile over the block's frames (floored at 1e-20).
 
-    ``np.percentile(power[::stride], percentile, axis=0)`` (linear interpolation), by a partial sort of each
-    bin's frames, several times cheaper. ``stride > 1`` sorts every stride-th frame only (measured: at
-    RT60 0.4 s, 0 dB, stride 2 changed single outliers enough to move the mean either way, so the processor
-    keeps every frame).
+    ``np.percentile(power[::stride], percentile, axis=0)`` (linear interpolation), by sorting each bin's
+    frames as one contiguous row: numpy's vectorised sort is several times faster than ``np.percentile``
+    and than a two-point ``np.partition`` on these sizes. ``stride > 1`` sorts every stride-th frame only
+    (measured: at RT60 0.4 s, 0 dB, stride 2 changed single outliers enough to move the mean either way, so
+    the processor keeps every frame).
     """
     power = power[::stride]
     n = power.shape[0]
     pos = (n - 1) * percentile / 100.0
     lo = int(np.floor(pos))
     hi = min(lo + 1, n - 1)
-    part = np.partition(power.T, (lo, hi), axis=1)
+    rows = np.sort(np.ascontiguousarray(power.T), axis=1)  # (n_bins, n_frames)
     frac = power.dtype.type(pos - lo)
-    floor = part[:, lo] + frac * (part[:, hi] - part[:, lo])
+    floor = rows[:, lo] + frac * (rows[:, hi] - rows[:, lo])
     return np.asarray(floor + power.dtype.type(1e-20))
 
 
 def running_max(values: FloatArray) -> FloatArray:
-    """``np.maximum.accumulate(values, axis=0)`` by doubling: log2(n) vectorised steps, faster on (n, m)."""
-    out = np.array(values, copy=True)
+    """``np.maximum.accumulate(values, axis=0)`` by doubling: log2(n) vectorised steps, faster on (n, m).
+
+    Each step reads one buffer and writes the other, so no step needs a copy against overlap.
+    """
+    src, dst = np.array(values, copy=True), np.empty_like(values)
     shift = 1
-    while shift < out.shape[0]:
-        np.maximum(out[shift:], out[:-shift].copy(), out=out[shift:])
+    while shift < src.shape[0]:
+        dst[:shift] = src[:shift]
+        np.maximum(src[shift:], src[:-shift], out=dst[shift:])
+        src, dst = dst, src
         shift *= 2
-    return out
+    return src
+
+
+#: Largest gain ``decay**-t`` :func:`decaying_peak_hold` applies to a power in single precision (3.4e38 max):
+#: leaves room for powers up to 1e18 (int16-scaled samples give at most ~1e14).
+MAX_HOLD_GAIN = 1e20
 
 
 def decaying_peak_hold(power: FloatArray, decay: float, initial: FloatArray) -> FloatArray:
     """Memory of past power per bin, shape (n_frames, n_bins), *before* each frame.
 
     ``hold[t] = max(initial * decay**t, max_{s<t} power[s] * decay**(t-1-s))``, computed without a Python loop
-    in the log domain (a running maximum of ``log P[s] - s log(decay)``).
+    over frames: ``hold[t] = decay**t * max(initial, max_{s<t} power[s] * decay**-(s+1))``, a running maximum
+    of gain-scaled powers. The gains grow without bound, so the frames are taken in runs short enough that
+    no gain exceeds :data:`MAX_HOLD_GAIN` (one run for a 1 s block at decay 0.8), each starting from the
+    memory the previous one left.
     """
     n_frames, dtype = power.shape[0], power.dtype
-    log_dec = dtype.type(np.log(decay))
-    t = np.arange(n_frames, dtype=dtype)[:, None]
-    logp = np.log(np.maximum(power, dtype.type(1e-30))) - t * log_dec
-    past = running_max(logp)
-    hold_log = np.empty_like(logp)
-    hold_log[0] = -np.inf  # strictly before t
-    hold_log[1:] = past[:-1] + (t[1:] - 1) * log_dec
-    np.maximum(hold_log, np.log(np.asarray(initial, dtype))[None, :] + t * log_dec, out=hold_log)
-    return np.asarray(np.exp(hold_log))
+    run = max(1, int(np.log(MAX_HOLD_GAIN) / -np.log(decay)))
+    hold = np.empty_like(power)
+    memory = np.asarray(initial, dtype)
+    for start in range(0, n_frames, run):
+        p, out = power[start : start + run], hold[start : start + run]
+        t = np.arange(p.shape[0], dtype=float)[:, None]
+        scaled = np.empty_like(p)  # row t: initial, then power[s] * decay**-(s+1) for s < t
+        scaled[0] = memory
+        np.multiply(p[:-1], (decay ** -t[1:]).astype(dtype), out=scaled[1:])
+        np.multiply(running_max(scaled), (decay**t).astype(dtype), out=out)
+        memory = np.maximum(out[-1] * dtype.type(decay), p[-1])
+    return hold
 
 
 def onset_weights(
@@ -110,6 +135,10 @@ def onset_weights(
         raise ValueError(f"decay must be in (0, 1), got {decay}")
     init = floor if initial_hold is None else np.maximum(initial_hold, 1e-30)
     hold = decaying_peak_hold(power, decay, init)
-    weights = (power > onset_ratio * (hold + floor[None, :])) & (power > snr_ratio * floor[None, :])
     final = np.maximum(hold[-1] * decay, power[-1])
+    threshold = hold  # reused in place: onset_ratio * (hold + floor)
+    threshold += floor[None, :]
+    threshold *= onset_ratio
+    weights = np.greater(power, threshold)
+    weights &= power > snr_ratio * floor[None, :]
     return weights.astype(power.dtype), np.asarray(final)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from common.doa.arrays import get_array
 from common.doa.covariance import phat_normalise
@@ -28,15 +29,16 @@ def test_gcc_lookup_matches_frequency_domain_srp() -> None:
     assert np.argmax(fast) == np.argmin(np.abs(np.linspace(-np.pi, np.pi, 37) - 0.7))
 
 
-def test_peak_hold_matches_a_loop() -> None:
+@pytest.mark.parametrize("decay", [0.8, 0.05])  # 0.05: the frames are taken in two runs of gains
+def test_peak_hold_matches_a_loop(decay: float) -> None:
     rng = np.random.default_rng(1)
-    power, init, decay = rng.exponential(size=(30, 5)), np.full(5, 0.1), 0.8
+    power, init = rng.exponential(size=(30, 5)), np.full(5, 0.1)
     ref = np.zeros_like(power)
     acc = init.copy()
     for t in range(power.shape[0]):
         ref[t] = acc
         acc = np.maximum(acc * decay, power[t])
-    assert np.allclose(decaying_peak_hold(power, decay, init), ref)
+    assert np.allclose(decaying_peak_hold(power, decay, init), ref, rtol=1e-12, atol=0)
 
 
 def test_onset_weights_keep_the_onset_not_the_steady_tail() -> None:
