@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -16,6 +17,7 @@ Scorer = Callable[[FloatArray], FloatArray]
 ZOOMS = (1.0, 0.2, 0.04)
 #: Points per grid step of the one-shot azimuth refinement (:func:`refine_azimuth`).
 AZIMUTH_SUBSTEPS = 20
+_AZIMUTH_MESH = np.linspace(-1.0, 1.0, 2 * AZIMUTH_SUBSTEPS + 1)  # grid steps
 
 
 def local_maxima(spectrum: FloatArray, wraps: bool) -> NDArray[np.intp]:
@@ -39,12 +41,10 @@ def local_maxima(spectrum: FloatArray, wraps: bool) -> NDArray[np.intp]:
 
 
 def _local_maxima_1d(values: FloatArray, wraps: bool) -> NDArray[np.intp]:
-    """:func:`local_maxima` of a single row (azimuth-only grids), without padding."""
-    left = np.roll(values, 1)
-    right = np.roll(values, -1)
-    if not wraps:
-        left[0] = right[-1] = -np.inf
-    return np.asarray(np.flatnonzero((values >= left) & (values >= right)))
+    """:func:`local_maxima` of a single row (azimuth-only grids): each value against both neighbours."""
+    ends = (values[-1], values[0]) if wraps else (-np.inf, -np.inf)
+    padded = np.concatenate(([ends[0]], values, [ends[1]]))
+    return np.asarray(np.flatnonzero((values >= padded[:-2]) & (values >= padded[2:])))
 
 
 def select_peaks(
@@ -56,24 +56,26 @@ def select_peaks(
     the spectrum's median by at least ``min_relative`` times the strongest peak's rise.
     """
     spectrum = np.where(grid.valid, spectrum, -np.inf)
+    values = spectrum.ravel()
     flat = local_maxima(spectrum, grid.wraps)
-    flat = flat[np.isfinite(spectrum.ravel()[flat])]
-    order = flat[np.argsort(spectrum.ravel()[flat])[::-1]]
+    flat = flat[np.isfinite(values[flat])]
+    order = flat[np.argsort(values[flat])[::-1]]
     base = _median(spectrum[grid.valid])
-    chosen: list[int] = []
-    for idx in order:
+    chosen: list[int] = []  # positions in order
+    vectors: list[list[float]] = []  # unit vectors of the ordered peaks, once a second one is considered
+    for k, value in enumerate(values[order].tolist()):
         if len(chosen) == max_peaks:
             break
         if chosen:
-            top_rise = spectrum.ravel()[chosen[0]] - base
-            if spectrum.ravel()[idx] - base < min_relative * top_rise:
+            if value - base < min_relative * (values[order[chosen[0]]] - base):
                 break
-            cosines = _direction(grid, chosen) @ _direction(grid, np.array([idx]))[0]
-            if np.any(np.arccos(np.clip(cosines, -1.0, 1.0)) < min_separation_rad):
+            vectors = vectors or _direction(grid, order).tolist()
+            cosines = [sum(a * b for a, b in zip(vectors[c], vectors[k], strict=True)) for c in chosen]
+            if any(math.acos(min(1.0, max(-1.0, cos))) < min_separation_rad for cos in cosines):
                 continue
-        chosen.append(int(idx))
+        chosen.append(k)
     n_az = grid.shape[1]
-    return [(i // n_az, i % n_az) for i in chosen]
+    return [(int(order[k]) // n_az, int(order[k]) % n_az) for k in chosen]
 
 
 def _median(values: FloatArray) -> float:
@@ -94,7 +96,7 @@ def _parabolic_offset(left: float, centre: float, right: float) -> float:
     denom = left - 2.0 * centre + right
     if denom >= 0.0:
         return 0.0
-    return float(np.clip(0.5 * (left - right) / denom, -0.5, 0.5))
+    return min(0.5, max(-0.5, 0.5 * float(left - right) / float(denom)))
 
 
 def _local_grid(
@@ -161,23 +163,26 @@ def refine_azimuth(
     lie on a mesh border, that mesh moves there (at most ``max_moves`` times). Returns (azimuth_rad, score
     at the best mesh point), each of shape (n,).
     """
-    offsets = np.linspace(-1.0, 1.0, 2 * AZIMUTH_SUBSTEPS + 1) * step_rad
+    offsets = _AZIMUTH_MESH * step_rad
+    last = offsets.size - 1
     centre = np.array(azimuth_rad, dtype=float)
+    vals = np.empty((centre.size, offsets.size))
     todo = np.arange(centre.size)
-    vals = np.zeros((centre.size, offsets.size))
-    best = np.zeros(centre.size, dtype=np.intp)
     for attempt in range(max_moves + 1):
-        az = centre[todo, None] + offsets
-        vals[todo] = scorer(unit_vectors(az.ravel(), np.zeros(az.size))).reshape(az.shape)
-        best[todo] = np.argmax(vals[todo], axis=1)
-        todo = todo[(best[todo] == 0) | (best[todo] == offsets.size - 1)]
+        az = (centre[todo, None] + offsets).ravel()
+        directions = np.zeros((az.size, 3))
+        np.cos(az, out=directions[:, 0])
+        np.sin(az, out=directions[:, 1])
+        vals[todo] = scorer(directions).reshape(todo.size, -1)
+        best = vals.argmax(axis=1)
+        todo = todo[(best[todo] == 0) | (best[todo] == last)]
         if todo.size == 0 or attempt == max_moves:
             break
         centre[todo] += offsets[best[todo]]
-    k = np.clip(best, 1, offsets.size - 2)
-    rows = np.arange(centre.size)
-    left, mid, right = vals[rows, k - 1], vals[rows, k], vals[rows, k + 1]
-    denom = left - 2.0 * mid + right
-    concave = denom < 0.0
-    shift = np.where(concave, np.clip(0.5 * (left - right) / np.where(concave, denom, -1.0), -0.5, 0.5), 0.0)
-    return centre + offsets[k] + shift * (offsets[1] - offsets[0]), mid
+    refined, scores = [], []
+    for c, row, b in zip(centre.tolist(), vals.tolist(), best.tolist(), strict=True):  # n is 1 or 2: floats
+        k = min(max(b, 1), last - 1)
+        refined.append(c + (float(offsets[k]) + _parabolic_offset(row[k - 1], row[k], row[k + 1]) * step_rad
+                            / AZIMUTH_SUBSTEPS))
+        scores.append(row[k])
+    return np.array(refined), np.array(scores)

@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from common.doa.arrays import MicArray
 from common.doa.events import detect_events, frame_power_db
-from common.doa.grid import fold_into_half_space, make_grid, unit_vectors
+from common.doa.grid import fold_into_half_space, make_grid
 from common.doa.peaks import refine_azimuth, refine_peak, select_peaks
 from common.doa.spectra import Scorer, SpatialSpectrum, music_spectrum_for, srp_spectrum_for
 from common.doa.stft import as_slice, band_bins, bin_frequencies_hz, stft
@@ -178,7 +178,7 @@ class DoaProcessor:
                              f"got {x.shape}")
         if x.shape[1] < self.config.nfft:
             raise ValueError(f"block of {x.shape[1]} samples is shorter than one frame ({self.config.nfft})")
-        if not np.isfinite(np.sum(x, dtype=np.float64)) and not np.all(np.isfinite(x)):  # the sum is cheaper
+        if not np.isfinite(x).all():
             raise ValueError("block contains NaN or inf samples")
         return np.asarray(x, dtype=np.float32)
 
@@ -191,8 +191,8 @@ class DoaProcessor:
         if cfg.weighting == "none":
             return gated, None
         floor = noise_floor(power)
-        onset, new_hold = onset_weights(power, floor, cfg.onset_decay, cfg.onset_ratio, cfg.snr_ratio, hold)
-        weights = onset * gated
+        weights, new_hold = onset_weights(power, floor, cfg.onset_decay, cfg.onset_ratio, cfg.snr_ratio, hold)
+        weights *= gate[:, None]
         if np.count_nonzero(weights) < 0.25 * power.shape[1]:  # under a quarter of a frame's bins: too little
             return gated, new_hold
         return weights, new_hold
@@ -202,7 +202,7 @@ class DoaProcessor:
         az = self.grid.azimuth_rad[[ia for _, ia in candidates]]
         if not self.array.measures_elevation:
             best_az, scores = refine_azimuth(scorer, az, self.grid.step_rad)
-            refined = [(float(a), 0.0, float(s)) for a, s in zip(best_az, scores, strict=True)]
+            refined = [(a, 0.0, s) for a, s in zip(best_az.tolist(), scores.tolist(), strict=True)]
         else:
             el_step = np.deg2rad(self.config.elevation_step_deg)
             refined = [refine_peak(scorer, float(a), float(self.grid.elevation_rad[ie]), self.grid.step_rad, el_step)
@@ -211,10 +211,12 @@ class DoaProcessor:
 
     def _direction(self, az_raw: float, el_raw: float) -> tuple[FloatArray, float, float]:
         """Unit vector, azimuth and elevation of a refined peak, folded into the searched half-space."""
+        cos_el = math.cos(el_raw)  # unit_vectors of one direction, in floats: several times cheaper
+        u = np.array([cos_el * math.cos(az_raw), cos_el * math.sin(az_raw), math.sin(el_raw)])
         if self.array.half_space is None and not self.array.measures_elevation:
-            return np.array([math.cos(az_raw), math.sin(az_raw), 0.0]), float(wrap_angle(az_raw)), 0.0
-        u = fold_into_half_space(unit_vectors(np.array(az_raw), np.array(el_raw)), self.array.half_space)
-        return u, float(wrap_angle(np.arctan2(u[1], u[0]))), float(np.arcsin(np.clip(u[2], -1.0, 1.0)))
+            return u, float(wrap_angle(az_raw)), 0.0
+        u = fold_into_half_space(u, self.array.half_space)
+        return u, float(wrap_angle(math.atan2(u[1], u[0]))), math.asin(min(1.0, max(-1.0, float(u[2]))))
 
     def _detections(
         self, spec: NDArray[np.complexfloating[Any, Any]], weights: FloatArray, block_db: float
@@ -222,7 +224,7 @@ class DoaProcessor:
         """Peaks of the spectrum: grid candidates, each refined with the exact scorer, then re-ranked."""
         cfg = self.config
         values, scorer = self.spectrum.evaluate(spec, weights)
-        min_sep = np.deg2rad(cfg.min_separation_deg)
+        min_sep = math.radians(cfg.min_separation_deg)
         candidates = select_peaks(values.reshape(self.grid.shape), self.grid, CANDIDATES_PER_SOURCE * cfg.max_sources,
                                   min_sep, cfg.min_relative)
         out: list[DoaDetection] = []

@@ -67,14 +67,15 @@ class SrpSpectrum:
         max_lag = float(np.max(np.linalg.norm(baselines, axis=1))) / SPEED_OF_SOUND_M_S * self.lag_rate_hz
         self.table, self.first_lag = lag_table(freqs_hz, max_lag, self.lag_rate_hz)
         self.grid_plan = cubic_plan(self.lag_index - self.first_lag, self.table.shape[1])
+        #: (n_pairs, 3): a direction's lag index into the GCC window is ``lags_per_m @ u - first_lag``.
+        self.lags_per_m = baselines * (self.lag_rate_hz / SPEED_OF_SOUND_M_S)
 
     def evaluate(self, spec: ComplexArray, weights: FloatArray) -> tuple[FloatArray, Scorer]:
         cross, bin_weight = sparse_phat_cross_spectra(spec, self.pairs, weights)
         gcc = gcc_window(cross, self.table, float(np.count_nonzero(bin_weight)))
 
         def scorer(directions: FloatArray) -> FloatArray:
-            lags = pair_tdoa_s(self.array, self.pairs, directions) * self.lag_rate_hz - self.first_lag
-            return srp_from_gcc(gcc, lags)
+            return srp_from_gcc(gcc, self.lags_per_m @ directions.T - self.first_lag)
 
         return srp_lookup(gcc, self.grid_plan), scorer
 

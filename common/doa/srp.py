@@ -94,14 +94,16 @@ def sparse_phat_cross_spectra(
     t_idx, f_idx = np.divmod(flat, n_bins)
     w = weights.reshape(-1)[flat]
     x = spec[:, t_idx, f_idx]  # (M, n): the only bins that vote
-    x = x / np.maximum(np.abs(x), np.float32(1e-12))
-    prod = x[pairs[:, 0]] * np.conj(x[pairs[:, 1]]) * w.astype(x.real.dtype)
-    idx = (f_idx[None, :] + n_bins * np.arange(n_pairs)[:, None]).ravel()
+    scale = np.abs(x)
+    np.maximum(scale, scale.dtype.type(1e-12), out=scale)
+    np.divide(np.sqrt(w, dtype=scale.dtype), scale, out=scale)  # sqrt(w) on both mics: w on each product
+    x = x * scale
+    prod = x[pairs[:, 0]] * x[pairs[:, 1]].conj()
+    idx = (f_idx + n_bins * np.arange(n_pairs)[:, None]).ravel()
     re = np.bincount(idx, prod.real.ravel(), minlength=n_pairs * n_bins)
     im = np.bincount(idx, prod.imag.ravel(), minlength=n_pairs * n_bins)
     bin_weight = np.bincount(f_idx, w, minlength=n_bins)
-    scale = 1.0 / np.where(bin_weight > 0, bin_weight, 1.0)
-    cross = (re + 1j * im).reshape(n_pairs, n_bins) * scale
+    cross = (re + 1j * im).reshape(n_pairs, n_bins) / np.where(bin_weight > 0, bin_weight, 1.0)
     return np.asarray(cross), np.asarray(bin_weight)
 
 
@@ -156,8 +158,18 @@ def srp_from_gcc(gcc: FloatArray, lag_index: FloatArray) -> FloatArray:
 
     ``lag_index`` (n_pairs, n_dirs) is ``tdoa_s * fs * oversample`` (fractional, any sign). With 16-fold
     oversampling the lag step is 1/32 of a period at 8 kHz, where cubic interpolation is accurate to ~1e-4.
+    The numbers of ``srp_lookup(gcc, cubic_plan(lag_index, n_lags))`` up to rounding, without building the
+    plan: four gathers and the cubic in Horner form, cheaper for the few directions of a refinement.
     """
-    return srp_lookup(gcc, cubic_plan(lag_index, gcc.shape[1]))
+    n_pairs, n_lags = gcc.shape
+    lo = np.floor(lag_index)
+    t = lag_index - lo
+    wrapped = np.concatenate([gcc, gcc[:, :3]], axis=1).ravel()  # rows continued past their end
+    first = (lo.astype(np.intp) - 1) % n_lags + (n_lags + 3) * np.arange(n_pairs)[:, None]
+    g0, g1, g2, g3 = (wrapped[first + k] for k in range(4))
+    cubic = (3.0 * (g1 - g2) + g3 - g0) * t + (2.0 * g0 - 5.0 * g1 + 4.0 * g2 - g3)
+    cubic = (cubic * t + (g2 - g0)) * (0.5 * t) + g1
+    return np.asarray(cubic.sum(axis=0) * (1.0 / n_pairs))
 
 
 def srp_exact(cross: ComplexArray, freqs_hz: FloatArray, tdoa_s: FloatArray, bin_weights: FloatArray) -> FloatArray:

@@ -12,6 +12,7 @@ from common.doa.grid import unit_vectors
 from common.doa.peaks import _median, refine_azimuth
 from common.doa.srp import (
     cross_spectra,
+    cubic_plan,
     gcc_lags,
     gcc_window,
     lag_table,
@@ -20,6 +21,7 @@ from common.doa.srp import (
     sparse_phat_cross_spectra,
     srp_exact,
     srp_from_gcc,
+    srp_lookup,
 )
 from common.doa.stft import as_slice, band_bins, bin_frequencies_hz, stft
 from common.doa.weighting import noise_floor, running_max
@@ -61,6 +63,13 @@ def test_gcc_window_equals_the_oversampled_inverse_fft_and_the_exact_srp() -> No
     tdoa = pair_tdoa_s(arr, pairs, dirs)
     exact = srp_exact(cross, freqs, tdoa, (bin_weight > 0).astype(float))
     assert np.max(np.abs(srp_from_gcc(window, tdoa * FS_HZ * 16 - first) - exact)) < 2e-3
+
+
+def test_direct_cubic_equals_the_lookup_plan_also_where_lags_wrap() -> None:
+    rng = np.random.default_rng(6)
+    gcc = rng.normal(size=(6, 40)).astype(np.float32)
+    lags = rng.uniform(-90.0, 90.0, size=(6, 50))  # several periods of the 40-sample rows, both signs
+    assert np.allclose(srp_from_gcc(gcc, lags), srp_lookup(gcc, cubic_plan(lags, 40)), atol=1e-6)
 
 
 def test_float32_stft_matches_float64() -> None:
