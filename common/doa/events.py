@@ -57,7 +57,8 @@ def detect_events(
     p = np.asarray(power_db, dtype=float)
     # Inside the hysteresis band a frame keeps the previous state, so the state at t is that of the last
     # frame at or before t outside the band (or the carried-in state): a forward fill, without a Python loop.
-    decisive = (p >= threshold_db) | (p < threshold_db - hysteresis_db)
+    above = p >= threshold_db
+    decisive = above | (p < threshold_db - hysteresis_db)
     last = np.maximum.accumulate(np.where(decisive, np.arange(p.size), -1)) if p.size else np.zeros(0, int)
-    mask = np.where(last >= 0, p[np.maximum(last, 0)] >= threshold_db, bool(active))
+    mask = np.where(last >= 0, above[last], bool(active))  # above[-1] where last < 0 is never used
     return mask, bool(mask[-1]) if mask.size else bool(active)

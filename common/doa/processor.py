@@ -165,7 +165,7 @@ class DoaProcessor:
         weights, hold = self._weights(power, gate, state.onset_hold)
         next_state = StreamState(active_end, hold)
         n_active = int(np.count_nonzero(gate))
-        block_db = float(10 * np.log10(np.mean(10 ** ((frame_db[gate] if n_active else frame_db) / 10))))
+        block_db = float(10 * np.log10((10 ** ((frame_db[gate] if n_active else frame_db) / 10)).mean()))
         if n_active == 0:
             return BlockAnalysis((), block_db, 0, int(gate.size), next_state)
         detections = self._detections(spec, weights, block_db)
@@ -187,14 +187,13 @@ class DoaProcessor:
     ) -> tuple[FloatArray, FloatArray | None]:
         """Per-bin weights inside the event gate; falls back to the whole gate if too few onset bins."""
         cfg = self.config
-        gated = np.broadcast_to(gate[:, None].astype(power.dtype), power.shape)
         if cfg.weighting == "none":
-            return gated, None
+            return _gated(gate, power), None
         floor = noise_floor(power)
         weights, new_hold = onset_weights(power, floor, cfg.onset_decay, cfg.onset_ratio, cfg.snr_ratio, hold)
-        weights *= gate[:, None]
-        if np.count_nonzero(weights) < 0.25 * power.shape[1]:  # under a quarter of a frame's bins: too little
-            return gated, new_hold
+        weights[~gate] = 0.0
+        if np.count_nonzero(weights != 0) < 0.25 * power.shape[1]:  # under a quarter of a frame's bins: too little
+            return _gated(gate, power), new_hold
         return weights, new_hold
 
     def _refine(self, scorer: Scorer, candidates: list[tuple[int, int]]) -> list[tuple[float, float, float]]:
@@ -238,6 +237,11 @@ class DoaProcessor:
             elevation = el if self.array.measures_elevation else None
             out.append(DoaDetection(az, elevation, block_db, min(1.0, max(0.0, score))))
         return tuple(out)
+
+
+def _gated(gate: NDArray[np.bool_], power: FloatArray) -> FloatArray:
+    """Weight 1 for every bin of the frames inside the event gate, shape of ``power`` (a read-only view)."""
+    return np.broadcast_to(gate[:, None].astype(power.dtype), power.shape)
 
 
 def analyze_block(

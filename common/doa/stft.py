@@ -53,8 +53,9 @@ def stft(block: FloatArray, nfft: int, hop: int, dtype: DTypeLike = np.float32) 
         raise ValueError(f"need an even nfft >= 2 and 0 < hop <= nfft, got nfft={nfft}, hop={hop}")
     if x.shape[1] < nfft:
         raise ValueError(f"block of {x.shape[1]} samples is shorter than one frame ({nfft})")
-    frames = np.lib.stride_tricks.sliding_window_view(x, nfft, axis=1)[:, ::hop, :]
-    return np.asarray(scipy.fft.rfft(frames * hann(nfft, x.dtype.name), axis=-1))
+    frames = np.lib.stride_tricks.sliding_window_view(x, nfft, axis=1)[:, ::hop, :].copy()
+    frames *= hann(nfft, x.dtype.name)  # in place: faster than multiplying the strided view into a new array
+    return np.asarray(scipy.fft.rfft(frames, axis=-1, overwrite_x=True))
 
 
 def bin_frequencies_hz(nfft: int, fs_hz: float) -> FloatArray:
