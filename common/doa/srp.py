@@ -67,6 +67,11 @@ def gcc_lags(cross: ComplexArray, bins: IntArray, nfft: int, oversample: int, n_
     return np.asarray(np.fft.irfft(full, n=n, axis=1) * (n / (2.0 * max(n_voting, 1))))
 
 
+#: Above this share of weighted bins :func:`sparse_phat_cross_spectra` sums whole frames instead of gathering
+#: bins (measured: gathering and binning cost about five dense passes per bin).
+DENSE_SHARE = 0.2
+
+
 def sparse_phat_cross_spectra(
     spec: ComplexArray, pairs: IntArray, weights: FloatArray
 ) -> tuple[ComplexArray, FloatArray]:
@@ -88,23 +93,44 @@ def sparse_phat_cross_spectra(
         spectrum; zero for bins without weight.
     bin_weight : ndarray, shape (n_bins,)
         ``sum_t w[t, f]`` (> 0 for the bins that vote).
+
+    Notes
+    -----
+    When more than :data:`DENSE_SHARE` of the bins carry weight (the whole event gate, when too few bins are
+    onsets) the same sums are taken over every bin of the frames that carry any weight.
     """
-    n_bins, n_pairs = spec.shape[2], pairs.shape[0]
-    flat = np.flatnonzero(weights != 0)  # a boolean mask is scanned several times faster
-    t_idx, f_idx = np.divmod(flat, n_bins)
-    w = weights.reshape(-1)[flat]
-    x = spec[:, t_idx, f_idx]  # (M, n): the only bins that vote
+    voting = weights != 0  # a boolean mask is scanned several times faster
+    n = np.count_nonzero(voting)
+    if n > DENSE_SHARE * voting.size:
+        keep = voting.any(axis=1)
+        return _phat_sums(spec[:, keep], pairs, np.asarray(weights)[keep], None)
+    n_bins = spec.shape[2]
+    t_idx, f_idx = np.divmod(np.flatnonzero(voting), n_bins)
+    return _phat_sums(spec[:, t_idx, f_idx], pairs, weights[t_idx, f_idx], f_idx, n_bins)
+
+
+def _phat_sums(
+    x: ComplexArray, pairs: IntArray, w: FloatArray, f_idx: IntArray | None, n_bins: int = 0
+) -> tuple[ComplexArray, FloatArray]:
+    """:func:`sparse_phat_cross_spectra` of bins ``x`` (M, ...) with weights ``w`` (...).
+
+    ``f_idx`` None: ``x`` is (M, n_frames, n_bins), summed over frames; else ``x`` is (M, n) gathered bins
+    and ``f_idx`` (n,) their bin indices, summed per bin by ``np.bincount``.
+    """
     scale = np.abs(x)
     np.maximum(scale, scale.dtype.type(1e-12), out=scale)
     np.divide(np.sqrt(w, dtype=scale.dtype), scale, out=scale)  # sqrt(w) on both mics: w on each product
     x = x * scale
     prod = x[pairs[:, 0]] * x[pairs[:, 1]].conj()
-    idx = (f_idx + n_bins * np.arange(n_pairs)[:, None]).ravel()
-    re = np.bincount(idx, prod.real.ravel(), minlength=n_pairs * n_bins)
-    im = np.bincount(idx, prod.imag.ravel(), minlength=n_pairs * n_bins)
-    bin_weight = np.bincount(f_idx, w, minlength=n_bins)
-    cross = (re + 1j * im).reshape(n_pairs, n_bins) / np.where(bin_weight > 0, bin_weight, 1.0)
-    return np.asarray(cross), np.asarray(bin_weight)
+    if f_idx is None:
+        sums, bin_weight = prod.sum(axis=1, dtype=complex), w.sum(axis=0, dtype=float)
+    else:
+        n_pairs = pairs.shape[0]
+        idx = (f_idx + n_bins * np.arange(n_pairs)[:, None]).ravel()
+        re = np.bincount(idx, prod.real.ravel(), minlength=n_pairs * n_bins)
+        im = np.bincount(idx, prod.imag.ravel(), minlength=n_pairs * n_bins)
+        sums, bin_weight = (re + 1j * im).reshape(n_pairs, n_bins), np.bincount(f_idx, w, minlength=n_bins)
+    return np.asarray(sums / np.where(bin_weight > 0, bin_weight, 1.0)), np.asarray(bin_weight)
 
 
 def lag_table(freqs_hz: FloatArray, max_lag: float, lag_rate_hz: float) -> tuple[NDArray[np.float32], int]:
@@ -124,7 +150,7 @@ def gcc_window(cross: ComplexArray, table: NDArray[np.float32], n_voting: float)
 
     ``sum_f Re(C(f) exp(-2j pi f tau_k)) / n_voting = (Re C cos + Im C sin) / n_voting``, one matrix product.
     """
-    stacked = np.hstack([cross.real, cross.imag]).astype(np.float32)
+    stacked = np.concatenate([cross.real, cross.imag], axis=1, dtype=np.float32)
     return np.asarray((stacked @ table) * np.float32(1.0 / max(n_voting, 1.0)))
 
 

@@ -53,7 +53,10 @@ def stft(block: FloatArray, nfft: int, hop: int, dtype: DTypeLike = np.float32) 
         raise ValueError(f"need an even nfft >= 2 and 0 < hop <= nfft, got nfft={nfft}, hop={hop}")
     if x.shape[1] < nfft:
         raise ValueError(f"block of {x.shape[1]} samples is shorter than one frame ({nfft})")
-    frames = np.lib.stride_tricks.sliding_window_view(x, nfft, axis=1)[:, ::hop, :].copy()
+    n_frames = 1 + (x.shape[1] - nfft) // hop
+    mic_step, sample_step = x.strides  # frame t of mic m starts at sample t * hop: overlapping views
+    shape, strides = (x.shape[0], n_frames, nfft), (mic_step, hop * sample_step, sample_step)
+    frames = np.lib.stride_tricks.as_strided(x, shape, strides, writeable=False).copy()
     frames *= hann(nfft, x.dtype.name)  # in place: faster than multiplying the strided view into a new array
     return np.asarray(scipy.fft.rfft(frames, axis=-1, overwrite_x=True))
 

@@ -10,6 +10,7 @@ floor; the rest of the block is ignored by the spatial spectrum.
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -54,12 +55,14 @@ def noise_floor(power: FloatArray, percentile: float = 10.0, stride: int = 1) ->
     return np.asarray(floor + power.dtype.type(1e-20))
 
 
-def running_max(values: FloatArray) -> FloatArray:
+def running_max(values: FloatArray, overwrite: bool = False) -> FloatArray:
     """``np.maximum.accumulate(values, axis=0)`` by doubling: log2(n) vectorised steps, faster on (n, m).
 
-    Each step reads one buffer and writes the other, so no step needs a copy against overlap.
+    Each step reads one buffer and writes the other, so no step needs a copy against overlap; ``overwrite``
+    lets ``values`` be one of the two.
     """
-    src, dst = np.array(values, copy=True), np.empty_like(values)
+    src = values if overwrite else np.array(values, copy=True)
+    dst = np.empty_like(src)
     shift = 1
     while shift < src.shape[0]:
         dst[:shift] = src[:shift]
@@ -89,13 +92,22 @@ def decaying_peak_hold(power: FloatArray, decay: float, initial: FloatArray) -> 
     memory = np.asarray(initial, dtype)
     for start in range(0, n_frames, run):
         p, out = power[start : start + run], hold[start : start + run]
-        t = np.arange(p.shape[0], dtype=float)[:, None]
+        rise, fall = _hold_gains(decay, p.shape[0], dtype)
         scaled = np.empty_like(p)  # row t: initial, then power[s] * decay**-(s+1) for s < t
         scaled[0] = memory
-        np.multiply(p[:-1], (decay ** -t[1:]).astype(dtype), out=scaled[1:])
-        np.multiply(running_max(scaled), (decay**t).astype(dtype), out=out)
+        np.multiply(p[:-1], rise, out=scaled[1:])
+        np.multiply(running_max(scaled, overwrite=True), fall, out=out)
         memory = np.maximum(out[-1] * dtype.type(decay), p[-1])
     return hold
+
+
+@lru_cache(maxsize=16)
+def _hold_gains(decay: float, n_frames: int, dtype: np.dtype[Any]) -> tuple[FloatArray, FloatArray]:
+    """Columns ``decay**-t`` for t = 1..n-1 and ``decay**t`` for t = 0..n-1 (read-only, cached per block size)."""
+    t = np.arange(n_frames, dtype=float)[:, None]
+    rise, fall = (decay ** -t[1:]).astype(dtype), (decay**t).astype(dtype)
+    rise.flags.writeable = fall.flags.writeable = False
+    return rise, fall
 
 
 def onset_weights(

@@ -28,18 +28,20 @@ from common.doa.weighting import noise_floor, running_max
 from tests.doa.conftest import FS_HZ, plane_wave
 
 
-def _spec_and_weights() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _spec_and_weights(share: float = 0.1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     arr = get_array("kinect")
     x = plane_wave(arr, 0.4) + 0.05 * np.random.default_rng(4).normal(size=(4, 8000))
     bins = band_bins(512, FS_HZ, (300.0, 7800.0))
     spec = stft(x, 512, 128, dtype=np.float64)[:, :, bins]
-    weights = (np.random.default_rng(5).random(spec.shape[1:]) < 0.1).astype(float)
+    weights = (np.random.default_rng(5).random(spec.shape[1:]) < share).astype(float)
     weights[:, 3] = 0.0  # a bin that does not vote
     return spec, weights, bins
 
 
-def test_sparse_phat_cross_spectra_equal_the_dense_ones() -> None:
-    spec, weights, _ = _spec_and_weights()
+@pytest.mark.parametrize("share", [0.1, 0.6])  # gathered bins, and whole frames above DENSE_SHARE
+def test_sparse_phat_cross_spectra_equal_the_dense_ones(share: float) -> None:
+    spec, weights, _ = _spec_and_weights(share)
+    weights[2] *= 0.5  # weights need not be binary
     pairs = mic_pairs(get_array("kinect"))
     sparse, bin_weight = sparse_phat_cross_spectra(spec, pairs, weights)
     dense = cross_spectra(phat_normalise(spec), pairs, weights)
