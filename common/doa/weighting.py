@@ -92,7 +92,7 @@ def decaying_peak_hold(power: FloatArray, decay: float, initial: FloatArray) -> 
     memory = np.asarray(initial, dtype)
     for start in range(0, n_frames, run):
         p, out = power[start : start + run], hold[start : start + run]
-        rise, fall = _hold_gains(decay, p.shape[0], dtype)
+        rise, fall = _hold_gains(decay, p.shape, dtype)
         scaled = np.empty_like(p)  # row t: initial, then power[s] * decay**-(s+1) for s < t
         scaled[0] = memory
         np.multiply(p[:-1], rise, out=scaled[1:])
@@ -102,10 +102,15 @@ def decaying_peak_hold(power: FloatArray, decay: float, initial: FloatArray) -> 
 
 
 @lru_cache(maxsize=16)
-def _hold_gains(decay: float, n_frames: int, dtype: np.dtype[Any]) -> tuple[FloatArray, FloatArray]:
-    """Columns ``decay**-t`` for t = 1..n-1 and ``decay**t`` for t = 0..n-1 (read-only, cached per block size)."""
-    t = np.arange(n_frames, dtype=float)[:, None]
-    rise, fall = (decay ** -t[1:]).astype(dtype), (decay**t).astype(dtype)
+def _hold_gains(decay: float, shape: tuple[int, int], dtype: np.dtype[Any]) -> tuple[FloatArray, FloatArray]:
+    """``decay**-t`` for frames t = 1..n-1 and ``decay**t`` for t = 0..n-1, every bin (read-only, cached).
+
+    Full (frames, bins) blocks rather than columns: multiplying by a contiguous block is about twice as fast
+    as broadcasting a column.
+    """
+    t = np.arange(shape[0], dtype=float)[:, None]
+    rise = np.ascontiguousarray(np.broadcast_to((decay ** -t[1:]).astype(dtype), (shape[0] - 1, shape[1])))
+    fall = np.ascontiguousarray(np.broadcast_to((decay**t).astype(dtype), shape))
     rise.flags.writeable = fall.flags.writeable = False
     return rise, fall
 
