@@ -68,8 +68,8 @@ def gcc_lags(cross: ComplexArray, bins: IntArray, nfft: int, oversample: int, n_
 
 
 #: Above this share of weighted bins :func:`sparse_phat_cross_spectra` sums whole frames instead of gathering
-#: bins (measured: gathering and binning cost about five dense passes per bin).
-DENSE_SHARE = 0.2
+#: bins (measured on the Kinect band: the two cost the same at a share of 0.4 for 9 frames, 0.7 for 122).
+DENSE_SHARE = 0.5
 
 
 def sparse_phat_cross_spectra(
@@ -97,7 +97,7 @@ def sparse_phat_cross_spectra(
     Notes
     -----
     When more than :data:`DENSE_SHARE` of the bins carry weight (the whole event gate, when too few bins are
-    onsets) the same sums are taken over every bin of the frames that carry any weight.
+    onsets) the same sums are taken over every bin of the frames that carry any weight, pair by pair.
     """
     voting = weights != 0  # a boolean mask is scanned several times faster
     n = np.count_nonzero(voting)
@@ -122,13 +122,14 @@ def _phat_sums(
     np.maximum(scale, scale.dtype.type(1e-12), out=scale)
     np.divide(np.sqrt(w, dtype=scale.dtype), scale, out=scale)  # sqrt(w) on both mics: w on each product
     x = x * scale
-    prod = x[pairs[:, 0]] * x[pairs[:, 1]].conj()
-    if f_idx is None:
-        sums, bin_weight = prod.sum(axis=1, dtype=complex), w.sum(axis=0, dtype=float)
+    conj = x.conj()
+    if f_idx is None:  # pair by pair: the (frames, bins) products stay in cache
+        sums = np.stack([(x[i] * conj[j]).sum(axis=0) for i, j in pairs.tolist()])
+        bin_weight = w.sum(axis=0, dtype=float)
     else:
-        sums = np.zeros((pairs.shape[0], n_bins), dtype=prod.dtype)
-        for row, values in zip(sums, prod, strict=True):
-            np.add.at(row, f_idx, values)
+        sums = np.zeros((pairs.shape[0], n_bins), dtype=x.dtype)
+        for row, (i, j) in zip(sums, pairs.tolist(), strict=True):
+            np.add.at(row, f_idx, x[i] * conj[j])
         bin_weight = np.bincount(f_idx, w, minlength=n_bins)
     return np.asarray(sums / np.where(bin_weight > 0, bin_weight, 1.0)), np.asarray(bin_weight)
 

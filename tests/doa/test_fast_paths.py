@@ -38,7 +38,7 @@ def _spec_and_weights(share: float = 0.1) -> tuple[np.ndarray, np.ndarray, np.nd
     return spec, weights, bins
 
 
-@pytest.mark.parametrize("share", [0.1, 0.6])  # gathered bins, and whole frames above DENSE_SHARE
+@pytest.mark.parametrize("share", [0.1, 0.8])  # gathered bins, and whole frames above DENSE_SHARE
 def test_sparse_phat_cross_spectra_equal_the_dense_ones(share: float) -> None:
     spec, weights, _ = _spec_and_weights(share)
     weights[2] *= 0.5  # weights need not be binary
