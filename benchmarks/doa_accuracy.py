@@ -7,6 +7,9 @@ walls; a 1 s block with the source starting at 0.1 s (noise: 0.5 s white burst; 
 the fallback model, 0.9 s). White sensor noise at each SNR is added to the same reverberant signals. Anchors:
 pyroomacoustics NormMUSIC and SRP on the issue's planning setup (nfft 512, hop 256, 300-3500 Hz, 1 degree grid
 over [-90, 90]); NormMUSIC is also run on doanet's band so the band's share of the gain is visible.
+doanet is also run as the doa-agent runs it: the same 1 s signal streamed as ten 0.1 s blocks with the state
+carried from block to block (``doanet_stream``). Blocks without direct-path evidence give no DOA, so that row
+reports the error of every DOA published and how many there were per trial, not a per-trial error.
 
     .venv/bin/python -m benchmarks.doa_accuracy --trials 50        # the full run (a few minutes)
     .venv/bin/python -m benchmarks.doa_accuracy --trials 5         # a quick look
@@ -30,13 +33,14 @@ import pyroomacoustics as pra
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
-from common.doa import DoaConfig, DoaProcessor, get_array
+from common.doa import DoaConfig, DoaProcessor, StreamState, get_array
 from services.sim.acoustics import Room, SimSource, add_sensor_noise, make_signal, simulate_array
 
 FloatArray = NDArray[np.float64]
 FS_HZ = 16000
 ROOM_M = (6.0, 5.0, 3.0)
 BLOCK_S = 1.0
+STREAM_BLOCK_S = 0.1  # the doa-agent's block
 ONSET_S = 0.1
 PRA_NFFT = 512
 ANCHOR_BAND = (300.0, 3500.0)
@@ -86,6 +90,22 @@ def doanet_estimator(config: DoaConfig) -> Estimator:
     return estimate
 
 
+def stream_estimator(config: DoaConfig, block_s: float) -> Callable[[FloatArray], list[float]]:
+    """Every azimuth the agent would publish for one trial, streaming blocks of ``block_s`` with state."""
+    proc = DoaProcessor(get_array("kinect"), config)
+    n = round(block_s * config.fs_hz)
+
+    def estimate(signal: FloatArray) -> list[float]:
+        proc.state = StreamState()
+        found = []
+        for start in range(0, signal.shape[1] - n + 1, n):
+            dets = proc.process(signal[:, start : start + n]).detections
+            found += [dets[0].azimuth_rad] if dets else []
+        return found
+
+    return estimate
+
+
 def azimuth_error_deg(estimate_rad: float, truth_rad: float) -> float:
     if not np.isfinite(estimate_rad):
         return 90.0
@@ -120,6 +140,7 @@ def run(trials: int, rt60s: list[float], snrs: list[float], kinds: list[str], se
         "pra_srp": pra_estimator("SRP", ANCHOR_BAND),
         "pra_normmusic_doanet_band": pra_estimator("NormMUSIC", config.band_hz),
     }
+    streamed = stream_estimator(config, STREAM_BLOCK_S)
     seconds = dict.fromkeys(methods, 0.0)
     conditions = []
     n_blocks = 0
@@ -129,6 +150,7 @@ def run(trials: int, rt60s: list[float], snrs: list[float], kinds: list[str], se
             cases = [make_trial(rng, rt60, kind) for _ in range(trials)]
             for snr in snrs:
                 errors: dict[str, list[float]] = {m: [] for m in methods}
+                stream_errors: list[float] = []
                 noise_rng = np.random.default_rng([seed, int(rt60 * 1000), kinds.index(kind), int(snr + 100)])
                 for clean, truth, active in cases:
                     block = add_sensor_noise(clean, snr, active, noise_rng)
@@ -139,11 +161,16 @@ def run(trials: int, rt60s: list[float], snrs: list[float], kinds: list[str], se
                         az = est(block)
                         seconds[name] += time.perf_counter() - t0
                         errors[name].append(azimuth_error_deg(az, truth))
+                    stream_errors += [azimuth_error_deg(az, truth) for az in streamed(block)]
                 row = {"rt60_s": rt60, "snr_db": snr, "signal": kind,
-                       "methods": {m: summarise(e) for m, e in errors.items()}}
+                       "methods": {m: summarise(e) for m, e in errors.items()},
+                       "doanet_stream": {**summarise(stream_errors or [90.0]),
+                                         "doas_per_trial": len(stream_errors) / len(cases)}}
                 conditions.append(row)
                 means = "  ".join(f"{m}={row['methods'][m]['mean_deg']:5.2f}" for m in methods)  # type: ignore[index]
-                print(f"RT60 {rt60:.1f} s  SNR {snr:4.0f} dB  {kind:6s}  mean error: {means}", flush=True)
+                stream = row["doanet_stream"]
+                print(f"RT60 {rt60:.1f} s  SNR {snr:4.0f} dB  {kind:6s}  mean error: {means}  "
+                      f"stream={stream['mean_deg']:5.2f} ({stream['doas_per_trial']:.1f} DOAs/trial)", flush=True)
     rtf = {m: n_blocks * BLOCK_S / max(s, 1e-12) for m, s in seconds.items()}
     return {"setup": {"trials": trials, "seed": seed, "fs_hz": FS_HZ, "room_m": ROOM_M, "array": "kinect",
                       "doanet_config": dict(vars(config)),
@@ -182,6 +209,8 @@ def plot(result: dict[str, object], path: Path) -> None:
             rows = sorted((c for c in conds if c["rt60_s"] == rt and c["signal"] == kind), key=lambda c: c["snr_db"])
             for m in rows[0]["methods"]:
                 ax.plot([c["snr_db"] for c in rows], [c["methods"][m]["mean_deg"] for c in rows], "o-", label=m)
+            ax.plot([c["snr_db"] for c in rows], [c["doanet_stream"]["mean_deg"] for c in rows], "s--",
+                    label="doanet_stream (0.1 s blocks, per DOA)")
             ax.set_title(f"RT60 {rt} s, {kind}")
             ax.set_xlabel("SNR [dB]")
             ax.set_ylabel("mean |error| [deg]")

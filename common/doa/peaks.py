@@ -186,3 +186,23 @@ def refine_azimuth(
                             / AZIMUTH_SUBSTEPS))
         scores.append(row[k])
     return np.array(refined), np.array(scores)
+
+
+def prefer_direct_path(peaks: list[tuple[float, float, float]], score_ratio: float) -> list[tuple[float, float, float]]:
+    """Refined (azimuth_rad, elevation_rad, score) peaks, best first, with the direct path of a linear array first.
+
+    A horizontal linear array measures the cone angle about its axis: ``sin(apparent) = sin(az) cos(el)``. The
+    specular images of a source in the floor and the ceiling come from its azimuth at elevations of tens of
+    degrees, so the array sees them on the same side of broadside as the source but nearer to it, often nearly
+    as strong (the image arrives within the same frame as the direct sound). So a peak farther from broadside
+    on the same side whose score is at least ``score_ratio`` of the current choice's is taken as the direct
+    path instead; the others keep their order. ``peaks`` must be sorted by descending score, azimuths in the
+    front half-plane ([-pi/2, pi/2]).
+    """
+    if not peaks:
+        return peaks
+    best = peaks[0]
+    for peak in peaks[1:]:
+        if peak[2] >= score_ratio * best[2] and peak[0] * best[0] > 0 and abs(peak[0]) > abs(best[0]):
+            best = peak
+    return [best, *(p for p in peaks if p is not best)]

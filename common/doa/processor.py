@@ -2,8 +2,10 @@
 
 ``DoaProcessor(array, config).analyze(block)`` runs STFT -> power-gated event detection -> direct-path
 (onset) bin weighting -> spatial spectrum (SRP-PHAT or NormMUSIC) on the array's direction grid -> up to
-``max_sources`` peaks with sub-degree refinement, and returns a :class:`BlockAnalysis`. Everything is pure
-numpy; streaming state (event open, onset memory) is an explicit :class:`StreamState` passed in and returned.
+``max_sources`` peaks with sub-degree refinement, and returns a :class:`BlockAnalysis`. A block with too little
+direct-path evidence (fewer onset bins than :data:`MIN_ONSET_FRAMES` frames' worth: a reverberant tail, noise)
+gives no detection rather than a bearing of the reverberation. Everything is pure numpy; streaming state (event
+open, onset memory, noise estimate) is an explicit :class:`StreamState` passed in and returned.
 """
 
 from __future__ import annotations
@@ -18,17 +20,23 @@ from numpy.typing import NDArray
 from common.doa.arrays import MicArray
 from common.doa.events import detect_events, frame_power_db
 from common.doa.grid import fold_into_half_space, make_grid
-from common.doa.peaks import refine_azimuth, refine_peak, select_peaks
+from common.doa.peaks import prefer_direct_path, refine_azimuth, refine_peak, select_peaks
 from common.doa.spectra import Scorer, SpatialSpectrum, music_spectrum_for, srp_spectrum_for
 from common.doa.stft import as_slice, band_bins, bin_frequencies_hz, stft
-from common.doa.weighting import bin_power, noise_floor, onset_weights
+from common.doa.weighting import bin_power, noise_power, onset_weights
 from common.geometry import wrap_angle
 
 FloatArray = NDArray[np.floating[Any]]  # float32 on the fast path, float64 accepted
 Method = Literal["srp", "music"]
 Weighting = Literal["onset", "none"]
-#: Grid peaks refined per wanted source: the exact scorer, not the interpolated grid, ranks them.
+#: Grid peaks refined per wanted source (plus one): the exact scorer, not the interpolated grid, ranks them.
 CANDIDATES_PER_SOURCE = 2
+#: Grid peaks closer than this are one candidate; a floor or ceiling image can lie 10-20 degrees from its source.
+CANDIDATE_SEPARATION_DEG = 5.0
+#: A linear array's peak this close in score, farther from broadside, is the direct path (:func:`prefer_direct_path`).
+IMAGE_SCORE_RATIO = 0.8
+#: A block needs onset bins worth this many frames' bins (in the band) to give a detection.
+MIN_ONSET_FRAMES = 0.25
 
 
 @dataclass(frozen=True)
@@ -49,6 +57,8 @@ class DoaConfig:
     min_relative : a further peak must rise above the spectrum median by this share of the top peak's rise.
     threshold_db, hysteresis_db : event gate on band power, dBFS (:mod:`common.doa.events`).
     onset_decay, onset_ratio, snr_ratio : onset weighting parameters (:func:`~common.doa.weighting.onset_weights`).
+    noise_rise_db_s : over a stream the noise estimate follows a quieter block at once and a louder one by at
+        most this many dB per second, so a long event does not pass for noise.
     """
 
     fs_hz: int = 16000
@@ -64,9 +74,10 @@ class DoaConfig:
     min_relative: float = 0.5
     threshold_db: float = -60.0
     hysteresis_db: float = 6.0
-    onset_decay: float = 0.8
-    onset_ratio: float = 2.0
-    snr_ratio: float = 2.0
+    onset_decay: float = 0.7
+    onset_ratio: float = 2.5
+    snr_ratio: float = 3.0
+    noise_rise_db_s: float = 3.0
 
     def __post_init__(self) -> None:
         checks = {
@@ -86,6 +97,7 @@ class DoaConfig:
             "onset_decay": 0 < self.onset_decay < 1,
             "onset_ratio": self.onset_ratio >= 1,
             "snr_ratio": self.snr_ratio >= 1,
+            "noise_rise_db_s": self.noise_rise_db_s >= 0,
         }
         bad = [k for k, ok in checks.items() if not ok]
         if bad:
@@ -110,21 +122,23 @@ class DoaDetection:
 
 @dataclass(frozen=True, eq=False)
 class StreamState:
-    """What one block hands to the next: whether an event is open, and the onset memory (n_bins,)."""
+    """What one block hands to the next: whether an event is open, the onset memory and noise power (n_bins,)."""
 
     event_active: bool = False
     onset_hold: FloatArray | None = None
+    noise: FloatArray | None = None
 
 
 @dataclass(frozen=True, eq=False)
 class BlockAnalysis:
-    """Result of one block: detections (strongest first), block band power, gate counts, next state."""
+    """Result of one block: detections (strongest first), block band power, gate and onset counts, next state."""
 
     detections: tuple[DoaDetection, ...]
     power_db: float
     active_frames: int
     n_frames: int
     state: StreamState = field(default_factory=StreamState)
+    onset_bins: int = 0
 
 
 class DoaProcessor:
@@ -162,14 +176,15 @@ class DoaProcessor:
         power = bin_power(spec)
         frame_db = frame_power_db(power, cfg.nfft)
         gate, active_end = detect_events(frame_db, cfg.threshold_db, cfg.hysteresis_db, state.event_active)
-        weights, hold = self._weights(power, gate, state.onset_hold)
-        next_state = StreamState(active_end, hold)
+        weights, hold, noise = self._weights(power, gate, state)
+        next_state = StreamState(active_end, hold, noise)
         n_active = int(np.count_nonzero(gate))
+        n_onset = int(np.count_nonzero(weights)) if cfg.weighting == "onset" else 0
         block_db = float(10 * np.log10((10 ** ((frame_db[gate] if n_active else frame_db) / 10)).mean()))
-        if n_active == 0:
-            return BlockAnalysis((), block_db, 0, int(gate.size), next_state)
+        if n_active == 0 or (cfg.weighting == "onset" and n_onset < MIN_ONSET_FRAMES * power.shape[1]):
+            return BlockAnalysis((), block_db, n_active, int(gate.size), next_state, n_onset)
         detections = self._detections(spec, weights, block_db)
-        return BlockAnalysis(detections, block_db, n_active, int(gate.size), next_state)
+        return BlockAnalysis(detections, block_db, n_active, int(gate.size), next_state, n_onset)
 
     def _validated(self, block: FloatArray) -> FloatArray:
         x = np.asarray(block)
@@ -183,18 +198,20 @@ class DoaProcessor:
         return np.asarray(x, dtype=np.float32)
 
     def _weights(
-        self, power: FloatArray, gate: NDArray[np.bool_], hold: FloatArray | None
-    ) -> tuple[FloatArray, FloatArray | None]:
-        """Per-bin weights inside the event gate; falls back to the whole gate if too few onset bins."""
+        self, power: FloatArray, gate: NDArray[np.bool_], state: StreamState
+    ) -> tuple[FloatArray, FloatArray | None, FloatArray | None]:
+        """Per-bin weights inside the event gate, the onset memory and the noise estimate to carry on."""
         cfg = self.config
         if cfg.weighting == "none":
-            return _gated(gate, power), None
-        floor = noise_floor(power)
-        weights, new_hold = onset_weights(power, floor, cfg.onset_decay, cfg.onset_ratio, cfg.snr_ratio, hold)
+            return _gated(gate, power), None, None
+        noise = noise_power(power, self.array.n_mics)
+        if state.noise is not None:  # a stream: the block's own estimate only where it is not a louder event
+            seconds = power.shape[0] * cfg.hop / cfg.fs_hz
+            noise = np.minimum(noise, state.noise * power.dtype.type(10 ** (cfg.noise_rise_db_s * seconds / 10)))
+        weights, new_hold = onset_weights(power, noise, cfg.onset_decay, cfg.onset_ratio, cfg.snr_ratio,
+                                          state.onset_hold)
         weights[~gate] = 0.0
-        if np.count_nonzero(weights != 0) < 0.25 * power.shape[1]:  # under a quarter of a frame's bins: too little
-            return _gated(gate, power), new_hold
-        return weights, new_hold
+        return weights, new_hold, noise
 
     def _refine(self, scorer: Scorer, candidates: list[tuple[int, int]]) -> list[tuple[float, float, float]]:
         """(azimuth, elevation, score) of every grid peak (ie, ia) refined with the exact scorer, best first."""
@@ -224,11 +241,15 @@ class DoaProcessor:
         cfg = self.config
         values, scorer = self.spectrum.evaluate(spec, weights)
         min_sep = math.radians(cfg.min_separation_deg)
-        candidates = select_peaks(values.reshape(self.grid.shape), self.grid, CANDIDATES_PER_SOURCE * cfg.max_sources,
-                                  min_sep, cfg.min_relative)
+        candidates = select_peaks(values.reshape(self.grid.shape), self.grid,
+                                  CANDIDATES_PER_SOURCE * cfg.max_sources + 1, math.radians(CANDIDATE_SEPARATION_DEG),
+                                  cfg.min_relative)
+        peaks = self._refine(scorer, candidates) if candidates else []
+        if self.array.ambiguity == "front_back" and not self.array.measures_elevation:
+            peaks = prefer_direct_path(peaks, IMAGE_SCORE_RATIO)
         out: list[DoaDetection] = []
         kept: list[FloatArray] = []
-        for az_raw, el_raw, score in self._refine(scorer, candidates) if candidates else []:
+        for az_raw, el_raw, score in peaks:
             u, az, el = self._direction(az_raw, el_raw)
             if len(out) == cfg.max_sources or any(math.acos(max(-1.0, min(1.0, float(k @ u)))) < min_sep
                                                    for k in kept):

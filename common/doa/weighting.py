@@ -5,7 +5,9 @@ In a room the steady-state sound field a few metres from a source is mostly reve
 bearing toward broadside. Reverberation is a smoothed, delayed copy of what the source emitted, so a bin whose
 power *rises* above the decaying memory of its own recent past is one where fresh direct sound dominates
 (precedence effect). :func:`onset_weights` keeps exactly those bins, and only where they stand above the noise
-floor; the rest of the block is ignored by the spatial spectrum.
+(:func:`noise_power`); the rest of the block is ignored by the spatial spectrum. Both tests are made on the
+power *above the noise*, so that at low SNR the noise's own fluctuations neither raise the memory nor pass as
+onsets.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.special import gammaincinv
 
 FloatArray = NDArray[np.floating[Any]]  # float32 on the fast path, float64 accepted
 BoolArray = NDArray[np.bool_]
@@ -53,6 +56,27 @@ def noise_floor(power: FloatArray, percentile: float = 10.0, stride: int = 1) ->
     frac = power.dtype.type(pos - lo)
     floor = rows[:, lo] + frac * (rows[:, hi] - rows[:, lo])
     return np.asarray(floor + power.dtype.type(1e-20))
+
+
+@lru_cache(maxsize=32)
+def percentile_bias(n_mics: int, percentile: float) -> float:
+    """The ``percentile`` of white noise's bin power (:func:`bin_power` of ``n_mics`` mics) over its mean.
+
+    Each mic's bin power of complex Gaussian noise is exponential, so their mean over ``n_mics`` mics is
+    Gamma(``n_mics``) distributed: its 10th percentile is 0.49 of the mean for 4 mics, 0.60 for 6.
+    """
+    return float(gammaincinv(n_mics, percentile / 100.0) / n_mics)
+
+
+def noise_power(power: FloatArray, n_mics: int, percentile: float = 10.0) -> FloatArray:
+    """Mean noise power per bin, shape (n_bins,): a low percentile over frames, corrected for its bias.
+
+    The quietest frames of a bin are noise, and their ``percentile`` underestimates its mean by
+    :func:`percentile_bias` (white noise, independent mics); dividing by it gives the mean, which is what the
+    onset and SNR tests of :func:`onset_weights` compare with. The percentile of a short block is near its
+    minimum: the processor carries the estimate over a stream (:class:`common.doa.processor.StreamState`).
+    """
+    return np.asarray(noise_floor(power, percentile) * power.dtype.type(1.0 / percentile_bias(n_mics, percentile)))
 
 
 def running_max(values: FloatArray, overwrite: bool = False) -> FloatArray:
@@ -117,10 +141,10 @@ def _hold_gains(decay: float, shape: tuple[int, int], dtype: np.dtype[Any]) -> t
 
 def onset_weights(
     power: FloatArray,
-    floor: FloatArray,
-    decay: float = 0.8,
-    onset_ratio: float = 2.0,
-    snr_ratio: float = 2.0,
+    noise: FloatArray,
+    decay: float = 0.7,
+    onset_ratio: float = 2.5,
+    snr_ratio: float = 3.0,
     initial_hold: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """Binary direct-path weights for every time-frequency bin.
@@ -129,17 +153,19 @@ def onset_weights(
     ----------
     power : ndarray, shape (n_frames, n_bins)
         Bin power (:func:`bin_power`).
-    floor : ndarray, shape (n_bins,)
-        Noise power per bin (:func:`noise_floor`).
+    noise : ndarray, shape (n_bins,)
+        Mean noise power per bin (:func:`noise_power`).
     decay : float
-        Per-frame decay of the peak-hold memory, in (0, 1): 0.8 is -0.97 dB per frame (-120 dB/s at an 8 ms
-        hop); tuned on simulated rooms with ``benchmarks/doa_accuracy.py``.
+        Per-frame decay of the peak-hold memory, in (0, 1): 0.7 is -1.5 dB per frame (-190 dB/s at an 8 ms
+        hop); tuned with ``onset_ratio`` and ``snr_ratio`` on simulated rooms (``benchmarks/doa_accuracy.py``,
+        two independent sets of trials).
     onset_ratio : float
-        A bin is an onset when ``power > onset_ratio * (hold + floor)``.
+        A bin is an onset when its power above the noise, ``power - noise``, exceeds ``onset_ratio`` times the
+        decaying memory of the earlier frames' power above the noise ...
     snr_ratio : float
-        ... and when ``power > snr_ratio * floor``.
+        ... and when ``power > snr_ratio * noise``.
     initial_hold : ndarray, shape (n_bins,), optional
-        Memory carried from the previous block (default: the noise floor).
+        Memory carried from the previous block (default: none, the block starts a stream).
 
     Returns
     -------
@@ -150,12 +176,12 @@ def onset_weights(
     """
     if not 0.0 < decay < 1.0:
         raise ValueError(f"decay must be in (0, 1), got {decay}")
-    init = floor if initial_hold is None else np.maximum(initial_hold, 1e-30)
-    hold = decaying_peak_hold(power, decay, init)
-    final = np.maximum(hold[-1] * decay, power[-1])
-    threshold = hold  # reused in place: onset_ratio * (hold + floor)
-    threshold += floor[None, :]
-    threshold *= onset_ratio
-    weights = np.greater(power, threshold)
-    weights &= power > snr_ratio * floor[None, :]
+    tiny = power.dtype.type(1e-30)
+    excess = np.maximum(power - noise[None, :], tiny)
+    init = np.full(noise.shape, tiny) if initial_hold is None else np.maximum(initial_hold, tiny)
+    hold = decaying_peak_hold(excess, decay, init)
+    final = np.maximum(hold[-1] * decay, excess[-1])
+    hold *= onset_ratio  # reused in place as the onset threshold
+    weights = np.greater(excess, hold)
+    weights &= power > snr_ratio * noise[None, :]
     return weights.astype(power.dtype), np.asarray(final)

@@ -46,4 +46,4 @@ def test_onset_weights_keep_the_onset_not_the_steady_tail() -> None:
     power[5:, :] = 1.0  # a step: frame 5 is the onset, later frames are steady
     weights, hold = onset_weights(power, np.full(3, 1e-4))
     assert weights[5].all() and not weights[:5].any() and not weights[7:].any()
-    assert np.allclose(hold, 1.0)
+    assert np.allclose(hold, 1.0 - 1e-4)  # the memory is of the power above the noise
