@@ -1,7 +1,10 @@
 """``doanet doa analyze FILE``: a recording through the DOA pipeline, one JSON line per block.
 
 Each line carries the ``DoaFrame`` fields (``t_ns`` counts from the start of the
-file), so thresholds, band and method can be tuned offline on real recordings.
+file), so thresholds, band and method can be tuned offline on real recordings, and
+what the block gave the pipeline: ``power_db`` (band power, dBFS), ``active_frames``
+of ``n_frames`` inside the event gate and ``onset_bins``, the direct-path bins that
+voted (a block with too few gives no detection).
 """
 
 from __future__ import annotations
@@ -43,6 +46,8 @@ def main(cfg: AnalyzeConfig) -> int:
         frame = DoaFrame(cfg.sensor_id, seq, block.t_ns, tuple(), math.radians(cfg.sigma_deg), array.ambiguity)
         line = asdict(frame)
         line["detections"] = [asdict(d) for d in analysis.detections]
+        line.update(power_db=analysis.power_db, active_frames=analysis.active_frames, n_frames=analysis.n_frames,
+                    onset_bins=analysis.onset_bins)
         print(json.dumps(line), flush=True)
     return 0
 

@@ -75,6 +75,7 @@ def test_doa_analyze_prints_one_json_line_per_block(tmp_path: Path) -> None:
     lines = [json.loads(line) for line in out.stdout.splitlines()]
     assert len(lines) == 10
     assert {"v", "sensor_id", "seq", "t_ns", "detections", "sigma_rad", "ambiguity"} <= set(lines[0])
+    assert all(line["onset_bins"] > 0 and line["active_frames"] == line["n_frames"] == 9 for line in lines)
     assert lines[0]["ambiguity"] == "front_back" and lines[1]["t_ns"] - lines[0]["t_ns"] == 100_000_000
     azimuths = [d["azimuth_rad"] for line in lines for d in line["detections"]]
     assert len(azimuths) >= 8
