@@ -37,6 +37,8 @@ CANDIDATE_SEPARATION_DEG = 5.0
 IMAGE_SCORE_RATIO = 0.8
 #: A block needs onset bins worth this many frames' bins (in the band) to give a detection.
 MIN_ONSET_FRAMES = 0.25
+#: Bin power below this is digital silence (16-bit quantisation noise alone is ~1e-8 at full scale 1).
+SILENT_BIN_POWER = 1e-12
 
 
 @dataclass(frozen=True)
@@ -58,7 +60,8 @@ class DoaConfig:
     threshold_db, hysteresis_db : event gate on band power, dBFS (:mod:`common.doa.events`).
     onset_decay, onset_ratio, snr_ratio : onset weighting parameters (:func:`~common.doa.weighting.onset_weights`).
     noise_rise_db_s : over a stream the noise estimate follows a quieter block at once and a louder one by at
-        most this many dB per second, so a long event does not pass for noise.
+        most this many dB per second, so a long event does not pass for noise. Bins of digital silence (a muted
+        device) tell nothing of the noise and leave the estimate as it was.
     """
 
     fs_hz: int = 16000
@@ -207,7 +210,9 @@ class DoaProcessor:
         noise = noise_power(power, self.array.n_mics)
         if state.noise is not None:  # a stream: the block's own estimate only where it is not a louder event
             seconds = power.shape[0] * cfg.hop / cfg.fs_hz
-            noise = np.minimum(noise, state.noise * power.dtype.type(10 ** (cfg.noise_rise_db_s * seconds / 10)))
+            carried = state.noise * power.dtype.type(10 ** (cfg.noise_rise_db_s * seconds / 10))
+            silent, known = noise < SILENT_BIN_POWER, state.noise >= SILENT_BIN_POWER
+            noise = np.where(silent, state.noise, np.where(known, np.minimum(noise, carried), noise))
         weights, new_hold = onset_weights(power, noise, cfg.onset_decay, cfg.onset_ratio, cfg.snr_ratio,
                                           state.onset_hold)
         weights[~gate] = 0.0

@@ -54,6 +54,19 @@ def test_a_reverberant_tail_gives_no_doa_the_burst_does() -> None:
     assert not any(b.detections for b in tail), [b.onset_bins for b in tail]  # ... but no direct path
 
 
+def test_a_muted_input_tells_nothing_of_the_noise() -> None:
+    arr = get_array("kinect")
+    rng = np.random.default_rng(4)
+    proc = DoaProcessor(arr)
+    proc.process(np.zeros((4, 1600)))  # a device that starts muted
+    noisy = [proc.process(1e-2 * rng.normal(size=(4, 1600))) for _ in range(5)]
+    proc.process(np.zeros((4, 1600)))  # and is muted again for a moment
+    noisy.append(proc.process(1e-2 * rng.normal(size=(4, 1600))))
+    expected = 1e-4 * 512 * 0.375  # white noise's bin power through the Hann window
+    assert proc.state.noise is not None and 0.5 < np.median(proc.state.noise) / expected < 2.0
+    assert not any(b.detections for b in noisy)  # noise alone: no onsets, no DOA
+
+
 def test_a_fresh_state_is_a_fresh_stream() -> None:
     arr = get_array("kinect")
     x = plane_wave(arr, 0.3, n=3200)
