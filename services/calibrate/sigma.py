@@ -57,7 +57,10 @@ class SigmaConfig(ServiceConfig):
     out_dir: str = setting("calibration", "folder for sigma_report.json, fig65.png and fig66.png")
     plots: bool = setting(True, "write the figures")
     stops: int = setting(400, "source=sim: cart stops (the thesis had n = 400)")
-    sim_sigma_deg: float = setting(5.0, "source=sim: true sigma of the simulated DOAs")
+    sim_sigma_deg: float = setting(5.0, "source=sim: true sigma of the simulated DOAs (sim_doa=bearings)")
+    sim_doa: str = setting("bearings", "source=sim: DOAs from the bearings simulator, or audio: the Kinect's mics "
+                           "simulated in a room around the setup, through the DOA pipeline")
+    sim_rt60_s: float = setting(0.4, "source=sim, sim_doa=audio: the room's reverberation time")
     seed: int = setting(0, "source=sim: random seed")
 
     def validate(self) -> None:
@@ -68,6 +71,8 @@ class SigmaConfig(ServiceConfig):
         require(self.duration_s > 0 and self.max_gap_s > 0 and self.class_deg > 0, "duration_s/max_gap_s/class_deg",
                 "must be > 0")
         require(self.stops >= 2 and self.sim_sigma_deg > 0, "stops/sim_sigma_deg", "need >= 2 stops, sigma > 0")
+        require(self.sim_doa in ("bearings", "audio"), "sim_doa", "must be bearings or audio")
+        require(self.sim_rt60_s >= 0, "sim_rt60_s", "must be >= 0")
         try:
             self.board_model()
             parse_board_pose(self.board_pose)
@@ -100,12 +105,14 @@ def gather(cfg: SigmaConfig) -> tuple[list[Pair], dict[str, Any]]:
         except ValueError as exc:
             raise ConfigError(f"config key 'pairs_file': {exc}") from None
     if cfg.source == "sim":
+        audio = cfg.sim_doa == "audio"
         setup = SimSetup(cfg.board_model(), cfg.T_world_board(), cfg.speaker_world(), cfg.sim_sigma_deg,
-                         cfg.stops, cfg.seed)
+                         cfg.stops, cfg.seed, rt60_s=cfg.sim_rt60_s if audio else None)
         result = simulate(setup)
         true = error_stats(result.true_errors_rad)
-        return result.pairs, {"stops": result.stops, "boards_found": result.boards_found,
-                              "true_sigma_deg": cfg.sim_sigma_deg, "true_spread_deg": math.degrees(true.std_rad),
+        sim = {"sim_doa": "audio", "rt60_s": cfg.sim_rt60_s} if audio else {"true_sigma_deg": cfg.sim_sigma_deg}
+        return result.pairs, {"stops": result.stops, "boards_found": result.boards_found, **sim,
+                              "true_spread_deg": math.degrees(true.std_rad),
                               "true_rms_deg": math.degrees(true.sigma_rad)}
     pairer = Pairer(cfg.sensor_id, int(cfg.max_gap_s * 1e9))
     with open_session(cfg) as session:

@@ -2,9 +2,11 @@
 
 At each stop the cart's true sensor pose gives (1) the camera image of the board, rendered and detected by
 the pose agent's real checkerboard code (``CheckerboardSource`` over ``SimFrames``), and (2) the DOA of the
-speaker from the geometric ``bearings`` simulator of the doa-agent with a known sigma. The pairs then go
-through the same pairing and eq. 6.1 as recorded or live data, and the true spread of the simulated DOAs is
-returned alongside, to check the reported sigma against.
+speaker: from the geometric ``bearings`` simulator of the doa-agent with a known sigma, or, with ``rt60_s``,
+from the Kinect's four microphones simulated in a reverberant room around the setup (a noise burst from the speaker) and
+run through the doa-agent's pipeline (:class:`common.doa.DoaProcessor`), so the sigma measured is the one
+the audio path really has. The pairs then go through the same pairing and eq. 6.1 as recorded or live data,
+and the true spread of the DOAs is returned alongside, to check the reported sigma against.
 """
 
 from __future__ import annotations
@@ -15,8 +17,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from common.calibration import plane_normal_error
+from common.doa import DoaProcessor, get_array
 from common.geometry import Pose
-from common.messages import DoaFrame, SensorPose
+from common.messages import Detection, DoaFrame, SensorPose
 from common.scene import RobotSpec, Scene, SensorSpec, SourceSpec, Trajectory, Waypoint
 from services.calibrate.pairs import Pair, Pairer
 from services.doa_agent.bearings import BearingSimulator
@@ -26,9 +29,12 @@ from services.pose_agent.camera import CameraModel, kinect_rgb_camera
 from services.pose_agent.extrinsics import HARK_TO_RGB
 from services.pose_agent.frames import SimFrames
 from services.pose_agent.render import RenderNoise
+from services.sim.acoustics import Room, SimSource, make_signal, simulate_array
 
 SENSOR_ID = "kinect"
 STEP_NS = 100_000_000  # one stop of the cart every 0.1 s of simulated time
+BURST_S, RECORD_S, ONSET_S = 0.3, 0.5, 0.1  # audio: a noise burst, recorded from before its start
+ROOM_MARGIN_M = 1.0  # audio: walls this far beyond the speaker and every stop
 
 
 @dataclass(frozen=True)
@@ -48,6 +54,9 @@ class SimSetup:
     camera: CameraModel = field(default_factory=kinect_rgb_camera)
     T_cam_sensor: Pose = HARK_TO_RGB
     noise: RenderNoise = field(default_factory=RenderNoise)
+    rt60_s: float | None = None  # None: the bearings simulator (sigma_deg); else audio in a room of this RT60
+    room_height_m: float = 3.0  # audio: floor at z = 0
+    snr_db: float = 25.0  # audio: burst over sensor noise at the mics
 
 
 @dataclass(frozen=True)
@@ -82,8 +91,37 @@ def stops_scene(stops: list[Pose], speaker_world_m: tuple[float, float, float], 
     return Scene("calibration", (20.0, 20.0, 5.0), (len(stops) + 1) * STEP_NS / 1e9, 0.0, (speaker,), (cart,))
 
 
+class RoomDoa:
+    """DOAs of the speaker heard at each stop through the Kinect's simulated microphones and the DOA pipeline.
+
+    The shoebox spans the speaker and every stop with :data:`ROOM_MARGIN_M` to spare (floor at z = 0) and has
+    the setup's RT60 and height; each stop records :data:`RECORD_S` of a fresh noise burst and analyses it as
+    one block.
+    """
+
+    def __init__(self, setup: SimSetup, rt60_s: float, stops: list[Pose], seed: int) -> None:
+        points = np.vstack([np.asarray(setup.speaker_world_m, float)] + [p.position_m for p in stops])
+        self._origin = np.append(points[:, :2].min(axis=0) - ROOM_MARGIN_M, 0.0)
+        size = points[:, :2].max(axis=0) + ROOM_MARGIN_M - self._origin[:2]
+        self.room = Room((float(size[0]), float(size[1]), setup.room_height_m), rt60_s)
+        sx, sy, sz = (float(v) for v in np.asarray(setup.speaker_world_m) - self._origin)
+        self._speaker = (sx, sy, sz)
+        self._array = get_array("kinect")
+        self._processor = DoaProcessor(self._array)
+        self._snr_db = setup.snr_db
+        self._rng = np.random.default_rng(seed)
+
+    def detect(self, pose: Pose) -> tuple[Detection, ...]:
+        burst = SimSource(self._speaker, make_signal("noise", 16000, BURST_S, self._rng), ONSET_S)
+        x = simulate_array(self.room, self._array.positions_m, np.asarray(pose.position_m) - self._origin,
+                           pose.orientation_xyzw, [burst], RECORD_S, snr_db=self._snr_db, rng=self._rng)
+        found = self._processor.analyze(0.5 * x / np.abs(x).max()).detections
+        return tuple(Detection(d.azimuth_rad, d.elevation_rad, d.power_db, d.score) for d in found)
+
+
 def simulate(setup: SimSetup) -> SimResult:
-    """Run every stop through the real detector, the bearings simulator and the pairer."""
+    """Run every stop through the real detector, the bearings simulator (or the room and the DOA pipeline)
+    and the pairer."""
     rng = np.random.default_rng(setup.seed)
     stops = cart_stops(setup, rng)
     sigma = math.radians(setup.sigma_deg)
@@ -94,7 +132,8 @@ def simulate(setup: SimSetup) -> SimResult:
                        seed=setup.seed + 1)
     source = CheckerboardSource(frames, setup.board, setup.camera, setup.T_world_board,
                                 {SENSOR_ID: setup.T_cam_sensor})
-    doa = BearingSimulator(scene, SENSOR_ID, sigma_rad=sigma, seed=setup.seed + 2)
+    bearings = BearingSimulator(scene, SENSOR_ID, sigma_rad=sigma, seed=setup.seed + 2)
+    room = RoomDoa(setup, setup.rt60_s, stops, setup.seed + 2) if setup.rt60_s is not None else None
     pairer = Pairer(SENSOR_ID, max_gap_ns=STEP_NS // 2)
     truth: dict[int, float] = {}
     found = 0
@@ -104,7 +143,7 @@ def simulate(setup: SimSetup) -> SimResult:
         found += bool(measured)
         for m in measured:
             pairer.add_pose(SensorPose(m.sensor_id, k, t_ns, m.pose.position_m, m.pose.orientation_xyzw))
-        detections = doa.detect(t_ns)
+        detections = room.detect(true_pose) if room is not None else bearings.detect(t_ns)
         pairer.add_doa(DoaFrame(SENSOR_ID, k, t_ns, detections, sigma))
         if detections:
             speaker = true_pose.inverse().transform_points(setup.speaker_world_m)

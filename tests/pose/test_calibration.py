@@ -110,3 +110,14 @@ def test_a_wrong_extrinsic_shows_as_a_bias() -> None:
     rotated = [type(p)(p.t_ns, p.sensor_id, p.azimuth_rad, p.pose.compose(Pose.from_xy_yaw(0, 0, math.radians(3))))
                for p in result.pairs]
     assert math.degrees(error_stats(pair_errors(rotated, speaker)).bias_rad) == pytest.approx(3.0, abs=0.6)  # type: ignore[arg-type]
+
+
+def test_the_simulated_experiment_can_hear_through_the_audio_pipeline() -> None:
+    speaker = tuple(T_WORLD_BOARD.transform_points(BOARD.square_center(*BOARD.center_white_square())))
+    setup = SimSetup(BOARD, T_WORLD_BOARD, speaker, n_stops=12, seed=2, rt60_s=0.3)  # type: ignore[arg-type]
+    result = simulate(setup)
+    assert len(result.pairs) >= 10 and result.true_errors_rad.size == len(result.pairs)
+    # a simulated Kinect near broadside, 1.2-3 m away: the pipeline's own spread, a fraction of a degree
+    assert 0.0 < math.degrees(error_stats(result.true_errors_rad).sigma_rad) < 2.0
+    reported = error_stats(pair_errors(result.pairs, speaker))  # type: ignore[arg-type]
+    assert math.degrees(abs(reported.sigma_rad - error_stats(result.true_errors_rad).sigma_rad)) < 0.3
