@@ -12,6 +12,7 @@ import signal
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -22,6 +23,9 @@ from services.command import Command
 from services.sim.launcher import ProcessGroup, ProcessSpec, free_port, scene_graph
 
 DEFAULT_SCENE = REPO_ROOT / "deploy" / "scenes" / "default.toml"
+#: The services take a few seconds to start on two cores: the scene (and the watch) start after them, so the
+#: speaker's first spot is not missed.
+STARTUP_S = 6.0
 
 
 @dataclass(frozen=True)
@@ -58,19 +62,19 @@ def main(cfg: DemoConfig) -> int:
         print(f"doanet demo: scene {scene.name!r}, {len(scene.robots)} robots, "
               f"{sum(len(r.sensors) for r in scene.robots)} DOA sensors, router {endpoint}; logs in {log_dir}")
         group.start_router(port, env={"DOANET_SITE": cfg.site})
-        epoch_ns = time.time_ns()
+        epoch_ns = time.time_ns() + int(STARTUP_S * 1e9)  # the scene starts once the services are up
         print(f"  as a picture: doanet view --connect {endpoint} --scene {cfg.scene} --scene-epoch-ns {epoch_ns}")
         for spec in scene_graph(scene, cfg.scene, cfg.site, endpoint, epoch_ns, doa_source=cfg.doa_source):
             group.start(spec)
+        print(f"  starting {len(group.procs)} processes; the scene begins in {STARTUP_S:.0f} s", flush=True)
+        if not _supervise(group, log_dir, lambda: time.time_ns() >= epoch_ns or interrupted):
+            return 1
         watch = group.start(ProcessSpec("watch", ("watch",), {
             "DOANET_SITE": cfg.site, "DOANET_CONNECT": endpoint, "DOANET_SCENE": cfg.scene,
             "DOANET_SCENE_EPOCH_NS": str(epoch_ns), "DOANET_DURATION_S": str(cfg.duration_s),
             "DOANET_SUMMARY_JSON": str(summary_file), "DOANET_LOG_LEVEL": "WARNING"}), stdout=sys.stdout.fileno())
-        while watch.poll() is None and not interrupted:
-            if dead := [n for n in group.dead() if n != "watch"]:
-                print(f"demo: {', '.join(dead)} exited early; see {log_dir}", file=sys.stderr)
-                return 1
-            time.sleep(0.2)
+        if not _supervise(group, log_dir, lambda: watch.poll() is not None or interrupted):
+            return 1
     finally:
         group.stop()
     if interrupted:
@@ -78,6 +82,16 @@ def main(cfg: DemoConfig) -> int:
         return 130
     summary = json.loads(summary_file.read_text()) if summary_file.exists() else {}
     return 0 if summary.get("estimates") else 1
+
+
+def _supervise(group: ProcessGroup, log_dir: Path, done: Callable[[], bool]) -> bool:
+    """Wait until ``done()``; False (and a message) as soon as a service other than the watch has exited."""
+    while not done():
+        if dead := [n for n in group.dead() if n != "watch"]:
+            print(f"demo: {', '.join(dead)} exited early; see {log_dir}", file=sys.stderr)
+            return False
+        time.sleep(0.2)
+    return True
 
 
 COMMAND = Command("demo", "run the multi-robot simulation on this machine", DemoConfig, main)
