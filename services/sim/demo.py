@@ -35,12 +35,14 @@ class DemoConfig(ServiceConfig):
     port: int = setting(0, "router port on 127.0.0.1 (0: a free one)")
     log_dir: str = setting("", "where the services' logs go (default: a temporary folder)")
     doa_source: str = setting("sim", "DOA agents' source: sim (simulated audio) or bearings (geometric)")
+    dims: int = setting(2, "localize in 2 or 3 dimensions (3 needs arrays that give elevation: three_d.toml)")
 
     def validate(self) -> None:
         super().validate()
         require(self.duration_s > 0, "duration_s", "must be > 0")
         require(0 <= self.port < 65536, "port", "must be a TCP port")
         require(self.doa_source in ("sim", "bearings"), "doa_source", "must be sim or bearings")
+        require(self.dims in (2, 3), "dims", "must be 2 or 3")
 
 
 def main(cfg: DemoConfig) -> int:
@@ -64,7 +66,8 @@ def main(cfg: DemoConfig) -> int:
         group.start_router(port, env={"DOANET_SITE": cfg.site})
         epoch_ns = time.time_ns() + int(STARTUP_S * 1e9)  # the scene starts once the services are up
         print(f"  as a picture: doanet view --connect {endpoint} --scene {cfg.scene} --scene-epoch-ns {epoch_ns}")
-        for spec in scene_graph(scene, cfg.scene, cfg.site, endpoint, epoch_ns, doa_source=cfg.doa_source):
+        extra = {"fusion": {"DOANET_DIMS": str(cfg.dims)}, "doa-agent": {"DOANET_ELEVATION": str(cfg.dims == 3)}}
+        for spec in scene_graph(scene, cfg.scene, cfg.site, endpoint, epoch_ns, extra, doa_source=cfg.doa_source):
             group.start(spec)
         print(f"  starting {len(group.procs)} processes; the scene begins in {STARTUP_S:.0f} s", flush=True)
         if not _supervise(group, log_dir, lambda: time.time_ns() >= epoch_ns or interrupted):

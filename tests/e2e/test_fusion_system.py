@@ -58,3 +58,29 @@ def test_two_sources_and_a_moving_robot_are_tracked_with_stable_ids(tmp_path: Pa
     assert len(source_of_track) == 2, f"tracks {source_of_track}: two sources, two ids for the whole run"
     assert all(len(s) == 1 for s in source_of_track.values()) and set().union(*source_of_track.values()) == {0, 1}
     assert np.median(errors) < 0.3 and rover_used > 0.8 * len(errors)
+
+
+def test_three_robots_with_3d_sensors_localize_in_3d_as_real_processes(tmp_path: Path) -> None:
+    default = REPO_ROOT / "deploy" / "scenes" / "three_d.toml"  # composite 3-D sensors: azimuth and elevation
+    group = ProcessGroup(tmp_path / "logs")
+    try:
+        endpoint = group.start_router()
+        epoch = time.time_ns()
+        scene = load_scene(default, epoch)
+        extra = {"doa-agent": {"DOANET_ELEVATION": "1"}, "fusion": {"DOANET_DIMS": "3"}}
+        for spec in scene_graph(scene, str(default), "lab", endpoint, epoch, extra, doa_source="bearings"):
+            group.start(spec)
+        with zenoh.open(zenoh_config("client", connect=endpoint)) as session:
+            collector = Collector(session, keys.sources("lab"), lambda b: decode(b, SourceEstimates))
+            collector.wait_for(lambda items: len(items) >= 40, timeout_s=25.0)
+            collector.close()
+        assert group.dead() == [], f"processes died: {group.dead()}"
+    finally:
+        group.stop()
+        for log in sorted((tmp_path / "logs").glob("*.log")):
+            print(f"--- {log.name}\n{log.read_text()[-1500:]}")
+    errors = [np.subtract(src.position_m, p) for msg in collector.items for src in msg.sources
+              for _, p in scene.active_sources(msg.t_ns)[:1]]
+    assert len(errors) >= 30
+    assert np.median(np.linalg.norm(errors, axis=1)) < 0.5  # 3-D distance: the height is estimated too
+    assert np.median(np.abs(np.asarray(errors)[:, 2])) < 0.3
