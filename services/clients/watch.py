@@ -64,35 +64,47 @@ class Tally:
 
 
 class Table:
-    """Formats estimates (and their errors against the scene) as table rows."""
+    """Formats estimates (and their errors against the scene) as table rows; heights too for 3-D estimates.
 
-    HEADER = f"{'time':>12} {'track':>5} {'x_m':>6} {'y_m':>6} {'sd_m':>5} {'n':>2} " \
-             f"{'true_x':>6} {'true_y':>6} {'err_m':>6} {'lat_ms':>6}"
+    The header is printed with the first row, once the estimates' dimension is known.
+    """
 
     def __init__(self, scene: Scene | None, out: TextIO) -> None:
         self.scene = scene
         self.out = out
         self.tally = Tally()
+        self._header_dims = 0
+
+    @staticmethod
+    def header(dims: int) -> str:
+        z, true_z = (f" {'z_m':>6}", f" {'true_z':>6}") if dims == 3 else ("", "")
+        return (f"{'time':>12} {'track':>5} {'x_m':>6} {'y_m':>6}{z} {'sd_m':>5} {'n':>2} "
+                f"{'true_x':>6} {'true_y':>6}{true_z} {'err_m':>6} {'lat_ms':>6}")
 
     def add(self, msg: SourceEstimates, t_recv_ns: int) -> None:
         latency_ms = (t_recv_ns - msg.t_ns) / 1e6
         truths = self.scene.active_sources(msg.t_ns) if self.scene else []
+        dims = msg.dims
+        if msg.sources and dims != self._header_dims:
+            print(self.header(dims), file=self.out, flush=True)
+            self._header_dims = dims
         for src in msg.sources:
             p = np.asarray(src.position_m)
             sd = math.sqrt(max(0.0, (src.covariance_m2[0] + src.covariance_m2[4]) / 2))
+            z = f" {p[2]:6.2f}" if dims == 3 else ""
             row = f"{time.strftime('%H:%M:%S', time.localtime(msg.t_ns / 1e9))}.{msg.t_ns // 1_000_000 % 1000:03d}" \
-                  f" {src.track_id:>5} {p[0]:6.2f} {p[1]:6.2f} {sd:5.2f} {src.n_sensors:>2}"
+                  f" {src.track_id:>5} {p[0]:6.2f} {p[1]:6.2f}{z} {sd:5.2f} {src.n_sensors:>2}"
             self.tally.count += 1
             self.tally.latencies_ms.append(latency_ms)
             self.tally.sensors.update(src.sensor_ids)
             if truths:
-                dims = msg.dims
                 _, truth = min(truths, key=lambda t: float(np.linalg.norm(t[1][:dims] - p[:dims])))
                 err = float(np.linalg.norm(truth[:dims] - p[:dims]))
                 self.tally.errors_m.append(err)
-                row += f" {truth[0]:6.2f} {truth[1]:6.2f} {err:6.2f}"
+                true_z = f" {truth[2]:6.2f}" if dims == 3 else ""
+                row += f" {truth[0]:6.2f} {truth[1]:6.2f}{true_z} {err:6.2f}"
             else:
-                row += f" {'-':>6} {'-':>6} {'-':>6}"
+                row += f" {'-':>6}" * (4 if dims == 3 else 3)  # no truth: true_x, true_y[, true_z], err_m
             print(f"{row} {latency_ms:6.1f}", file=self.out, flush=True)
 
     def print_summary(self) -> dict[str, float | int | None]:
@@ -107,7 +119,7 @@ def run(session: object, cfg: WatchConfig, stop: threading.Event, out: TextIO = 
     presence = Presence(session, cfg, "watch", inbox)  # type: ignore[arg-type]
     inbox.subscribe(session, keys.sources(cfg.site), "sources")  # type: ignore[arg-type]
     table = Table(load_scene(cfg.scene, cfg.scene_epoch_ns) if cfg.scene else None, out)
-    print(f"watching {keys.sources(cfg.site)}\n{Table.HEADER}", file=out, flush=True)
+    print(f"watching {keys.sources(cfg.site)}", file=out, flush=True)
     deadline = time.monotonic() + cfg.duration_s if cfg.duration_s else math.inf
     try:
         while not stop.is_set() and time.monotonic() < deadline:
