@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import queue
+import threading
 import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
@@ -112,41 +113,97 @@ def find_device(sd: Any, name: str, n_channels: int) -> tuple[int, int]:
                      f"Input devices available: {listing}. Set device to a part of one of these names.")
 
 
-class LiveSource:
-    """Capture from a sound device chosen by name, stamped from the audio clock mapped to wall time."""
+#: A live stream that delivers nothing for this long is taken as lost (some backends keep a stream of an
+#: unplugged USB device "active" but silent).
+STALL_S = 3.0
+#: While the device is lost, it is looked for by name this often.
+REOPEN_S = 2.0
 
-    def __init__(self, device: str, n_mics: int, fs_hz: int, block_s: float, channels: Sequence[int] = ()) -> None:
-        sd = import_sounddevice()
-        wanted = max(list(channels) or [n_mics - 1]) + 1
-        index, available = find_device(sd, device, wanted)
-        self._channels = channel_map(channels, n_mics, available, f"device {device!r}")
+
+class LiveSource:
+    """Capture from a sound device chosen by name, stamped from the audio clock mapped to wall time.
+
+    A device that goes away (unplugged, a driver reset) is looked for again by name every :data:`REOPEN_S`
+    and capture resumes once it is back. ``counters`` (optional) counts ``audio_overflows`` (PortAudio lost
+    input), ``audio_blocks_dropped`` (the agent fell behind), ``device_lost`` and ``device_reopened``.
+    :meth:`blocks` ends when ``stop`` is set or the source is closed.
+    """
+
+    def __init__(self, device: str, n_mics: int, fs_hz: int, block_s: float, channels: Sequence[int] = (),
+                 counters: Any = None, stop: threading.Event | None = None) -> None:
+        self._sd = import_sounddevice()
+        self._device, self._n_mics, self._wanted_channels = device, n_mics, tuple(channels)
         self.fs_hz = fs_hz
-        self._queue: queue.Queue[tuple[float, NDArray[np.float32]]] = queue.Queue(maxsize=64)
         self._block = max(1, round(block_s * fs_hz))
-        self._stream = sd.InputStream(device=index, channels=available, samplerate=fs_hz, blocksize=self._block,
-                                      dtype="float32", callback=self._on_audio)
+        self._queue: queue.Queue[tuple[float, NDArray[np.float32]]] = queue.Queue(maxsize=64)
+        self._counters = counters
+        self._stop = stop or threading.Event()
+        self._closed = False
+        self._open()
+
+    def _open(self) -> None:
+        """Find the device by name and start a stream on it (``AudioError`` when it is not there)."""
+        channels = self._wanted_channels
+        index, available = find_device(self._sd, self._device, max(list(channels) or [self._n_mics - 1]) + 1)
+        self._channels = channel_map(channels, self._n_mics, available, f"device {self._device!r}")
+        self._stream = self._sd.InputStream(device=index, channels=available, samplerate=self.fs_hz,
+                                            blocksize=self._block, dtype="float32", callback=self._on_audio)
         self._stream.start()
         # PortAudio's stream clock -> wall clock; re-read once the stream runs.
         self._offset_s = time.time() - float(self._stream.time)
-        log.info("capturing %s at %d Hz, channels %s", device, fs_hz, self._channels)
+        log.info("capturing %s at %d Hz, channels %s", self._device, self.fs_hz, self._channels)
+
+    def _count(self, name: str) -> None:
+        if self._counters is not None:
+            self._counters.inc(name)
 
     def _on_audio(self, indata: NDArray[np.float32], frames: int, time_info: Any, status: Any) -> None:
+        if status and getattr(status, "input_overflow", False):
+            self._count("audio_overflows")
         adc = float(getattr(time_info, "inputBufferAdcTime", 0.0) or 0.0)
         try:
             self._queue.put_nowait((adc, indata.copy()))
         except queue.Full:
-            pass  # the agent is behind; dropping audio beats blocking the audio thread
+            self._count("audio_blocks_dropped")  # the agent is behind; dropping beats blocking the audio thread
 
     def blocks(self) -> Iterator[AudioBlock]:
-        while self._stream.active:
+        last_audio = time.monotonic()
+        while not (self._closed or self._stop.is_set()):
+            if not self._stream.active or time.monotonic() - last_audio > STALL_S:
+                self._reopen()
+                last_audio = time.monotonic()
+                continue
             try:
-                adc, data = self._queue.get(timeout=1.0)
+                adc, data = self._queue.get(timeout=0.5)
             except queue.Empty:
                 continue
+            last_audio = time.monotonic()
             start_s = adc + self._offset_s if adc > 0 else time.time() - data.shape[0] / self.fs_hz
             centre_ns = int((start_s + data.shape[0] / 2 / self.fs_hz) * 1e9)
             yield AudioBlock(centre_ns, np.ascontiguousarray(data[:, self._channels].T, dtype=np.float64))
 
+    def _reopen(self) -> None:
+        """Close the lost stream and look for the device by name until it is back (or the agent stops)."""
+        self._count("device_lost")
+        log.warning("device %r delivers no audio; looking for it by name every %.0f s", self._device, REOPEN_S)
+        self._close_stream()
+        port_audio_error = getattr(self._sd, "PortAudioError", OSError)
+        while not (self._closed or self._stop.wait(REOPEN_S)):
+            try:
+                self._open()
+            except (AudioError, port_audio_error) as exc:
+                log.debug("device %r not back yet: %s", self._device, exc)
+                continue
+            self._count("device_reopened")
+            return
+
+    def _close_stream(self) -> None:
+        try:
+            self._stream.stop()
+            self._stream.close()
+        except Exception as exc:  # a stream whose device vanished may refuse to stop; it is dropped either way
+            log.debug("closing the stream of %r: %s", self._device, exc)
+
     def close(self) -> None:
-        self._stream.stop()
-        self._stream.close()
+        self._closed = True
+        self._close_stream()

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Iterator
 from dataclasses import dataclass
 
 from common.config import ConfigError
+from common.counters import Counters
 from common.doa.arrays import MicArray
 from common.doa.processor import DoaProcessor
 from common.messages import Ambiguity, Detection
@@ -69,11 +71,12 @@ def check_audio(cfg: DoaAgentConfig, array: MicArray) -> None:
         raise ConfigError(f"config key {'file' if cfg.source == 'file' else 'device'!r}: {exc}") from None
 
 
-def make_audio_source(cfg: DoaAgentConfig, array: MicArray, scene: Scene | None) -> AudioSource:
+def make_audio_source(cfg: DoaAgentConfig, array: MicArray, scene: Scene | None, counters: Counters | None = None,
+                      stop: threading.Event | None = None) -> AudioSource:
     if cfg.source == "file":
         return FileSource(cfg.file, array.n_mics, cfg.fs_hz, cfg.block_s, cfg.channels, cfg.realtime)
     if cfg.source == "live":
-        return LiveSource(cfg.device, array.n_mics, cfg.fs_hz, cfg.block_s, cfg.channels)
+        return LiveSource(cfg.device, array.n_mics, cfg.fs_hz, cfg.block_s, cfg.channels, counters, stop)
     assert scene is not None
     return SceneAudio(scene, cfg.sensor_id, array.positions_m, cfg.fs_hz, cfg.block_s, cfg.rate_hz, cfg.snr_db,
                       cfg.noise_dbfs, cfg.max_order or None, max(cfg.seed, 0))

@@ -65,11 +65,13 @@ def timed_bearings(cfg: DoaAgentConfig, stop: threading.Event) -> Iterator[tuple
         next_ns = block_t + period_ns
 
 
-def detections(cfg: DoaAgentConfig, stop: threading.Event) -> Iterator[tuple[int, tuple[Detection, ...]]]:
+def detections(cfg: DoaAgentConfig, stop: threading.Event,
+               counters: Counters | None = None) -> Iterator[tuple[int, tuple[Detection, ...]]]:
     if cfg.source == "bearings":
         return timed_bearings(cfg, stop)
     _, array, scene = sensor_and_array(cfg)
-    return audio_detections(DoaProcessor(array, cfg.processing()), make_audio_source(cfg, array, scene))
+    source = make_audio_source(cfg, array, scene, counters, stop)
+    return audio_detections(DoaProcessor(array, cfg.processing()), source)
 
 
 def run(session: zenoh.Session, cfg: DoaAgentConfig, stop: threading.Event) -> None:
@@ -79,7 +81,7 @@ def run(session: zenoh.Session, cfg: DoaAgentConfig, stop: threading.Event) -> N
     agent = DoaAgent(sensor_and_array(cfg)[0], counters)
     publisher = session.declare_publisher(keys.doa(cfg.site, cfg.sensor_id),
                                           congestion_control=zenoh.CongestionControl.BLOCK)
-    stream = detections(cfg, stop)
+    stream = detections(cfg, stop, counters)
     try:
         for t_ns, found in stream:
             publisher.put(encode(agent.frame(t_ns, found)))
