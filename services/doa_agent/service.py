@@ -9,6 +9,7 @@ simulator that load tests run on.
 from __future__ import annotations
 
 import logging
+import queue
 import threading
 import time
 from collections.abc import Iterator
@@ -33,6 +34,7 @@ from services.doa_agent.detectors import (
 from services.runtime import Inbox, Presence, serve
 
 log = logging.getLogger("doanet.doa_agent")
+Item = tuple[int, tuple[Detection, ...]] | Exception | None  # a frame's time and detections; an error; the end
 
 
 class DoaAgent:
@@ -74,28 +76,67 @@ def detections(cfg: DoaAgentConfig, stop: threading.Event,
     return audio_detections(DoaProcessor(array, cfg.processing()), source)
 
 
+#: Frames the pipeline thread may have ready before the publisher takes them.
+FRAME_QUEUE = 32
+#: On the way out the pipeline thread gets this long to close its source (it is a daemon thread after that).
+PIPELINE_EXIT_S = 5.0
+
+
+def _pump(stream: Iterator[tuple[int, tuple[Detection, ...]]], frames: queue.Queue[Item],
+          done: threading.Event) -> None:
+    """The pipeline thread: runs the detection stream into ``frames`` and ends it (closing its source)."""
+    try:
+        for item in stream:
+            if done.is_set():
+                break
+            frames.put(item)
+    except Exception as exc:  # reported by the service loop, which then stops
+        frames.put(exc)
+        return
+    finally:
+        close = getattr(stream, "close", None)
+        if close is not None:
+            close()  # ends the audio source (a live stream, a file)
+    frames.put(None)
+
+
 def run(session: zenoh.Session, cfg: DoaAgentConfig, stop: threading.Event) -> None:
+    """Publish every frame of the detection stream; status queries are answered meanwhile, also while the
+    stream waits (a lost device), because the stream runs in its own thread."""
     counters = Counters(log)
     inbox = Inbox(counters)
     presence = Presence(session, cfg, "doa-agent", inbox)
     agent = DoaAgent(sensor_and_array(cfg)[0], counters)
     publisher = session.declare_publisher(keys.doa(cfg.site, cfg.sensor_id),
                                           congestion_control=zenoh.CongestionControl.BLOCK)
-    stream = detections(cfg, stop, counters)
+    frames: queue.Queue[Item] = queue.Queue(FRAME_QUEUE)
+    done = threading.Event()
+    pipeline = threading.Thread(target=_pump, args=(detections(cfg, stop, counters), frames, done),
+                                name="doa-pipeline", daemon=True)
+    pipeline.start()
     try:
-        for t_ns, found in stream:
-            publisher.put(encode(agent.frame(t_ns, found)))
+        while not stop.is_set():
             while (envelope := inbox.get(0.0)) is not None:
                 if envelope.query is not None:
                     presence.reply(envelope, counters.snapshot)
-            if stop.is_set():
+            try:
+                item = frames.get(timeout=0.1)
+            except queue.Empty:
+                continue
+            if isinstance(item, Exception):
+                raise item
+            if item is None:
+                log.info("audio source ended after %d frames", counters.get("frames"))
                 break
-        else:
-            log.info("audio source ended after %d frames", counters.get("frames"))
+            publisher.put(encode(agent.frame(*item)))
     finally:
-        close = getattr(stream, "close", None)
-        if close is not None:
-            close()  # ends the audio source (a live stream, a file)
+        done.set()
+        deadline = time.monotonic() + PIPELINE_EXIT_S
+        while pipeline.is_alive() and time.monotonic() < deadline:  # let it put its last frame and close
+            try:
+                frames.get(timeout=0.1)
+            except queue.Empty:
+                pipeline.join(timeout=0.1)
         publisher.undeclare()
         presence.close()
         inbox.close()
