@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +13,7 @@ import zenoh
 from common import keys
 from common.codec import decode
 from common.messages import SourceEstimates
-from common.scene import load_scene
+from common.scene import Scene, load_scene
 from common.zenoh_session import REPO_ROOT
 from services.sim.launcher import ProcessGroup, scene_graph
 from tests.conftest import Collector, zenoh_config
@@ -26,29 +27,40 @@ def _truth_index(scene_truths: list[np.ndarray], position_m: tuple[float, float,
     return int(np.argmin(errors)), min(errors)
 
 
-def test_two_sources_and_a_moving_robot_are_tracked_with_stable_ids(tmp_path: Path) -> None:
+def _estimates(tmp_path: Path, scene_file: Path, wait: Callable[[Collector], int],
+               extra: dict[str, dict[str, str]] | None = None) -> tuple[Scene, list[SourceEstimates]]:
+    """A scene's graph as real processes (bearings): the estimates from the index ``wait`` returns on."""
     group = ProcessGroup(tmp_path / "logs")
     try:
         endpoint = group.start_router()
         epoch = time.time_ns()
-        scene = load_scene(TWO, epoch)
-        assert len(scene.robots) == 4 and len(scene.sources) == 2
-        for spec in scene_graph(scene, str(TWO), "lab", endpoint, epoch, doa_source="bearings"):
+        scene = load_scene(scene_file, epoch)
+        for spec in scene_graph(scene, str(scene_file), "lab", endpoint, epoch, extra, doa_source="bearings"):
             group.start(spec)
         with zenoh.open(zenoh_config("client", connect=endpoint)) as session:
             collector = Collector(session, keys.sources("lab"), lambda b: decode(b, SourceEstimates))
-            collector.wait_for(lambda items: any(len(m.sources) == 2 for m in items), timeout_s=20.0)
-            start = len(collector.items)
-            collector.wait_for(lambda items: len(items) >= start + 40, timeout_s=15.0)  # ~4 s more
+            start = wait(collector)
             collector.close()
         assert group.dead() == [], f"processes died: {group.dead()}"
     finally:
         group.stop()
         for log in sorted((tmp_path / "logs").glob("*.log")):
             print(f"--- {log.name}\n{log.read_text()[-1500:]}")
+    return scene, collector.items[start:]
+
+
+def test_two_sources_and_a_moving_robot_are_tracked_with_stable_ids(tmp_path: Path) -> None:
+    def two_then_4_s_more(collector: Collector) -> int:
+        collector.wait_for(lambda items: any(len(m.sources) == 2 for m in items), timeout_s=20.0)
+        start = len(collector.items)
+        collector.wait_for(lambda items: len(items) >= start + 40, timeout_s=15.0)  # ~4 s more
+        return start
+
+    scene, estimates = _estimates(tmp_path, TWO, two_then_4_s_more)
+    assert len(scene.robots) == 4 and len(scene.sources) == 2
     source_of_track: dict[int, set[int]] = {}
     errors, rover_used = [], 0
-    for msg in collector.items[start:]:
+    for msg in estimates:
         truths = [p for _, p in scene.active_sources(msg.t_ns)]
         for src in msg.sources:
             index, error = _truth_index(truths, src.position_m)
@@ -61,25 +73,15 @@ def test_two_sources_and_a_moving_robot_are_tracked_with_stable_ids(tmp_path: Pa
 
 
 def test_three_robots_with_3d_sensors_localize_in_3d_as_real_processes(tmp_path: Path) -> None:
-    default = REPO_ROOT / "deploy" / "scenes" / "three_d.toml"  # composite 3-D sensors: azimuth and elevation
-    group = ProcessGroup(tmp_path / "logs")
-    try:
-        endpoint = group.start_router()
-        epoch = time.time_ns()
-        scene = load_scene(default, epoch)
-        extra = {"doa-agent": {"DOANET_ELEVATION": "1"}, "fusion": {"DOANET_DIMS": "3"}}
-        for spec in scene_graph(scene, str(default), "lab", endpoint, epoch, extra, doa_source="bearings"):
-            group.start(spec)
-        with zenoh.open(zenoh_config("client", connect=endpoint)) as session:
-            collector = Collector(session, keys.sources("lab"), lambda b: decode(b, SourceEstimates))
-            collector.wait_for(lambda items: len(items) >= 40, timeout_s=25.0)
-            collector.close()
-        assert group.dead() == [], f"processes died: {group.dead()}"
-    finally:
-        group.stop()
-        for log in sorted((tmp_path / "logs").glob("*.log")):
-            print(f"--- {log.name}\n{log.read_text()[-1500:]}")
-    errors = [np.subtract(src.position_m, p) for msg in collector.items for src in msg.sources
+    three_d = REPO_ROOT / "deploy" / "scenes" / "three_d.toml"  # composite 3-D sensors: azimuth and elevation
+    extra = {"doa-agent": {"DOANET_ELEVATION": "1"}, "fusion": {"DOANET_DIMS": "3"}}
+
+    def forty(collector: Collector) -> int:
+        collector.wait_for(lambda items: len(items) >= 40, timeout_s=25.0)
+        return 0
+
+    scene, estimates = _estimates(tmp_path, three_d, forty, extra)
+    errors = [np.subtract(src.position_m, p) for msg in estimates for src in msg.sources
               for _, p in scene.active_sources(msg.t_ns)[:1]]
     assert len(errors) >= 30
     assert np.median(np.linalg.norm(errors, axis=1)) < 0.5  # 3-D distance: the height is estimated too
