@@ -115,8 +115,9 @@ def _phat_sums(
     """:func:`sparse_phat_cross_spectra` of bins ``x`` (M, ...) with weights ``w`` (...).
 
     ``f_idx`` None: ``x`` is (M, n_frames, n_bins), summed over frames; else ``x`` is (M, n) gathered bins
-    and ``f_idx`` (n,) their bin indices, summed per bin by ``np.add.at`` in the spectrum's precision (one
-    call per pair: three times faster than a real and an imaginary ``np.bincount`` over all pairs).
+    and ``f_idx`` (n,) their bin indices, summed per pair and bin by one ``np.add.at`` over every pair's
+    products in the spectrum's precision (faster than one call per pair, and than real and imaginary
+    ``np.bincount``).
     """
     scale = np.abs(x)
     np.maximum(scale, scale.dtype.type(1e-12), out=scale)
@@ -128,31 +129,34 @@ def _phat_sums(
         bin_weight = w.sum(axis=0, dtype=float)
     else:
         sums = np.zeros((pairs.shape[0], n_bins), dtype=x.dtype)
-        for row, (i, j) in zip(sums, pairs.tolist(), strict=True):
-            np.add.at(row, f_idx, x[i] * conj[j])
+        rows = f_idx + n_bins * np.arange(pairs.shape[0])[:, None]  # (P, n) flat indices into sums
+        np.add.at(sums.ravel(), rows.ravel(), (x[pairs[:, 0]] * conj[pairs[:, 1]]).ravel())
         bin_weight = np.bincount(f_idx, w, minlength=n_bins)
-    return np.asarray(sums / np.where(bin_weight > 0, bin_weight, 1.0)), np.asarray(bin_weight)
+    inverse = (1.0 / np.where(bin_weight > 0, bin_weight, 1.0)).astype(scale.dtype)
+    return np.asarray(sums * inverse), np.asarray(bin_weight)
 
 
 def lag_table(freqs_hz: FloatArray, max_lag: float, lag_rate_hz: float) -> tuple[NDArray[np.float32], int]:
     """Cosine/sine table for the GCC at integer lags ``k`` in ``[-max_lag - 2, max_lag + 2]``.
 
-    Returns ``table`` of shape (2 n_bins, n_lags), rows ``cos(2 pi f tau_k)`` then ``sin(2 pi f tau_k)`` with
+    Returns ``table`` of shape (2 n_bins, n_lags), rows ``cos(2 pi f tau_k)`` and ``sin(2 pi f tau_k)``
+    interleaved bin by bin (the order of a complex row's real and imaginary parts in memory) with
     ``tau_k = k / lag_rate_hz``, and the first lag ``k``. Two lags of margin serve cubic interpolation.
     """
     first = -int(np.ceil(max_lag)) - 2
     tau = np.arange(first, -first + 1) / lag_rate_hz
     arg = 2.0 * np.pi * np.asarray(freqs_hz, float)[:, None] * tau[None, :]
-    return np.vstack([np.cos(arg), np.sin(arg)]).astype(np.float32), first
+    return np.stack([np.cos(arg), np.sin(arg)], axis=1).reshape(-1, tau.size).astype(np.float32), first
 
 
 def gcc_window(cross: ComplexArray, table: NDArray[np.float32], n_voting: float) -> NDArray[np.float32]:
     """GCC of every pair at the table's lags, shape (n_pairs, n_lags): the numbers of :func:`gcc_lags`.
 
-    ``sum_f Re(C(f) exp(-2j pi f tau_k)) / n_voting = (Re C cos + Im C sin) / n_voting``, one matrix product.
+    ``sum_f Re(C(f) exp(-2j pi f tau_k)) / n_voting = (Re C cos + Im C sin) / n_voting``: one matrix product
+    of the cross-spectra, read as interleaved real and imaginary parts (a view), with the :func:`lag_table`.
     """
-    stacked = np.concatenate([cross.real, cross.imag], axis=1, dtype=np.float32)
-    return np.asarray((stacked @ table) * np.float32(1.0 / max(n_voting, 1.0)))
+    parts = np.ascontiguousarray(cross, dtype=np.complex64).view(np.float32)
+    return np.asarray((parts @ table) * np.float32(1.0 / max(n_voting, 1.0)))
 
 
 def cubic_plan(lag_index: FloatArray, n_lags: int) -> tuple[IntArray, FloatArray]:
@@ -183,8 +187,8 @@ def srp_lookup(gcc: FloatArray, plan: tuple[IntArray, FloatArray]) -> FloatArray
 def srp_from_gcc(gcc: FloatArray, lag_index: FloatArray) -> FloatArray:
     """SRP at every direction from pair GCCs by cubic (Catmull-Rom) interpolation, shape (n_dirs,), in [-1, 1].
 
-    ``lag_index`` (n_pairs, n_dirs) is ``tdoa_s * fs * oversample`` (fractional, any sign). With 16-fold
-    oversampling the lag step is 1/32 of a period at 8 kHz, where cubic interpolation is accurate to ~1e-4.
+    ``lag_index`` (n_pairs, n_dirs) is ``tdoa_s * fs * oversample`` (fractional, any sign). With 8-fold
+    oversampling the lag step is 1/16 of a period at 8 kHz, where cubic interpolation is accurate to 1e-3.
     The numbers of ``srp_lookup(gcc, cubic_plan(lag_index, n_lags))`` up to rounding, without building the
     plan: four gathers and the cubic in Horner form, cheaper for the few directions of a refinement.
     """
