@@ -11,7 +11,11 @@ block to block. pyroomacoustics NormMUSIC, likewise built once, runs its own STF
 default of one thread per core of the machine, pinned to a single core, made the small matrix products of
 both methods several times slower and erratic. The machine may be shared, so each round times both methods
 back to back on all blocks, the ratio is taken per round, and the medians over rounds are reported (with
-the load average before and after).
+the load average before and after). NormMUSIC's passes evict doanet's tables and buffers from the caches, so
+the interleaved rounds time doanet slower than it runs alone (measured once: 1.5 ms against 1.25 ms per 1 s
+block). The real agent runs alone, so doanet is also timed in as many consecutive doanet-only rounds over the
+same blocks, on the same core, right after the interleaved ones: the 1000x target is judged on that *alone*
+figure, the ratio to NormMUSIC on the interleaved rounds; both are reported.
 
     .venv/bin/python -m benchmarks.doa_speed                         # 15 rounds on core 0
     .venv/bin/python -m benchmarks.doa_speed --rounds 5              # a quick look
@@ -106,7 +110,9 @@ def measure(trials: int, rounds: int, seed: int, config: DoaConfig) -> dict[str,
     runners = {"doanet": doanet_runner(config), "pra_normmusic": pra_runner()}
     rows = {}
     for block_s in BLOCK_SIZES_S:
-        rtf = time_rounds(runners, split(streams, block_s), rounds)
+        blocks = split(streams, block_s)
+        rtf = time_rounds(runners, blocks, rounds)
+        alone = time_rounds({"doanet": runners["doanet"]}, blocks, rounds)["doanet"]
         ratios = np.asarray(rtf["doanet"]) / np.asarray(rtf["pra_normmusic"])
         rows[f"{block_s:g}"] = {
             "block_s": block_s,
@@ -114,11 +120,13 @@ def measure(trials: int, rounds: int, seed: int, config: DoaConfig) -> dict[str,
             "median_rtf": {name: float(np.median(v)) for name, v in rtf.items()},
             "median_ratio": float(np.median(ratios)),
             "min_ratio": float(np.min(ratios)),
+            "doanet_alone_rtf_rounds": alone,
+            "doanet_alone_median_rtf": float(np.median(alone)),
         }
         med = rows[f"{block_s:g}"]["median_rtf"]
-        print(f"block {block_s:4.1f} s: doanet {med['doanet']:7.0f}x real time  "
-              f"NormMUSIC {med['pra_normmusic']:6.0f}x  ratio {np.median(ratios):5.2f} (min {np.min(ratios):.2f})",
-              flush=True)
+        print(f"block {block_s:4.1f} s: interleaved: doanet {med['doanet']:7.0f}x real time  "
+              f"NormMUSIC {med['pra_normmusic']:6.0f}x  ratio {np.median(ratios):5.2f} (min {np.min(ratios):.2f}); "
+              f"doanet alone {np.median(alone):7.0f}x real time", flush=True)
     cpus = sorted(os.sched_getaffinity(0))
     return {"setup": {"trials": 2 * trials, "rounds": rounds, "seed": seed, "fs_hz": FS_HZ, "array": "kinect",
                       "cpus": cpus, "blas_threads": os.environ["OPENBLAS_NUM_THREADS"],
@@ -129,10 +137,13 @@ def measure(trials: int, rounds: int, seed: int, config: DoaConfig) -> dict[str,
 
 
 def targets(rows: dict[str, dict]) -> dict[str, object]:
-    """The issue's two speed targets per block size: >= 3x NormMUSIC's real-time factor, >= 1000x real time."""
+    """The issue's two speed targets per block size: >= 3x NormMUSIC's real-time factor (interleaved rounds),
+    >= 1000x real time (doanet alone, as the agent runs; the interleaved figure is kept beside it)."""
     return {f"{key} s blocks": {
         "ratio_vs_normmusic": row["median_ratio"], "ratio_ge_3": row["median_ratio"] >= 3.0,
-        "doanet_x_real_time": row["median_rtf"]["doanet"], "x_real_time_ge_1000": row["median_rtf"]["doanet"] >= 1000.0,
+        "doanet_x_real_time_alone": row["doanet_alone_median_rtf"],
+        "x_real_time_ge_1000": row["doanet_alone_median_rtf"] >= 1000.0,
+        "doanet_x_real_time_interleaved": row["median_rtf"]["doanet"],
     } for key, row in rows.items()}
 
 
@@ -145,17 +156,19 @@ def plot(result: dict[str, object], path: Path) -> None:
     rows: dict[str, dict] = result["blocks"]  # type: ignore[assignment]
     fig, ax = plt.subplots(figsize=(6, 3.5))
     for k, row in enumerate(rows.values()):
-        for j, name in enumerate(("doanet", "pra_normmusic")):
-            vals = row["rtf_rounds"][name]
-            ax.scatter(np.full(len(vals), 3 * k + j), vals, s=8, color=f"C{j}", label=name if k == 0 else None)
-            ax.hlines(np.median(vals), 3 * k + j - 0.3, 3 * k + j + 0.3, color=f"C{j}")
-        ax.text(3 * k + 0.5, 1.3 * row["median_rtf"]["doanet"], f"{row['median_ratio']:.1f}x", ha="center")
+        series = (("doanet alone", row["doanet_alone_rtf_rounds"]), ("doanet interleaved", row["rtf_rounds"]["doanet"]),
+                  ("pra NormMUSIC interleaved", row["rtf_rounds"]["pra_normmusic"]))
+        for j, (name, vals) in enumerate(series):
+            ax.scatter(np.full(len(vals), 4 * k + j), vals, s=8, color=f"C{j}", label=name if k == 0 else None)
+            ax.hlines(np.median(vals), 4 * k + j - 0.3, 4 * k + j + 0.3, color=f"C{j}")
+        ax.text(4 * k + 1.5, 1.3 * row["median_rtf"]["doanet"], f"{row['median_ratio']:.1f}x", ha="center")
     ax.axhline(1000.0, color="grey", ls="--", lw=0.8)
-    ax.set_xticks([3 * k + 0.5 for k in range(len(rows))], [f"{key} s blocks" for key in rows])
+    ax.set_xticks([4 * k + 1 for k in range(len(rows))], [f"{key} s blocks" for key in rows])
     ax.set_yscale("log")
     ax.set_ylabel("real-time factor (one core)")
     ax.legend(fontsize=8)
-    ax.set_title("Kinect, 16 kHz, STFT included; per-round values and medians", fontsize=9)
+    ax.set_title("Kinect, 16 kHz, STFT included; per-round values and medians; ratio on interleaved rounds",
+                 fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
 

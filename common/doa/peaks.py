@@ -57,12 +57,13 @@ def select_peaks(
     A further peak must lie at least ``min_separation_rad`` (great circle) from every chosen one and rise above
     the spectrum's median by at least ``min_relative`` times the strongest peak's rise.
     """
-    spectrum = np.where(grid.valid, spectrum, -np.inf)
+    every = bool(grid.valid.all())  # most grids: no masking, no copies
+    spectrum = spectrum if every else np.where(grid.valid, spectrum, -np.inf)
     values = spectrum.ravel()
     flat = local_maxima(spectrum, grid.wraps)
-    flat = flat[np.isfinite(values[flat])]
+    flat = flat if every else flat[np.isfinite(values[flat])]
     order = flat[np.argsort(values[flat])[::-1]]
-    base = _median(spectrum[grid.valid])
+    base = _median(values if every else spectrum[grid.valid])
     chosen: list[int] = []  # positions in order
     vectors: list[list[float]] = []  # unit vectors of the ordered peaks, once a second one is considered
     for k, value in enumerate(values[order].tolist()):

@@ -171,13 +171,21 @@ class DoaProcessor:
         return result
 
     def analyze(self, block: FloatArray, state: StreamState | None = None) -> BlockAnalysis:
-        """Detections in one (n_mics, n_samples) block of samples in [-1, 1] at ``config.fs_hz``."""
+        """Detections in one (n_mics, n_samples) block of samples in [-1, 1] at ``config.fs_hz``.
+
+        Raises ``ValueError`` for a block of the wrong shape, shorter than a frame, or with NaN or inf among
+        the analysed samples (those of the STFT frames: a NaN or inf reaches every bin of its frames, so the
+        check is made on the frame powers, without another pass over the samples).
+        """
         x = self._validated(block)
         cfg = self.config
         state = state or StreamState()
-        spec = stft(x, cfg.nfft, cfg.hop)[:, :, self.band]
-        power = bin_power(spec)
-        frame_db = frame_power_db(power, cfg.nfft)
+        with np.errstate(invalid="ignore", over="ignore"):  # bad samples are reported just below
+            spec = stft(x, cfg.nfft, cfg.hop)[:, :, self.band]
+            power = bin_power(spec)
+            frame_db = frame_power_db(power, cfg.nfft)
+        if not np.isfinite(frame_db).all():
+            raise ValueError("block contains NaN or inf samples (or samples too large for single precision)")
         gate, active_end = detect_events(frame_db, cfg.threshold_db, cfg.hysteresis_db, state.event_active)
         weights, hold, noise = self._weights(power, gate, state)
         next_state = StreamState(active_end, hold, noise)
@@ -196,9 +204,7 @@ class DoaProcessor:
                              f"got {x.shape}")
         if x.shape[1] < self.config.nfft:
             raise ValueError(f"block of {x.shape[1]} samples is shorter than one frame ({self.config.nfft})")
-        if not np.isfinite(x).all():
-            raise ValueError("block contains NaN or inf samples")
-        return np.asarray(x, dtype=np.float32)
+        return x
 
     def _weights(
         self, power: FloatArray, gate: NDArray[np.bool_], state: StreamState

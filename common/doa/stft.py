@@ -37,7 +37,7 @@ def stft(block: FloatArray, nfft: int, hop: int, dtype: DTypeLike = np.float32) 
     hop : int
         Frame advance in samples, ``0 < hop <= nfft``.
     dtype : float32 or float64
-        Precision of the transform (complex64 or complex128 out).
+        Precision of the transform (complex64 or complex128 out); the block is cast as it is cut into frames.
 
     Returns
     -------
@@ -46,7 +46,7 @@ def stft(block: FloatArray, nfft: int, hop: int, dtype: DTypeLike = np.float32) 
         sign convention is numpy's (``X[k] = sum x[n] exp(-2j pi k n / nfft)``), so a signal that arrives
         ``tau`` seconds *earlier* at a mic is multiplied by ``exp(+2j pi f tau)``.
     """
-    x = np.asarray(block, dtype=dtype)
+    x = np.asarray(block)
     if x.ndim != 2:
         raise ValueError(f"block must have shape (n_mics, n_samples), got {x.shape}")
     if nfft < 2 or nfft % 2 or not 0 < hop <= nfft:
@@ -56,8 +56,8 @@ def stft(block: FloatArray, nfft: int, hop: int, dtype: DTypeLike = np.float32) 
     n_frames = 1 + (x.shape[1] - nfft) // hop
     mic_step, sample_step = x.strides  # frame t of mic m starts at sample t * hop: overlapping views
     shape, strides = (x.shape[0], n_frames, nfft), (mic_step, hop * sample_step, sample_step)
-    frames = np.lib.stride_tricks.as_strided(x, shape, strides, writeable=False).copy()
-    frames *= _window_rows(nfft, n_frames, x.dtype.name)  # in place, every mic at once
+    frames = np.lib.stride_tricks.as_strided(x, shape, strides, writeable=False).astype(dtype)  # cast as copied
+    frames *= _window_rows(nfft, n_frames, frames.dtype.name)  # in place, every mic at once
     return np.asarray(scipy.fft.rfft(frames, axis=-1, overwrite_x=True))
 
 

@@ -177,11 +177,13 @@ def onset_weights(
     if not 0.0 < decay < 1.0:
         raise ValueError(f"decay must be in (0, 1), got {decay}")
     tiny = power.dtype.type(1e-30)
-    excess = np.maximum(power - noise[None, :], tiny)
+    above = power - noise[None, :]
+    excess = np.maximum(above, tiny)
     init = np.full(noise.shape, tiny) if initial_hold is None else np.maximum(initial_hold, tiny)
     hold = decaying_peak_hold(excess, decay, init)
     final = np.maximum(hold[-1] * decay, excess[-1])
-    hold *= onset_ratio  # reused in place as the onset threshold
-    weights = np.greater(excess, hold)
-    weights &= power > snr_ratio * noise[None, :]
-    return weights.astype(power.dtype), np.asarray(final)
+    # hold becomes, in place, one threshold on power - noise for both tests: onset_ratio * hold, and
+    # (snr_ratio - 1) * noise (power > snr_ratio * noise).
+    hold *= onset_ratio
+    np.maximum(hold, ((snr_ratio - 1.0) * noise).astype(power.dtype), out=hold)
+    return np.greater(above, hold).astype(power.dtype), np.asarray(final)

@@ -15,10 +15,11 @@ def test_wrong_channel_count_short_block_and_nan_are_refused() -> None:
         proc.analyze(np.zeros((6, 8000)))
     with pytest.raises(ValueError, match="shorter than one frame"):
         proc.analyze(np.zeros((4, 100)))
-    bad = np.zeros((4, 8000))
-    bad[1, 7] = np.nan
-    with pytest.raises(ValueError, match="NaN"):
-        proc.analyze(bad)
+    for value, at in ((np.nan, 7), (np.inf, 0), (-np.inf, 7935)):  # the first and the last analysed sample
+        bad = np.zeros((4, 8000))
+        bad[1, at] = value
+        with pytest.raises(ValueError, match="NaN or inf"):
+            proc.analyze(bad)
 
 
 @pytest.mark.parametrize(
