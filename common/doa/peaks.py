@@ -15,11 +15,6 @@ FloatArray = NDArray[np.floating[Any]]  # float32 on the fast path, float64 acce
 Scorer = Callable[[FloatArray], FloatArray]
 #: Successive local-search scales, in grid steps: each zooms in five-fold around the previous optimum.
 ZOOMS = (1.0, 0.2, 0.04)
-#: Points per grid step of the one-shot azimuth refinement (:func:`refine_azimuth`): the spectrum is smooth over
-#: a grid step, so the parabola through half-step samples finds its vertex as well as one through 1/20-step
-#: samples did (measured at RT60 0.2-0.6 s, 0-30 dB), from a quarter of the points.
-AZIMUTH_SUBSTEPS = 2
-_AZIMUTH_MESH = np.linspace(-1.0, 1.0, 2 * AZIMUTH_SUBSTEPS + 1)  # grid steps
 
 
 def local_maxima(spectrum: FloatArray, wraps: bool) -> NDArray[np.intp]:
@@ -155,40 +150,26 @@ def refine_peak(
     return best_az, best_el, score
 
 
-def refine_azimuth(
-    scorer: Scorer, azimuth_rad: FloatArray, step_rad: float, max_moves: int = 4
-) -> tuple[FloatArray, FloatArray]:
-    """Sub-grid azimuths of grid peaks (n,), all in one scorer call, for arrays without elevation.
+def refine_on_row(values: FloatArray, index: list[int], wraps: bool) -> list[tuple[float, float]]:
+    """Sub-grid offset (grid steps, in [-0.5, 0.5]) and value of peaks of one grid row, for azimuth-only arrays.
 
-    The scorer is evaluated on a dense mesh spanning +-1 grid step around every peak
-    (:data:`AZIMUTH_SUBSTEPS` points per step); a parabolic vertex through the best point and its neighbours
-    gives the azimuth. A grid local maximum has its true peak within one step; should the best point still
-    lie on a mesh border, that mesh moves there (at most ``max_moves`` times). Returns (azimuth_rad, score
-    at the best mesh point), each of shape (n,).
+    The spatial spectrum is smooth over a grid step and the grid values are the spectrum itself (not an
+    approximation of it), so the parabola through a peak and its two grid neighbours gives the vertex
+    without evaluating the spectrum anywhere else: measured as accurate as a local search with the exact
+    scorer on 1/20-step samples, at RT60 0.2-0.6 s and 0-30 dB. A row that does not wrap is the front
+    half-plane of a ``front_back`` array, whose spectrum is mirror-symmetric about its ends (+-90 degrees
+    give the same delays), so an end's missing neighbour is its other one. ``values`` (n_az,); ``index``
+    the peaks' azimuth indices.
     """
-    offsets = _AZIMUTH_MESH * step_rad
-    last = offsets.size - 1
-    centre = np.array(azimuth_rad, dtype=float)
-    vals = np.empty((centre.size, offsets.size))
-    todo = np.arange(centre.size)
-    for attempt in range(max_moves + 1):
-        az = (centre[todo, None] + offsets).ravel()
-        directions = np.zeros((az.size, 3))
-        np.cos(az, out=directions[:, 0])
-        np.sin(az, out=directions[:, 1])
-        vals[todo] = scorer(directions).reshape(todo.size, -1)
-        best = vals.argmax(axis=1)
-        todo = todo[(best[todo] == 0) | (best[todo] == last)]
-        if todo.size == 0 or attempt == max_moves:
-            break
-        centre[todo] += offsets[best[todo]]
-    refined, scores = [], []
-    for c, row, b in zip(centre.tolist(), vals.tolist(), best.tolist(), strict=True):  # n is 1 or 2: floats
-        k = min(max(b, 1), last - 1)
-        refined.append(c + (float(offsets[k]) + _parabolic_offset(row[k - 1], row[k], row[k + 1]) * step_rad
-                            / AZIMUTH_SUBSTEPS))
-        scores.append(row[k])
-    return np.array(refined), np.array(scores)
+    row = values.tolist()  # a few peaks: Python floats are cheaper than numpy scalars
+    n, out = len(row), []
+    for k in index:
+        if wraps:
+            left, right = row[(k - 1) % n], row[(k + 1) % n]
+        else:
+            left, right = row[k - 1 if k > 0 else 1], row[k + 1 if k < n - 1 else n - 2]
+        out.append((_parabolic_offset(left, row[k], right), row[k]))
+    return out
 
 
 def prefer_direct_path(peaks: list[tuple[float, float, float]], score_ratio: float) -> list[tuple[float, float, float]]:

@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 from common.doa.arrays import MicArray
 from common.doa.events import detect_events, frame_power_db
 from common.doa.grid import fold_into_half_space, make_grid
-from common.doa.peaks import prefer_direct_path, refine_azimuth, refine_peak, select_peaks
+from common.doa.peaks import prefer_direct_path, refine_on_row, refine_peak, select_peaks
 from common.doa.spectra import Scorer, SpatialSpectrum, music_spectrum_for, srp_spectrum_for
 from common.doa.stft import as_slice, band_bins, bin_frequencies_hz, stft
 from common.doa.weighting import bin_power, noise_power, onset_weights
@@ -29,7 +29,7 @@ from common.geometry import wrap_angle
 FloatArray = NDArray[np.floating[Any]]  # float32 on the fast path, float64 accepted
 Method = Literal["srp", "music"]
 Weighting = Literal["onset", "none"]
-#: Grid peaks refined per wanted source (plus one): the exact scorer, not the interpolated grid, ranks them.
+#: Grid peaks refined per wanted source (plus one), then ranked by their refined scores.
 CANDIDATES_PER_SOURCE = 2
 #: Grid peaks closer than this are one candidate; a floor or ceiling image can lie 10-20 degrees from its source.
 CANDIDATE_SEPARATION_DEG = 5.0
@@ -224,12 +224,19 @@ class DoaProcessor:
         weights[~gate] = 0.0
         return weights, new_hold, noise
 
-    def _refine(self, scorer: Scorer, candidates: list[tuple[int, int]]) -> list[tuple[float, float, float]]:
-        """(azimuth, elevation, score) of every grid peak (ie, ia) refined with the exact scorer, best first."""
+    def _refine(
+        self, values: FloatArray, scorer: Scorer, candidates: list[tuple[int, int]]
+    ) -> list[tuple[float, float, float]]:
+        """(azimuth, elevation, score) of every grid peak (ie, ia) refined, best first.
+
+        Azimuth-only arrays: by a parabola through the grid ``values`` (:func:`refine_on_row`); arrays that give
+        elevation: by local search with the exact scorer.
+        """
         az = self.grid.azimuth_rad[[ia for _, ia in candidates]]
         if not self.array.measures_elevation:
-            best_az, scores = refine_azimuth(scorer, az, self.grid.step_rad)
-            refined = [(a, 0.0, s) for a, s in zip(best_az.tolist(), scores.tolist(), strict=True)]
+            step = self.grid.step_rad
+            offsets = refine_on_row(values, [ia for _, ia in candidates], self.grid.wraps)
+            refined = [(float(a) + d * step, 0.0, s) for a, (d, s) in zip(az, offsets, strict=True)]
         else:
             el_step = np.deg2rad(self.config.elevation_step_deg)
             refined = [refine_peak(scorer, float(a), float(self.grid.elevation_rad[ie]), self.grid.step_rad, el_step)
@@ -248,14 +255,14 @@ class DoaProcessor:
     def _detections(
         self, spec: NDArray[np.complexfloating[Any, Any]], weights: FloatArray, block_db: float
     ) -> tuple[DoaDetection, ...]:
-        """Peaks of the spectrum: grid candidates, each refined with the exact scorer, then re-ranked."""
+        """Peaks of the spectrum: grid candidates, each refined (:meth:`_refine`), then re-ranked."""
         cfg = self.config
         values, scorer = self.spectrum.evaluate(spec, weights)
         min_sep = math.radians(cfg.min_separation_deg)
         candidates = select_peaks(values.reshape(self.grid.shape), self.grid,
                                   CANDIDATES_PER_SOURCE * cfg.max_sources + 1, math.radians(CANDIDATE_SEPARATION_DEG),
                                   cfg.min_relative)
-        peaks = self._refine(scorer, candidates) if candidates else []
+        peaks = self._refine(values, scorer, candidates) if candidates else []
         if self.array.ambiguity == "front_back" and not self.array.measures_elevation:
             peaks = prefer_direct_path(peaks, IMAGE_SCORE_RATIO)
         out: list[DoaDetection] = []

@@ -9,7 +9,7 @@ from common.doa.arrays import get_array
 from common.doa.covariance import phat_normalise
 from common.doa.events import detect_events
 from common.doa.grid import unit_vectors
-from common.doa.peaks import _median, refine_azimuth
+from common.doa.peaks import _median, refine_on_row
 from common.doa.srp import (
     cross_spectra,
     cubic_plan,
@@ -102,20 +102,14 @@ def test_vectorised_gate_equals_the_recursion() -> None:
         assert mask.tolist() == ref and end == ref[-1]
 
 
-def test_refine_azimuth_finds_the_vertex_of_each_peak_in_one_call() -> None:
-    calls = []
-
-    def scorer(directions: np.ndarray) -> np.ndarray:
-        calls.append(directions.shape[0])
-        az = np.arctan2(directions[:, 1], directions[:, 0])
-        return 1.0 - np.minimum((az - 0.3012) ** 2, (az + 0.9) ** 2 + 0.1)
-
-    step = np.deg2rad(1.0)
-    az, score = refine_azimuth(scorer, np.array([0.30, -0.89]), step)
-    assert np.allclose(az, [0.3012, -0.9], atol=1e-6) and np.allclose(score, [1.0, 0.9], atol=1e-5)
-    assert len(calls) == 1
-    far, _ = refine_azimuth(scorer, np.array([0.30 - 3.5 * step]), step)  # off by more than a step: moves
-    assert abs(far[0] - 0.3012) < 1e-6
+def test_refine_on_row_finds_the_vertex_of_each_peak_from_the_grid_values() -> None:
+    k = np.arange(12, dtype=float)
+    row = np.maximum(1.0 - (k - 3.3) ** 2, 0.5 - (k - 8.75) ** 2)  # two parabolic peaks, at 3.3 and 8.75
+    (d3, v3), (d9, v9) = refine_on_row(row, [3, 9], wraps=False)
+    assert (3 + d3, 9 + d9) == (pytest.approx(3.3), pytest.approx(8.75)) and (v3, v9) == (row[3], row[9])
+    circle = 1.0 - np.minimum(k - 0.2, 12.0 - (k - 0.2)) ** 2  # peak at 0.2 on a wrapping row of 12
+    assert refine_on_row(circle, [0], wraps=True)[0][0] == pytest.approx(0.2)
+    assert refine_on_row(-((k - 11.5) ** 2), [11], wraps=False)[0][0] == 0.0  # an end of a front half-plane
 
 
 def test_as_slice_refuses_gaps() -> None:
