@@ -59,21 +59,28 @@ def select_peaks(
     flat = flat if every else flat[np.isfinite(values[flat])]
     order = flat[np.argsort(values[flat])[::-1]]
     base = _median(values if every else spectrum[grid.valid])
-    chosen: list[int] = []  # positions in order
-    vectors: list[list[float]] = []  # unit vectors of the ordered peaks, once a second one is considered
-    for k, value in enumerate(values[order].tolist()):
+    n_az = grid.shape[1]
+    peaks = [divmod(i, n_az) for i in order.tolist()]  # (ie, ia)
+    ranked = values[order].tolist()
+    chosen: list[int] = []  # positions in peaks
+    for k, value in enumerate(ranked):
         if len(chosen) == max_peaks:
             break
         if chosen:
-            if value - base < min_relative * (values[order[chosen[0]]] - base):
+            if value - base < min_relative * (ranked[chosen[0]] - base):
                 break
-            vectors = vectors or _direction(grid, order).tolist()
-            cosines = [sum(a * b for a, b in zip(vectors[c], vectors[k], strict=True)) for c in chosen]
+            u = _unit(grid, *peaks[k])
+            cosines = [sum(a * b for a, b in zip(_unit(grid, *peaks[c]), u, strict=True)) for c in chosen]
             if any(math.acos(min(1.0, max(-1.0, cos))) < min_separation_rad for cos in cosines):
                 continue
         chosen.append(k)
-    n_az = grid.shape[1]
-    return [(int(order[k]) // n_az, int(order[k]) % n_az) for k in chosen]
+    return [peaks[k] for k in chosen]
+
+
+def _unit(grid: DirectionGrid, ie: int, ia: int) -> tuple[float, float, float]:
+    """Unit vector of one grid point, in floats (a few peaks: several times cheaper than numpy)."""
+    az, el = float(grid.azimuth_rad[ia]), float(grid.elevation_rad[ie])
+    return math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)
 
 
 def _median(values: FloatArray) -> float:
@@ -81,12 +88,6 @@ def _median(values: FloatArray) -> float:
     n = values.size
     part = np.partition(values, (n // 2 - (n % 2 == 0), n // 2))
     return float(0.5 * (part[n // 2 - (n % 2 == 0)] + part[n // 2]))
-
-
-def _direction(grid: DirectionGrid, flat: list[int] | NDArray[np.intp]) -> FloatArray:
-    """Unit vectors (n, 3) of grid points given by flat (elevation-major) indices."""
-    ie, ia = np.divmod(np.asarray(flat), grid.shape[1])
-    return unit_vectors(grid.azimuth_rad[ia], grid.elevation_rad[ie])
 
 
 def _parabolic_offset(left: float, centre: float, right: float) -> float:

@@ -268,9 +268,10 @@ class DoaProcessor:
         out: list[DoaDetection] = []
         kept: list[FloatArray] = []
         for az_raw, el_raw, score in peaks:
+            if len(out) == cfg.max_sources:
+                break
             u, az, el = self._direction(az_raw, el_raw)
-            if len(out) == cfg.max_sources or any(math.acos(max(-1.0, min(1.0, float(k @ u)))) < min_sep
-                                                   for k in kept):
+            if any(math.acos(max(-1.0, min(1.0, float(k @ u)))) < min_sep for k in kept):
                 continue
             kept.append(u)
             elevation = el if self.array.measures_elevation else None
