@@ -167,8 +167,7 @@ def plot(result: dict[str, object], path: Path) -> None:
     ax.set_yscale("log")
     ax.set_ylabel("real-time factor (one core)")
     ax.legend(fontsize=8)
-    ax.set_title("Kinect, 16 kHz, STFT included; per-round values and medians; ratio on interleaved rounds",
-                 fontsize=9)
+    ax.set_title("Kinect, 16 kHz, STFT included; rounds and medians (ratio: interleaved rounds)", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
 
