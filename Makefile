@@ -24,8 +24,8 @@ demo: $(STAMP)
 	$(VENV)/bin/doanet demo
 
 test: $(TSTAMP)
-	$(VENV)/bin/ruff check common services tests benchmarks
-	$(VENV)/bin/mypy common services
+	$(VENV)/bin/ruff check doanet/*.py common services tests benchmarks
+	$(VENV)/bin/mypy -p doanet
 	$(VENV)/bin/pytest
 
 bench: $(TSTAMP)          # every benchmark at full size (tens of minutes); results in benchmarks/results/

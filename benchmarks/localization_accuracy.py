@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from benchmarks.localization_common import Scene, crb_reference, crb_stats, save, scene, stats
-from common.localization import localize
+from doanet.common.localization import localize
 
 SIGMA5 = np.deg2rad(5.0)
 Runner = Callable[[Scene, float, float], np.ndarray]
@@ -93,7 +93,7 @@ def sim5(rng: np.random.Generator, trials: int) -> dict[str, Any]:
 
 def crb_target(rng: np.random.Generator, trials: int) -> dict[str, Any]:
     """Many trials of ML and WLS only (batched: the same ml() as localize()) for the issue's CRB targets."""
-    from common.localization import localize_batch
+    from doanet.common.localization import localize_batch
 
     res: dict[str, Any] = {}
     for dims in (2, 3):

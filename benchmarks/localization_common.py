@@ -20,8 +20,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.special import ellipe
 
-from common.localization.inputs import observations
-from common.localization.model import crb_covariance
+from doanet.common.localization.inputs import observations
+from doanet.common.localization.model import crb_covariance
 
 RESULTS = Path(__file__).resolve().parent / "results"
 ROOM_M = 10.0

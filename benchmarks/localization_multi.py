@@ -36,7 +36,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from benchmarks.localization_common import ROOM_M, save, stats
-from common.localization import localize, locate_sources
+from doanet.common.localization import localize, locate_sources
 
 SIGMA = float(np.deg2rad(5.0))
 GATE = 3.0

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from benchmarks.localization_common import save, scene
-from common.localization import localize, localize_batch, locate_sources
+from doanet.common.localization import localize, localize_batch, locate_sources
 
 SIGMA = np.deg2rad(5.0)
 SINGLE = {

@@ -37,12 +37,12 @@ from benchmarks.pipeline_load import (
     sensor_id,
 )
 from benchmarks.pipeline_motion import compare
-from common import keys
-from common.config import ServiceConfig
-from common.zenoh_session import REPO_ROOT, open_session
-from services.sim.launcher import ProcessGroup, ProcessSpec
+from doanet.common import keys
+from doanet.common.config import ServiceConfig
+from doanet.common.zenoh_session import open_session
+from doanet.services.sim.launcher import ProcessGroup, ProcessSpec
 
-RESULTS = REPO_ROOT / "benchmarks" / "results"
+RESULTS = Path(__file__).resolve().parent / "results"
 WINDOW_S = 0.06
 WARMUP_S = 2.0
 PROBE_EVERY = 25  # the raw hop is measured on every 25th sensor's DOAs

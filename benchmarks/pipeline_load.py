@@ -19,12 +19,12 @@ from dataclasses import dataclass, field
 import numpy as np
 import zenoh
 
-from common import keys
-from common.codec import decode, encode
-from common.config import ServiceConfig
-from common.geometry import Pose
-from common.messages import Detection, DoaFrame, SensorPose, SourceEstimates
-from common.zenoh_session import open_session
+from doanet.common import keys
+from doanet.common.codec import decode, encode
+from doanet.common.config import ServiceConfig
+from doanet.common.geometry import Pose
+from doanet.common.messages import Detection, DoaFrame, SensorPose, SourceEstimates
+from doanet.common.zenoh_session import open_session
 
 SITE = "bench"
 

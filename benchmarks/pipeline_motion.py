@@ -13,11 +13,11 @@ import logging
 import numpy as np
 
 from benchmarks.pipeline_scene import scene_messages
-from common.counters import Counters
-from common.geometry import Pose
-from common.messages import DoaFrame
-from common.scene import RobotSpec, Scene, SensorSpec, SourceSpec, Trajectory, Waypoint
-from services.fusion.core import Fusion, FusionSettings
+from doanet.common.counters import Counters
+from doanet.common.geometry import Pose
+from doanet.common.messages import DoaFrame
+from doanet.common.scene import RobotSpec, Scene, SensorSpec, SourceSpec, Trajectory, Waypoint
+from doanet.services.fusion.core import Fusion, FusionSettings
 
 SPEED_M_S = 1.0
 PATH_X_M = (1.0, 5.0)

@@ -12,10 +12,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from common.geometry import world_point_to_bearing, wrap_angle
-from common.messages import Detection, DoaFrame, SensorPose
-from common.scene import Scene
-from services.doa_agent.bearings import fold_front
+from doanet.common.geometry import world_point_to_bearing, wrap_angle
+from doanet.common.messages import Detection, DoaFrame, SensorPose
+from doanet.common.scene import Scene
+from doanet.services.doa_agent.bearings import fold_front
 
 LINEAR = frozenset({"kinect"})
 Message = DoaFrame | SensorPose

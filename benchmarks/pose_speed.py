@@ -24,11 +24,11 @@ sys.path.insert(0, str(ROOT))
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
-from common.geometry import wrap_angle  # noqa: E402
-from services.pose_agent.chain import board_chain  # noqa: E402
-from services.pose_agent.checkerboard import detect_board  # noqa: E402
-from services.pose_agent.extrinsics import HARK_TO_RGB  # noqa: E402
-from services.pose_agent.render import RenderNoise, render_board  # noqa: E402
+from doanet.common.geometry import wrap_angle  # noqa: E402
+from doanet.services.pose_agent.chain import board_chain  # noqa: E402
+from doanet.services.pose_agent.checkerboard import detect_board  # noqa: E402
+from doanet.services.pose_agent.extrinsics import HARK_TO_RGB  # noqa: E402
+from doanet.services.pose_agent.render import RenderNoise, render_board  # noqa: E402
 from tests.pose.helpers import BOARD, CAMERA, T_WORLD_BOARD, camera_of, random_visible_sensor_poses  # noqa: E402
 
 

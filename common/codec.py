@@ -15,8 +15,8 @@ from typing import Any, TypeVar
 
 import msgpack
 
-from common.keys import is_valid_id
-from common.messages import (
+from doanet.common.keys import is_valid_id
+from doanet.common.messages import (
     AMBIGUITIES,
     POSE_SOURCES,
     SCHEMA_VERSION,

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
 
-from common.keys import is_valid_id
+from doanet.common.keys import is_valid_id
 
 ENV_PREFIX = "DOANET_"
 C = TypeVar("C", bound="ServiceConfig")

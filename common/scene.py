@@ -17,9 +17,9 @@ from typing import Any
 
 import numpy as np
 
-from common.config import ConfigError, read_toml
-from common.geometry import Pose, wrap_angle
-from common.keys import is_valid_id
+from doanet.common.config import ConfigError, read_toml
+from doanet.common.geometry import Pose, wrap_angle
+from doanet.common.keys import is_valid_id
 
 
 @dataclass(frozen=True)

@@ -12,10 +12,10 @@ from pathlib import Path
 import json5
 import zenoh
 
-from common.config import ConfigError, ServiceConfig
+from doanet.common.config import ConfigError, ServiceConfig
+from doanet.common.resources import data_path
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
-DEPLOY_ZENOH = REPO_ROOT / "deploy" / "zenoh"
+DEPLOY_ZENOH = data_path("zenoh")
 
 # A client started before its router keeps retrying this long before giving up.
 CONNECT_TIMEOUT_MS = 30_000

@@ -5,6 +5,7 @@ RUN apt-get update \
  && rm -rf /var/lib/apt/lists/*
 WORKDIR /app
 COPY pyproject.toml README.md ./
+COPY doanet ./doanet
 COPY common ./common
 COPY services ./services
 COPY deploy ./deploy

@@ -6,18 +6,18 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from common.config import ConfigError, add_arguments, load_config
-from common.zenoh_session import ZenohUnavailable
-from services.calibrate import sigma as calibrate_sigma
-from services.clients import record, replay, status, view, watch
-from services.command import Command
-from services.doa_agent import analyze as doa_analyze
-from services.doa_agent import service as doa_agent
-from services.fusion import service as fusion
-from services.pose_agent import analyze as pose_analyze
-from services.pose_agent import service as pose_agent
-from services.router import service as router
-from services.sim import demo
+from doanet.common.config import ConfigError, add_arguments, load_config
+from doanet.common.zenoh_session import ZenohUnavailable
+from doanet.services.calibrate import sigma as calibrate_sigma
+from doanet.services.clients import record, replay, status, view, watch
+from doanet.services.command import Command
+from doanet.services.doa_agent import analyze as doa_analyze
+from doanet.services.doa_agent import service as doa_agent
+from doanet.services.fusion import service as fusion
+from doanet.services.pose_agent import analyze as pose_analyze
+from doanet.services.pose_agent import service as pose_agent
+from doanet.services.router import service as router
+from doanet.services.sim import demo
 
 COMMANDS: tuple[Command, ...] = (
     router.COMMAND, pose_agent.COMMAND, doa_agent.COMMAND, fusion.COMMAND, watch.COMMAND, view.COMMAND,

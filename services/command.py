@@ -6,7 +6,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from common.config import ServiceConfig
+from doanet.common.config import ServiceConfig
 
 
 @dataclass(frozen=True)

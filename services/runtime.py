@@ -20,10 +20,10 @@ from typing import Any, TypeVar
 
 import zenoh
 
-from common import keys
-from common.config import ServiceConfig
-from common.counters import Counters
-from common.zenoh_session import open_session
+from doanet.common import keys
+from doanet.common.config import ServiceConfig
+from doanet.common.counters import Counters
+from doanet.common.zenoh_session import open_session
 
 INBOX_SIZE = 200_000
 C = TypeVar("C", bound=ServiceConfig)

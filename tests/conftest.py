@@ -11,7 +11,7 @@ from typing import Any
 import pytest
 import zenoh
 
-from services.sim.launcher import free_port
+from doanet.services.sim.launcher import free_port
 
 
 def zenoh_config(mode: str, *, listen: str | None = None, connect: str | None = None) -> zenoh.Config:

@@ -10,12 +10,13 @@ from typing import Any
 import pytest
 import yaml
 
-from common.config import load_config
-from common.scene import load_scene
-from common.zenoh_session import REPO_ROOT, load_json5
-from services.cli import COMMANDS
-from services.sim.demo import DEFAULT_SCENE
-from services.sim.launcher import scene_graph
+from doanet.common.config import load_config
+from doanet.common.scene import load_scene
+from doanet.common.zenoh_session import load_json5
+from doanet.services.cli import COMMANDS
+from doanet.services.sim.demo import DEFAULT_SCENE
+from doanet.services.sim.launcher import scene_graph
+from tests.paths import REPO_ROOT
 
 COMPOSE = yaml.safe_load((REPO_ROOT / "docker-compose.yml").read_text())
 SERVICES: dict[str, Any] = COMPOSE["services"]

@@ -2,15 +2,15 @@
 
 The agent builds one :class:`DoaProcessor` per array and feeds it (n_mics, n_samples) blocks::
 
-    from common.doa import DoaConfig, DoaProcessor, get_array
+    from doanet.common.doa import DoaConfig, DoaProcessor, get_array
     proc = DoaProcessor(get_array("kinect"), DoaConfig(fs_hz=16000))
     result = proc.process(block)          # BlockAnalysis; result.detections -> DoaDetection(...)
 
 No zenoh, sounddevice, cv2 or pyroomacoustics imports and no I/O in this package.
 """
 
-from common.doa.arrays import ARRAYS, SPEED_OF_SOUND_M_S, MicArray, custom, get_array
-from common.doa.processor import (
+from doanet.common.doa.arrays import ARRAYS, SPEED_OF_SOUND_M_S, MicArray, custom, get_array
+from doanet.common.doa.processor import (
     BlockAnalysis,
     DoaConfig,
     DoaDetection,

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from common.doa.arrays import SPEED_OF_SOUND_M_S, MicArray
+from doanet.common.doa.arrays import SPEED_OF_SOUND_M_S, MicArray
 
 FloatArray = NDArray[np.floating[Any]]
 ComplexArray = NDArray[np.complexfloating[Any, Any]]

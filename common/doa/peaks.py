@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from common.doa.grid import DirectionGrid, unit_vectors
+from doanet.common.doa.grid import DirectionGrid, unit_vectors
 
 FloatArray = NDArray[np.floating[Any]]  # float32 on the fast path, float64 accepted
 Scorer = Callable[[FloatArray], FloatArray]

@@ -17,14 +17,14 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from common.doa.arrays import MicArray
-from common.doa.events import detect_events, frame_power_db
-from common.doa.grid import fold_into_half_space, make_grid
-from common.doa.peaks import prefer_direct_path, refine_on_row, refine_peak, select_peaks
-from common.doa.spectra import Scorer, SpatialSpectrum, music_spectrum_for, srp_spectrum_for
-from common.doa.stft import as_slice, band_bins, bin_frequencies_hz, stft
-from common.doa.weighting import bin_power, noise_power, onset_weights
-from common.geometry import wrap_angle
+from doanet.common.doa.arrays import MicArray
+from doanet.common.doa.events import detect_events, frame_power_db
+from doanet.common.doa.grid import fold_into_half_space, make_grid
+from doanet.common.doa.peaks import prefer_direct_path, refine_on_row, refine_peak, select_peaks
+from doanet.common.doa.spectra import Scorer, SpatialSpectrum, music_spectrum_for, srp_spectrum_for
+from doanet.common.doa.stft import as_slice, band_bins, bin_frequencies_hz, stft
+from doanet.common.doa.weighting import bin_power, noise_power, onset_weights
+from doanet.common.geometry import wrap_angle
 
 FloatArray = NDArray[np.floating[Any]]  # float32 on the fast path, float64 accepted
 Method = Literal["srp", "music"]

@@ -15,11 +15,11 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from common.doa.arrays import SPEED_OF_SOUND_M_S, MicArray
-from common.doa.covariance import spatial_covariance
-from common.doa.grid import DirectionGrid, steering
-from common.doa.music import narrowband_music, noise_subspace
-from common.doa.srp import (
+from doanet.common.doa.arrays import SPEED_OF_SOUND_M_S, MicArray
+from doanet.common.doa.covariance import spatial_covariance
+from doanet.common.doa.grid import DirectionGrid, steering
+from doanet.common.doa.music import narrowband_music, noise_subspace
+from doanet.common.doa.srp import (
     cubic_plan,
     gcc_window,
     lag_table,

@@ -19,8 +19,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from common.doa.arrays import SPEED_OF_SOUND_M_S, MicArray
-from common.doa.covariance import spatial_covariance
+from doanet.common.doa.arrays import SPEED_OF_SOUND_M_S, MicArray
+from doanet.common.doa.covariance import spatial_covariance
 
 FloatArray = NDArray[np.floating[Any]]  # float32 on the fast path, float64 accepted
 ComplexArray = NDArray[np.complexfloating[Any, Any]]

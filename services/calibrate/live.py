@@ -8,12 +8,12 @@ import time
 
 import zenoh
 
-from common import keys
-from common.codec import DecodeError, decode
-from common.counters import Counters
-from common.messages import DoaFrame, SensorPose
-from services.calibrate.pairs import Pairer
-from services.runtime import Inbox
+from doanet.common import keys
+from doanet.common.codec import DecodeError, decode
+from doanet.common.counters import Counters
+from doanet.common.messages import DoaFrame, SensorPose
+from doanet.services.calibrate.pairs import Pairer
+from doanet.services.runtime import Inbox
 
 log = logging.getLogger("doanet.calibrate")
 

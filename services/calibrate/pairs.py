@@ -17,9 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-from common.calibration import plane_normal_error
-from common.geometry import Pose, interpolate_pose
-from common.messages import DoaFrame, SensorPose
+from doanet.common.calibration import plane_normal_error
+from doanet.common.geometry import Pose, interpolate_pose
+from doanet.common.messages import DoaFrame, SensorPose
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from common.calibration import AngleClass
+from doanet.common.calibration import AngleClass
 
 FloatArray = NDArray[np.float64]
 

@@ -20,18 +20,24 @@ from typing import Any
 
 import numpy as np
 
-from common import keys
-from common.calibration import angle_classes, error_stats
-from common.config import ConfigError, ServiceConfig, require, setting
-from common.geometry import Pose
-from common.zenoh_session import open_session
-from services.calibrate import plots
-from services.calibrate.live import collect
-from services.calibrate.pairs import Pair, Pairer, front_mask, load_pairs, pair_errors, save_pairs
-from services.calibrate.simulate import SENSOR_ID, SimSetup, simulate
-from services.command import Command
-from services.pose_agent.board import DEFAULT_BOARD_POSE, Board, parse_board_pose, parse_board_size, parse_numbers
-from services.runtime import setup_logging, stop_event
+from doanet.common import keys
+from doanet.common.calibration import angle_classes, error_stats
+from doanet.common.config import ConfigError, ServiceConfig, require, setting
+from doanet.common.geometry import Pose
+from doanet.common.zenoh_session import open_session
+from doanet.services.calibrate import plots
+from doanet.services.calibrate.live import collect
+from doanet.services.calibrate.pairs import Pair, Pairer, front_mask, load_pairs, pair_errors, save_pairs
+from doanet.services.calibrate.simulate import SENSOR_ID, SimSetup, simulate
+from doanet.services.command import Command
+from doanet.services.pose_agent.board import (
+    DEFAULT_BOARD_POSE,
+    Board,
+    parse_board_pose,
+    parse_board_size,
+    parse_numbers,
+)
+from doanet.services.runtime import setup_logging, stop_event
 
 log = logging.getLogger("doanet.calibrate")
 BIAS_WARNING = 0.5  # warn when |bias| exceeds this fraction of sigma

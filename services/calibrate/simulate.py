@@ -16,20 +16,20 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from common.calibration import plane_normal_error
-from common.doa import DoaProcessor, get_array
-from common.geometry import Pose
-from common.messages import Detection, DoaFrame, SensorPose
-from common.scene import RobotSpec, Scene, SensorSpec, SourceSpec, Trajectory, Waypoint
-from services.calibrate.pairs import Pair, Pairer
-from services.doa_agent.bearings import BearingSimulator
-from services.pose_agent.board import Board
-from services.pose_agent.board_source import CheckerboardSource
-from services.pose_agent.camera import CameraModel, kinect_rgb_camera
-from services.pose_agent.extrinsics import HARK_TO_RGB
-from services.pose_agent.frames import SimFrames
-from services.pose_agent.render import RenderNoise
-from services.sim.acoustics import Room, SimSource, make_signal, simulate_array
+from doanet.common.calibration import plane_normal_error
+from doanet.common.doa import DoaProcessor, get_array
+from doanet.common.geometry import Pose
+from doanet.common.messages import Detection, DoaFrame, SensorPose
+from doanet.common.scene import RobotSpec, Scene, SensorSpec, SourceSpec, Trajectory, Waypoint
+from doanet.services.calibrate.pairs import Pair, Pairer
+from doanet.services.doa_agent.bearings import BearingSimulator
+from doanet.services.pose_agent.board import Board
+from doanet.services.pose_agent.board_source import CheckerboardSource
+from doanet.services.pose_agent.camera import CameraModel, kinect_rgb_camera
+from doanet.services.pose_agent.extrinsics import HARK_TO_RGB
+from doanet.services.pose_agent.frames import SimFrames
+from doanet.services.pose_agent.render import RenderNoise
+from doanet.services.sim.acoustics import Room, SimSource, make_signal, simulate_array
 
 SENSOR_ID = "kinect"
 STEP_NS = 100_000_000  # one stop of the cart every 0.1 s of simulated time

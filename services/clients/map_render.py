@@ -13,8 +13,8 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from common.geometry import Pose, direction_from_angles
-from common.messages import DoaFrame, SensorPose, SourceEstimates
+from doanet.common.geometry import Pose, direction_from_angles
+from doanet.common.messages import DoaFrame, SensorPose, SourceEstimates
 
 Image = NDArray[np.uint8]
 BG, GRID, ROOM = (250, 250, 250), (225, 225, 225), (90, 90, 90)

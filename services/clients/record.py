@@ -20,11 +20,11 @@ from typing import IO
 import zenoh
 from mcap.writer import CompressionType, Writer
 
-from common import keys
-from common.config import ServiceConfig, require, setting
-from common.counters import Counters
-from services.command import Command
-from services.runtime import Inbox, Presence, serve
+from doanet.common import keys
+from doanet.common.config import ServiceConfig, require, setting
+from doanet.common.counters import Counters
+from doanet.services.command import Command
+from doanet.services.runtime import Inbox, Presence, serve
 
 log = logging.getLogger("doanet.record")
 MESSAGE_ENCODING = "msgpack"

@@ -20,11 +20,11 @@ from pathlib import Path
 import zenoh
 from mcap.reader import make_reader
 
-from common import keys
-from common.config import ServiceConfig, require, setting
-from services.clients.record import stream_of
-from services.command import Command
-from services.runtime import serve
+from doanet.common import keys
+from doanet.common.config import ServiceConfig, require, setting
+from doanet.services.clients.record import stream_of
+from doanet.services.command import Command
+from doanet.services.runtime import serve
 
 log = logging.getLogger("doanet.replay")
 KEYS = {"doa": keys.doa, "pose": keys.pose}

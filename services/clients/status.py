@@ -5,10 +5,10 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 
-from common import keys
-from common.config import ServiceConfig, setting
-from common.zenoh_session import open_session
-from services.command import Command
+from doanet.common import keys
+from doanet.common.config import ServiceConfig, setting
+from doanet.common.zenoh_session import open_session
+from doanet.services.command import Command
 
 
 @dataclass(frozen=True)

@@ -17,15 +17,15 @@ from dataclasses import dataclass
 import cv2
 import zenoh
 
-from common import keys
-from common.codec import DecodeError, decode
-from common.config import ServiceConfig, require, setting
-from common.counters import Counters
-from common.messages import DoaFrame, SensorPose, SourceEstimates
-from common.scene import Scene, load_scene
-from services.clients.map_render import MapCanvas, SiteState, render
-from services.command import Command
-from services.runtime import Envelope, Inbox, Presence, serve
+from doanet.common import keys
+from doanet.common.codec import DecodeError, decode
+from doanet.common.config import ServiceConfig, require, setting
+from doanet.common.counters import Counters
+from doanet.common.messages import DoaFrame, SensorPose, SourceEstimates
+from doanet.common.scene import Scene, load_scene
+from doanet.services.clients.map_render import MapCanvas, SiteState, render
+from doanet.services.command import Command
+from doanet.services.runtime import Envelope, Inbox, Presence, serve
 
 log = logging.getLogger("doanet.view")
 

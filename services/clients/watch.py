@@ -18,14 +18,14 @@ from typing import TextIO
 
 import numpy as np
 
-from common import keys
-from common.codec import DecodeError, decode
-from common.config import ServiceConfig, require, setting
-from common.counters import Counters
-from common.messages import SourceEstimates
-from common.scene import Scene, load_scene
-from services.command import Command
-from services.runtime import Inbox, Presence, serve
+from doanet.common import keys
+from doanet.common.codec import DecodeError, decode
+from doanet.common.config import ServiceConfig, require, setting
+from doanet.common.counters import Counters
+from doanet.common.messages import SourceEstimates
+from doanet.common.scene import Scene, load_scene
+from doanet.services.command import Command
+from doanet.services.runtime import Inbox, Presence, serve
 
 log = logging.getLogger("doanet.watch")
 

@@ -13,12 +13,12 @@ import json
 import math
 from dataclasses import asdict, dataclass
 
-from common.config import ConfigError, require, setting
-from common.doa.processor import DoaProcessor
-from common.messages import DoaFrame
-from services.command import Command
-from services.doa_agent.audio import AudioError, FileSource
-from services.doa_agent.config import ProcessingConfig
+from doanet.common.config import ConfigError, require, setting
+from doanet.common.doa.processor import DoaProcessor
+from doanet.common.messages import DoaFrame
+from doanet.services.command import Command
+from doanet.services.doa_agent.audio import AudioError, FileSource
+from doanet.services.doa_agent.config import ProcessingConfig
 
 
 @dataclass(frozen=True)

@@ -13,9 +13,9 @@ import math
 
 import numpy as np
 
-from common.geometry import world_point_to_bearing, wrap_angle
-from common.messages import Ambiguity, Detection
-from common.scene import Scene
+from doanet.common.geometry import world_point_to_bearing, wrap_angle
+from doanet.common.messages import Ambiguity, Detection
+from doanet.common.scene import Scene
 
 
 def fold_front(azimuth_rad: float) -> float:

@@ -6,10 +6,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from common import keys
-from common.config import ConfigError, ServiceConfig, require, setting
-from common.doa.arrays import ARRAYS, MicArray, custom, get_array
-from common.doa.processor import DoaConfig
+from doanet.common import keys
+from doanet.common.config import ConfigError, ServiceConfig, require, setting
+from doanet.common.doa.arrays import ARRAYS, MicArray, custom, get_array
+from doanet.common.doa.processor import DoaConfig
 
 SOURCES = ("bearings", "sim", "file", "live")
 

@@ -7,16 +7,23 @@ import threading
 from collections.abc import Iterator
 from dataclasses import dataclass
 
-from common.config import ConfigError
-from common.counters import Counters
-from common.doa.arrays import MicArray
-from common.doa.processor import DoaProcessor
-from common.messages import Ambiguity, Detection
-from common.scene import Scene, load_scene
-from services.doa_agent.audio import AudioError, AudioSource, FileSource, LiveSource, find_device, import_sounddevice
-from services.doa_agent.bearings import BearingSimulator
-from services.doa_agent.config import DoaAgentConfig
-from services.doa_agent.sim_audio import SceneAudio
+from doanet.common.config import ConfigError
+from doanet.common.counters import Counters
+from doanet.common.doa.arrays import MicArray
+from doanet.common.doa.processor import DoaProcessor
+from doanet.common.messages import Ambiguity, Detection
+from doanet.common.scene import Scene, load_scene
+from doanet.services.doa_agent.audio import (
+    AudioError,
+    AudioSource,
+    FileSource,
+    LiveSource,
+    find_device,
+    import_sounddevice,
+)
+from doanet.services.doa_agent.bearings import BearingSimulator
+from doanet.services.doa_agent.config import DoaAgentConfig
+from doanet.services.doa_agent.sim_audio import SceneAudio
 
 DEFAULT_SIGMA_DEG = 5.0  # the Kinect's measured accuracy (thesis 6.2)
 

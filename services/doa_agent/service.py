@@ -16,14 +16,14 @@ from collections.abc import Iterator
 
 import zenoh
 
-from common import keys
-from common.codec import encode
-from common.counters import Counters
-from common.doa.processor import DoaProcessor
-from common.messages import Detection, DoaFrame
-from services.command import Command
-from services.doa_agent.config import DoaAgentConfig
-from services.doa_agent.detectors import (
+from doanet.common import keys
+from doanet.common.codec import encode
+from doanet.common.counters import Counters
+from doanet.common.doa.processor import DoaProcessor
+from doanet.common.messages import Detection, DoaFrame
+from doanet.services.command import Command
+from doanet.services.doa_agent.config import DoaAgentConfig
+from doanet.services.doa_agent.detectors import (
     Sensor,
     audio_detections,
     check_audio,
@@ -31,7 +31,7 @@ from services.doa_agent.detectors import (
     make_bearings,
     sensor_and_array,
 )
-from services.runtime import Inbox, Presence, serve
+from doanet.services.runtime import Inbox, Presence, serve
 
 log = logging.getLogger("doanet.doa_agent")
 Item = tuple[int, tuple[Detection, ...]] | Exception | None  # a frame's time and detections; an error; the end

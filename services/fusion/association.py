@@ -15,8 +15,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from common.localization import Estimate, Method, localize, locate_sources
-from services.fusion.observations import Bearings, FloatArray
+from doanet.common.localization import Estimate, Method, localize, locate_sources
+from doanet.services.fusion.observations import Bearings, FloatArray
 
 
 @dataclass(frozen=True)

@@ -14,14 +14,14 @@ from typing import Any
 
 import numpy as np
 
-from common.counters import Counters
-from common.localization import Method
-from common.messages import DoaFrame, SensorPose, SourceEstimate, SourceEstimates
-from services.fusion.association import AssociationSettings, Located, associate
-from services.fusion.grouping import Group, Grouper
-from services.fusion.observations import Observation, has_elevation, observe_all
-from services.fusion.poses import PoseAt, PoseHistory
-from services.fusion.tracking import Measurement, Tracker, TrackerSettings
+from doanet.common.counters import Counters
+from doanet.common.localization import Method
+from doanet.common.messages import DoaFrame, SensorPose, SourceEstimate, SourceEstimates
+from doanet.services.fusion.association import AssociationSettings, Located, associate
+from doanet.services.fusion.grouping import Group, Grouper
+from doanet.services.fusion.observations import Observation, has_elevation, observe_all
+from doanet.services.fusion.poses import PoseAt, PoseHistory
+from doanet.services.fusion.tracking import Measurement, Tracker, TrackerSettings
 
 log = logging.getLogger("doanet.fusion")
 

@@ -24,7 +24,7 @@ import bisect
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from common.messages import DoaFrame
+from doanet.common.messages import DoaFrame
 
 SPEED_OF_SOUND_M_S = 343.0
 

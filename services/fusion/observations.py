@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from common.messages import DoaFrame
-from services.fusion.poses import PoseAt
+from doanet.common.messages import DoaFrame
+from doanet.services.fusion.poses import PoseAt
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]

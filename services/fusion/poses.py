@@ -5,8 +5,8 @@ from __future__ import annotations
 import bisect
 from dataclasses import dataclass
 
-from common.geometry import Pose, interpolate_pose
-from common.messages import SensorPose
+from doanet.common.geometry import Pose, interpolate_pose
+from doanet.common.messages import SensorPose
 
 
 @dataclass(frozen=True)

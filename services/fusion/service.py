@@ -11,17 +11,17 @@ from typing import Any, cast
 
 import zenoh
 
-from common import keys
-from common.codec import DecodeError, decode, encode
-from common.config import ServiceConfig, require, setting
-from common.counters import Counters
-from common.localization import METHODS, Method
-from common.messages import DoaFrame, SensorPose
-from services.command import Command
-from services.fusion.core import Emission, Fusion, FusionSettings
-from services.fusion.metrics import Percentiles
-from services.fusion.tracking import TrackerSettings
-from services.runtime import Envelope, Inbox, Presence, serve
+from doanet.common import keys
+from doanet.common.codec import DecodeError, decode, encode
+from doanet.common.config import ServiceConfig, require, setting
+from doanet.common.counters import Counters
+from doanet.common.localization import METHODS, Method
+from doanet.common.messages import DoaFrame, SensorPose
+from doanet.services.command import Command
+from doanet.services.fusion.core import Emission, Fusion, FusionSettings
+from doanet.services.fusion.metrics import Percentiles
+from doanet.services.fusion.tracking import TrackerSettings
+from doanet.services.runtime import Envelope, Inbox, Presence, serve
 
 log = logging.getLogger("doanet.fusion")
 S = 1_000_000_000

@@ -16,7 +16,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 from scipy.stats import chi2
 
-from services.fusion.observations import FloatArray
+from doanet.services.fusion.observations import FloatArray
 
 NOT_ASSIGNED = 1e12
 

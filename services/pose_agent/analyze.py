@@ -15,15 +15,15 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
-from common.config import ConfigError, ServiceConfig, require, setting
-from common.geometry import Pose
-from services.command import Command
-from services.pose_agent.board import DEFAULT_BOARD_POSE, Board, parse_board_pose, parse_board_size
-from services.pose_agent.camera import CameraFileError, load_camera
-from services.pose_agent.chain import board_chain
-from services.pose_agent.checkerboard import BoardNotFound, detect_board
-from services.pose_agent.extrinsics import parse_extrinsic
-from services.pose_agent.frames import FrameError, read_image
+from doanet.common.config import ConfigError, ServiceConfig, require, setting
+from doanet.common.geometry import Pose
+from doanet.services.command import Command
+from doanet.services.pose_agent.board import DEFAULT_BOARD_POSE, Board, parse_board_pose, parse_board_size
+from doanet.services.pose_agent.camera import CameraFileError, load_camera
+from doanet.services.pose_agent.chain import board_chain
+from doanet.services.pose_agent.checkerboard import BoardNotFound, detect_board
+from doanet.services.pose_agent.extrinsics import parse_extrinsic
+from doanet.services.pose_agent.frames import FrameError, read_image
 
 
 @dataclass(frozen=True)

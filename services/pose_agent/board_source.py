@@ -8,14 +8,14 @@ from __future__ import annotations
 
 import logging
 
-from common.counters import Counters
-from common.geometry import Pose
-from services.pose_agent.board import Board
-from services.pose_agent.camera import CameraModel
-from services.pose_agent.chain import board_chain
-from services.pose_agent.checkerboard import BoardNotFound, detect_board
-from services.pose_agent.frames import FrameError, FrameSource
-from services.pose_agent.sources import MeasuredPose
+from doanet.common.counters import Counters
+from doanet.common.geometry import Pose
+from doanet.services.pose_agent.board import Board
+from doanet.services.pose_agent.camera import CameraModel
+from doanet.services.pose_agent.chain import board_chain
+from doanet.services.pose_agent.checkerboard import BoardNotFound, detect_board
+from doanet.services.pose_agent.frames import FrameError, FrameSource
+from doanet.services.pose_agent.sources import MeasuredPose
 
 log = logging.getLogger("doanet.pose_agent.checkerboard")
 

@@ -14,8 +14,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
-from common.geometry import Pose, wrap_angle
-from services.pose_agent.sources import MeasuredPose
+from doanet.common.geometry import Pose, wrap_angle
+from doanet.services.pose_agent.sources import MeasuredPose
 
 FloatArray = NDArray[np.float64]
 _STEP = 1e-6  # rad or m: central-difference step, far below any pose error and far above round-off

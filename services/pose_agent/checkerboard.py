@@ -15,9 +15,9 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from common.geometry import Pose
-from services.pose_agent.board import Board
-from services.pose_agent.camera import CameraModel
+from doanet.common.geometry import Pose
+from doanet.services.pose_agent.board import Board
+from doanet.services.pose_agent.camera import CameraModel
 
 FloatArray = NDArray[np.float64]
 FIND_FLAGS = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_FAST_CHECK

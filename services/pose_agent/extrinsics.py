@@ -26,7 +26,7 @@ import math
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from common.geometry import Pose
+from doanet.common.geometry import Pose
 
 HARK_TO_RGB = Pose((-0.0140, 0.0, 0.0), (-0.5, 0.5, -0.5, -0.5))  # T_kinect_rgb_hark (appendix A.6.1)
 OPTICAL_TO_BODY = Pose((0.0, 0.0, 0.0), (-0.5, 0.5, -0.5, -0.5))  # a REP-103 frame at the camera centre

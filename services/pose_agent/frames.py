@@ -20,10 +20,10 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from common.geometry import Pose
-from services.pose_agent.board import Board
-from services.pose_agent.camera import CameraModel
-from services.pose_agent.render import RenderNoise, render_board
+from doanet.common.geometry import Pose
+from doanet.services.pose_agent.board import Board
+from doanet.services.pose_agent.camera import CameraModel
+from doanet.services.pose_agent.render import RenderNoise, render_board
 
 log = logging.getLogger("doanet.pose_agent.frames")
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".ppm")

@@ -15,9 +15,9 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from common.geometry import Pose
-from services.pose_agent.board import Board
-from services.pose_agent.camera import CameraModel
+from doanet.common.geometry import Pose
+from doanet.services.pose_agent.board import Board
+from doanet.services.pose_agent.camera import CameraModel
 
 SUPERSAMPLE = 4
 EDGE_STEPS = 4

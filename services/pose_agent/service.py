@@ -15,18 +15,18 @@ from dataclasses import dataclass
 
 import zenoh
 
-from common import keys
-from common.codec import DecodeError, decode, encode
-from common.config import ServiceConfig, require, setting
-from common.counters import Counters
-from common.messages import SensorPose
-from services.command import Command
-from services.pose_agent.board import DEFAULT_BOARD_POSE, Board, parse_board_pose, parse_board_size
-from services.pose_agent.extrinsics import parse_extrinsics
-from services.pose_agent.factory import make_source
-from services.pose_agent.slam import SlamStreamSource
-from services.pose_agent.sources import PoseSource
-from services.runtime import Envelope, Inbox, Presence, serve, setup_logging
+from doanet.common import keys
+from doanet.common.codec import DecodeError, decode, encode
+from doanet.common.config import ServiceConfig, require, setting
+from doanet.common.counters import Counters
+from doanet.common.messages import SensorPose
+from doanet.services.command import Command
+from doanet.services.pose_agent.board import DEFAULT_BOARD_POSE, Board, parse_board_pose, parse_board_size
+from doanet.services.pose_agent.extrinsics import parse_extrinsics
+from doanet.services.pose_agent.factory import make_source
+from doanet.services.pose_agent.slam import SlamStreamSource
+from doanet.services.pose_agent.sources import PoseSource
+from doanet.services.runtime import Envelope, Inbox, Presence, serve, setup_logging
 
 log = logging.getLogger("doanet.pose_agent")
 SOURCES = ("static", "scene", "checkerboard", "slam", "tum")

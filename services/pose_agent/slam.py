@@ -25,10 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
-from common.geometry import Pose
-from common.messages import SensorPose
-from services.pose_agent.chain import chain
-from services.pose_agent.sources import MeasuredPose
+from doanet.common.geometry import Pose
+from doanet.common.messages import SensorPose
+from doanet.services.pose_agent.chain import chain
+from doanet.services.pose_agent.sources import MeasuredPose
 
 log = logging.getLogger("doanet.pose_agent.slam")
 

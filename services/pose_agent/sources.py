@@ -16,8 +16,8 @@ from typing import Protocol
 
 import numpy as np
 
-from common.geometry import Pose
-from common.scene import Scene
+from doanet.common.geometry import Pose
+from doanet.common.scene import Scene
 
 
 @dataclass(frozen=True)

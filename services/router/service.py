@@ -8,11 +8,11 @@ from dataclasses import dataclass
 
 import zenoh
 
-from common.config import ServiceConfig, setting
-from common.counters import Counters
-from common.zenoh_session import DEPLOY_ZENOH
-from services.command import Command
-from services.runtime import Inbox, Presence, serve
+from doanet.common.config import ServiceConfig, setting
+from doanet.common.counters import Counters
+from doanet.common.zenoh_session import DEPLOY_ZENOH
+from doanet.services.command import Command
+from doanet.services.runtime import Inbox, Presence, serve
 
 log = logging.getLogger("doanet.router")
 

@@ -16,13 +16,13 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from common.config import ServiceConfig, require, setting
-from common.scene import load_scene
-from common.zenoh_session import REPO_ROOT
-from services.command import Command
-from services.sim.launcher import ProcessGroup, ProcessSpec, free_port, scene_graph
+from doanet.common.config import ServiceConfig, require, setting
+from doanet.common.resources import data_path
+from doanet.common.scene import load_scene
+from doanet.services.command import Command
+from doanet.services.sim.launcher import ProcessGroup, ProcessSpec, free_port, scene_graph
 
-DEFAULT_SCENE = REPO_ROOT / "deploy" / "scenes" / "default.toml"
+DEFAULT_SCENE = data_path("scenes/default.toml")
 #: The services take a few seconds to start on two cores: the scene (and the watch) start after them, so the
 #: speaker's first spot is not missed.
 STARTUP_S = 6.0

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO
 
-from common.scene import Scene
+from doanet.common.scene import Scene
 
 
 def free_port() -> int:
@@ -92,7 +92,7 @@ class ProcessGroup:
             log = open(self.log_dir / f"{spec.name}.log", "wb")  # noqa: SIM115 - closed in stop()
             self._logs.append(log)
             out = log
-        proc = subprocess.Popen([sys.executable, "-m", "services.cli", *spec.command], env=env, stdout=out,
+        proc = subprocess.Popen([sys.executable, "-m", "doanet", *spec.command], env=env, stdout=out,
                                 stderr=subprocess.STDOUT if out is not None else None, start_new_session=True)
         self.procs[spec.name] = proc
         return proc

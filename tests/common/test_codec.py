@@ -5,8 +5,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from common.codec import DecodeError, decode, encode
-from common.messages import SCHEMA_VERSION, Detection, DoaFrame, SensorPose, SourceEstimate, SourceEstimates
+from doanet.common.codec import DecodeError, decode, encode
+from doanet.common.messages import SCHEMA_VERSION, Detection, DoaFrame, SensorPose, SourceEstimate, SourceEstimates
 
 DOA = DoaFrame("kinect-1", 7, 1_700_000_000_000_000_000,
                (Detection(0.5, None, 61.0, 0.9), Detection(-3.0, 0.2, 50.0, 0.4)), math.radians(5), "front_back")

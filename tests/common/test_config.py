@@ -4,7 +4,7 @@ from pathlib import Path
 
 import pytest
 
-from common.config import ConfigError, ServiceConfig, add_arguments, load_config, require, setting
+from doanet.common.config import ConfigError, ServiceConfig, add_arguments, load_config, require, setting
 
 
 @dataclass(frozen=True)

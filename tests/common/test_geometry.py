@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from common.geometry import (
+from doanet.common.geometry import (
     Pose,
     angles_from_direction,
     bearing_to_world_ray,

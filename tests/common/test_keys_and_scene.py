@@ -4,10 +4,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from common import keys
-from common.config import ConfigError
-from common.scene import load_scene
-from common.zenoh_session import REPO_ROOT
+from doanet.common import keys
+from doanet.common.config import ConfigError
+from doanet.common.scene import load_scene
+from tests.paths import REPO_ROOT
 
 DEFAULT = REPO_ROOT / "deploy" / "scenes" / "default.toml"
 

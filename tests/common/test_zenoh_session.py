@@ -3,9 +3,9 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from common import zenoh_session
-from common.config import ConfigError, ServiceConfig
-from common.zenoh_session import DEPLOY_ZENOH, ZenohUnavailable, load_json5, open_session, session_config
+from doanet.common import zenoh_session
+from doanet.common.config import ConfigError, ServiceConfig
+from doanet.common.zenoh_session import DEPLOY_ZENOH, ZenohUnavailable, load_json5, open_session, session_config
 
 
 def test_every_deploy_config_loads() -> None:

@@ -17,8 +17,9 @@ from typing import Any
 import pytest
 import zenoh
 
-from common.zenoh_session import DEPLOY_ZENOH, REPO_ROOT, load_json5
-from services.sim.launcher import free_port
+from doanet.common.zenoh_session import DEPLOY_ZENOH, load_json5
+from doanet.services.sim.launcher import free_port
+from tests.paths import REPO_ROOT
 
 
 def _conf(name: str, **overrides: object) -> zenoh.Config:

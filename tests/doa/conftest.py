@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from common.doa.arrays import SPEED_OF_SOUND_M_S, MicArray
-from common.doa.grid import unit_vectors
+from doanet.common.doa.arrays import SPEED_OF_SOUND_M_S, MicArray
+from doanet.common.doa.grid import unit_vectors
 
 FS_HZ = 16000
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from common.doa import ARRAYS, custom, get_array
+from doanet.common.doa import ARRAYS, custom, get_array
 
 
 def test_kinect_follows_table_6_1_on_the_sensor_y_axis() -> None:

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from common.doa import DoaConfig, DoaProcessor, get_array
-from common.doa.events import detect_events, frame_power_db
+from doanet.common.doa import DoaConfig, DoaProcessor, get_array
+from doanet.common.doa.events import detect_events, frame_power_db
 
 
 def test_hysteresis_opens_at_threshold_and_closes_below_the_band() -> None:

@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from common.doa.arrays import get_array
-from common.doa.covariance import phat_normalise
-from common.doa.events import detect_events
-from common.doa.grid import unit_vectors
-from common.doa.peaks import _median, refine_on_row
-from common.doa.srp import (
+from doanet.common.doa.arrays import get_array
+from doanet.common.doa.covariance import phat_normalise
+from doanet.common.doa.events import detect_events
+from doanet.common.doa.grid import unit_vectors
+from doanet.common.doa.peaks import _median, refine_on_row
+from doanet.common.doa.srp import (
     cross_spectra,
     cubic_plan,
     gcc_lags,
@@ -23,8 +23,8 @@ from common.doa.srp import (
     srp_from_gcc,
     srp_lookup,
 )
-from common.doa.stft import as_slice, band_bins, bin_frequencies_hz, stft
-from common.doa.weighting import noise_floor, running_max
+from doanet.common.doa.stft import as_slice, band_bins, bin_frequencies_hz, stft
+from doanet.common.doa.weighting import noise_floor, running_max
 from tests.doa.conftest import FS_HZ, plane_wave
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from common.doa import DoaConfig, DoaProcessor, get_array
+from doanet.common.doa import DoaConfig, DoaProcessor, get_array
 from tests.doa.conftest import angle_between_deg, plane_wave
 
 AZ_ONLY = ["kinect", "respeaker_4mic", "respeaker_6mic"]

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from common.doa import DoaConfig, DoaProcessor, custom, get_array
-from common.doa.arrays import MicArray
+from doanet.common.doa import DoaConfig, DoaProcessor, custom, get_array
+from doanet.common.doa.arrays import MicArray
 
 
 def test_wrong_channel_count_short_block_and_nan_are_refused() -> None:

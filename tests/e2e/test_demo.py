@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from services.sim.launcher import free_port
+from doanet.services.sim.launcher import free_port
 
 pytestmark = pytest.mark.e2e
 
@@ -21,7 +21,7 @@ pytestmark = pytest.mark.e2e
 def _demo(tmp_path: Path, port: int, duration_s: float) -> subprocess.Popen[str]:
     env = {k: v for k, v in os.environ.items() if not k.startswith("DOANET_")}
     return subprocess.Popen(
-        [sys.executable, "-m", "services.cli", "demo", "--duration-s", str(duration_s), "--port", str(port),
+        [sys.executable, "-m", "doanet", "demo", "--duration-s", str(duration_s), "--port", str(port),
          "--log-dir", str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
         start_new_session=True)
 

@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 import zenoh
 
-from common import keys
-from common.codec import decode
-from common.messages import SourceEstimates
-from common.scene import Scene, load_scene
-from common.zenoh_session import REPO_ROOT
-from services.sim.launcher import ProcessGroup, scene_graph
+from doanet.common import keys
+from doanet.common.codec import decode
+from doanet.common.messages import SourceEstimates
+from doanet.common.scene import Scene, load_scene
+from doanet.services.sim.launcher import ProcessGroup, scene_graph
 from tests.conftest import Collector, zenoh_config
+from tests.paths import REPO_ROOT
 
 pytestmark = pytest.mark.e2e
 TWO = REPO_ROOT / "deploy" / "scenes" / "two_sources.toml"

@@ -13,13 +13,13 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from common import keys
-from common.codec import decode
-from common.messages import SourceEstimates
-from common.scene import load_scene
-from common.zenoh_session import DEPLOY_ZENOH
-from services.sim.demo import DEFAULT_SCENE
-from services.sim.launcher import ProcessGroup, ProcessSpec, scene_graph
+from doanet.common import keys
+from doanet.common.codec import decode
+from doanet.common.messages import SourceEstimates
+from doanet.common.scene import load_scene
+from doanet.common.zenoh_session import DEPLOY_ZENOH
+from doanet.services.sim.demo import DEFAULT_SCENE
+from doanet.services.sim.launcher import ProcessGroup, ProcessSpec, scene_graph
 from tests.conftest import Collector
 
 pytestmark = pytest.mark.e2e

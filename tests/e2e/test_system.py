@@ -14,12 +14,12 @@ import numpy as np
 import pytest
 import zenoh
 
-from common import keys
-from common.codec import decode
-from common.messages import SourceEstimates
-from common.scene import load_scene
-from services.sim.demo import DEFAULT_SCENE
-from services.sim.launcher import ProcessGroup, scene_graph
+from doanet.common import keys
+from doanet.common.codec import decode
+from doanet.common.messages import SourceEstimates
+from doanet.common.scene import load_scene
+from doanet.services.sim.demo import DEFAULT_SCENE
+from doanet.services.sim.launcher import ProcessGroup, scene_graph
 from tests.conftest import Collector, zenoh_config
 
 pytestmark = pytest.mark.e2e
@@ -78,7 +78,7 @@ def test_status_lists_every_service_with_counters(system: tuple[str, int, Proces
     endpoint, _, _ = system
     with zenoh.open(zenoh_config("client", connect=endpoint)) as session:
         Collector(session, keys.sources("lab"), lambda b: b).wait_for(lambda items: len(items) > 0, 15.0)
-    out = subprocess.run([sys.executable, "-m", "services.cli", "status", "--connect", endpoint],
+    out = subprocess.run([sys.executable, "-m", "doanet", "status", "--connect", endpoint],
                          capture_output=True, text=True, timeout=30)
     assert out.returncode == 0, out.stderr
     report = json.loads(out.stdout)

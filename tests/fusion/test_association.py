@@ -4,13 +4,13 @@
 import numpy as np
 import pytest
 
-from common.geometry import Pose, world_point_to_bearing
-from common.localization import METHODS
-from common.messages import Detection, DoaFrame
-from services.doa_agent.bearings import fold_front
-from services.fusion.association import AssociationSettings, Located, associate
-from services.fusion.observations import observe_all
-from services.fusion.poses import PoseAt
+from doanet.common.geometry import Pose, world_point_to_bearing
+from doanet.common.localization import METHODS
+from doanet.common.messages import Detection, DoaFrame
+from doanet.services.doa_agent.bearings import fold_front
+from doanet.services.fusion.association import AssociationSettings, Located, associate
+from doanet.services.fusion.observations import observe_all
+from doanet.services.fusion.poses import PoseAt
 
 SENSORS = {"a": Pose.from_xy_yaw(0.0, 0.0, 0.6, 1.0), "b": Pose.from_xy_yaw(8.0, 0.0, 2.4, 1.0),
            "c": Pose.from_xy_yaw(8.0, 6.0, -2.4, 1.0), "d": Pose.from_xy_yaw(0.0, 6.0, -0.6, 1.0)}

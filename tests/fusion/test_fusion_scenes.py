@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 
 from benchmarks.pipeline_scene import Stamped, scene_messages
-from common.codec import encode
-from common.counters import Counters
-from common.messages import DoaFrame, SensorPose
-from common.scene import load_scene
-from common.zenoh_session import REPO_ROOT
-from services.fusion.core import Emission, Fusion, FusionSettings
+from doanet.common.codec import encode
+from doanet.common.counters import Counters
+from doanet.common.messages import DoaFrame, SensorPose
+from doanet.common.scene import load_scene
+from doanet.services.fusion.core import Emission, Fusion, FusionSettings
+from tests.paths import REPO_ROOT
 
 TWO = REPO_ROOT / "deploy" / "scenes" / "two_sources.toml"
 MS = 1_000_000

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from common.messages import DoaFrame
-from services.fusion.grouping import Grouper, window_for_site
+from doanet.common.messages import DoaFrame
+from doanet.services.fusion.grouping import Grouper, window_for_site
 
 MS = 1_000_000
 

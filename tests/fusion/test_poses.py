@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from common.geometry import Pose
-from common.messages import Detection, DoaFrame, SensorPose
-from services.fusion.observations import observe_all
-from services.fusion.poses import PoseAt, PoseHistory
+from doanet.common.geometry import Pose
+from doanet.common.messages import Detection, DoaFrame, SensorPose
+from doanet.services.fusion.observations import observe_all
+from doanet.services.fusion.poses import PoseAt, PoseHistory
 
 MS = 1_000_000
 

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from services.fusion.tracking import Measurement, Tracker, TrackerSettings
+from doanet.services.fusion.tracking import Measurement, Tracker, TrackerSettings
 
 MS = 1_000_000
 

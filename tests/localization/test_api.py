@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from common.localization import METHODS, localize
+from doanet.common.localization import METHODS, localize
 
 from .conftest import true_bearings
 

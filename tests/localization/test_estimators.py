@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from common.localization import localize, localize_batch
-from common.localization.gp import gp_basic
-from common.localization.gp_fast import gp_fast
-from common.localization.inputs import observations
-from common.localization.model import crb_covariance
+from doanet.common.localization import localize, localize_batch
+from doanet.common.localization.gp import gp_basic
+from doanet.common.localization.gp_fast import gp_fast
+from doanet.common.localization.inputs import observations
+from doanet.common.localization.model import crb_covariance
 
 from .conftest import true_bearings
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from common.localization.model import (
+from doanet.common.localization.model import (
     Problem,
     chi2,
     crb_covariance,

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
 
-from common.localization import localize, locate_sources, mirror_azimuth
+from doanet.common.localization import localize, locate_sources, mirror_azimuth
 
 SIGMA = np.deg2rad(2.0)
 
@@ -123,7 +123,7 @@ def test_front_back_needs_yaw() -> None:
 def test_assign_is_the_optimal_one_to_one_assignment_with_a_miss_cost() -> None:
     from itertools import permutations
 
-    from common.localization.assign import assign
+    from doanet.common.localization.assign import assign
 
     rng = np.random.default_rng(2)
     g2 = 9.0
@@ -179,7 +179,7 @@ def test_a_prior_point_is_a_candidate_where_no_rays_are_paired() -> None:
 
 
 def test_anchors_bound_the_candidates_but_every_sensor_is_used() -> None:
-    from common.localization.detections import candidates, table
+    from doanet.common.localization.detections import candidates, table
 
     rng = np.random.default_rng(8)
     sensors, az, _ = _scene(rng, 60, SOURCES)
@@ -217,7 +217,7 @@ def test_exclusive_mirror_hypotheses_are_used_at_most_once() -> None:
 def test_grouped_assignment_is_optimal_with_one_member_per_group() -> None:
     from itertools import product
 
-    from common.localization.assign import assign
+    from doanet.common.localization.assign import assign
 
     rng = np.random.default_rng(12)
     g2, group = 9.0, np.array([[0, 0, 1, 2]])

@@ -6,10 +6,10 @@ import math
 
 import numpy as np
 
-from common.geometry import Pose
-from services.pose_agent.board import Board, upright_board_pose
-from services.pose_agent.camera import kinect_rgb_camera
-from services.pose_agent.extrinsics import HARK_TO_RGB
+from doanet.common.geometry import Pose
+from doanet.services.pose_agent.board import Board, upright_board_pose
+from doanet.services.pose_agent.camera import kinect_rgb_camera
+from doanet.services.pose_agent.extrinsics import HARK_TO_RGB
 
 BOARD = Board(9, 6, 0.1)
 CAMERA = kinect_rgb_camera()

@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from common.calibration import angle_classes, error_stats, plane_normal_error
-from common.geometry import Pose
-from common.messages import Detection, DoaFrame, SensorPose
-from services.calibrate.pairs import Pairer, load_pairs, pair_errors, save_pairs
-from services.calibrate.simulate import SimSetup, simulate
+from doanet.common.calibration import angle_classes, error_stats, plane_normal_error
+from doanet.common.geometry import Pose
+from doanet.common.messages import Detection, DoaFrame, SensorPose
+from doanet.services.calibrate.pairs import Pairer, load_pairs, pair_errors, save_pairs
+from doanet.services.calibrate.simulate import SimSetup, simulate
 from tests.pose.helpers import BOARD, T_WORLD_BOARD
 
 

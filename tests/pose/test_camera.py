@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from services.pose_agent.camera import CameraFileError, kinect_rgb_camera, load_camera, save_camera
+from doanet.services.pose_agent.camera import CameraFileError, kinect_rgb_camera, load_camera, save_camera
 
 ROS_YAML = """image_width: 640
 image_height: 480

@@ -7,13 +7,13 @@ import math
 import numpy as np
 import pytest
 
-from common.geometry import Pose, wrap_angle
-from services.pose_agent.board import Board
-from services.pose_agent.chain import board_chain
-from services.pose_agent.checkerboard import BoardNotFound, BoardPose, detect_board
-from services.pose_agent.extrinsics import HARK_TO_RGB
-from services.pose_agent.render import RenderNoise, render_board
-from services.pose_agent.sources import MeasuredPose
+from doanet.common.geometry import Pose, wrap_angle
+from doanet.services.pose_agent.board import Board
+from doanet.services.pose_agent.chain import board_chain
+from doanet.services.pose_agent.checkerboard import BoardNotFound, BoardPose, detect_board
+from doanet.services.pose_agent.extrinsics import HARK_TO_RGB
+from doanet.services.pose_agent.render import RenderNoise, render_board
+from doanet.services.pose_agent.sources import MeasuredPose
 from tests.pose.helpers import (
     BOARD,
     CAMERA,
@@ -95,7 +95,7 @@ def test_symmetric_boards_are_refused() -> None:
 
 
 def test_the_reference_corner_check_tells_the_two_ends_of_the_board_apart() -> None:
-    from services.pose_agent.checkerboard import _first_square_is_white, find_corners
+    from doanet.services.pose_agent.checkerboard import _first_square_is_white, find_corners
 
     image = _render(camera_of(sensor_facing_board(2.0, -20.0, 8.0)), seed=3)
     corners = find_corners(image, BOARD)

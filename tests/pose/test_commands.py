@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 import zenoh
 
-from services.calibrate.live import collect
-from services.calibrate.pairs import Pairer, pair_errors
-from services.cli import main as cli
-from services.pose_agent.render import RenderNoise, render_board
-from services.sim.launcher import ProcessGroup, ProcessSpec
+from doanet.services.calibrate.live import collect
+from doanet.services.calibrate.pairs import Pairer, pair_errors
+from doanet.services.cli import main as cli
+from doanet.services.pose_agent.render import RenderNoise, render_board
+from doanet.services.sim.launcher import ProcessGroup, ProcessSpec
 from tests.pose.helpers import BOARD, CAMERA, T_WORLD_BOARD, camera_of, sensor_facing_board
 
 REPO = Path(__file__).parents[2]

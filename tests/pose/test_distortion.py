@@ -6,12 +6,12 @@ import math
 
 import numpy as np
 
-from common.geometry import Pose, wrap_angle
-from services.pose_agent.camera import CameraModel
-from services.pose_agent.chain import board_chain
-from services.pose_agent.checkerboard import detect_board
-from services.pose_agent.extrinsics import HARK_TO_RGB
-from services.pose_agent.render import RenderNoise, render_board
+from doanet.common.geometry import Pose, wrap_angle
+from doanet.services.pose_agent.camera import CameraModel
+from doanet.services.pose_agent.chain import board_chain
+from doanet.services.pose_agent.checkerboard import detect_board
+from doanet.services.pose_agent.extrinsics import HARK_TO_RGB
+from doanet.services.pose_agent.render import RenderNoise, render_board
 from tests.pose.helpers import BOARD, CAMERA, T_WORLD_BOARD, camera_of, random_visible_sensor_poses
 
 # A wide-angle webcam's barrel distortion (OpenCV k1 k2 p1 p2 k3): image corners move by about 60 px.

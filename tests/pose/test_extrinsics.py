@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from common.geometry import Pose
-from services.pose_agent.board import upright_board_pose
-from services.pose_agent.chain import board_chain, chain
-from services.pose_agent.extrinsics import HARK_TO_RGB, parse_extrinsic, parse_extrinsics
+from doanet.common.geometry import Pose
+from doanet.services.pose_agent.board import upright_board_pose
+from doanet.services.pose_agent.chain import board_chain, chain
+from doanet.services.pose_agent.extrinsics import HARK_TO_RGB, parse_extrinsic, parse_extrinsics
 
 
 def test_hark_to_rgb_maps_the_optical_frame_to_a_rep103_frame() -> None:

@@ -8,14 +8,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from common.codec import encode
-from common.counters import Counters
-from common.geometry import Pose
-from common.messages import SensorPose
-from services.pose_agent.extrinsics import HARK_TO_RGB
-from services.pose_agent.service import PoseAgent
-from services.pose_agent.slam import SlamStreamSource, TumReplaySource, load_tum
-from services.runtime import Envelope
+from doanet.common.codec import encode
+from doanet.common.counters import Counters
+from doanet.common.geometry import Pose
+from doanet.common.messages import SensorPose
+from doanet.services.pose_agent.extrinsics import HARK_TO_RGB
+from doanet.services.pose_agent.service import PoseAgent
+from doanet.services.pose_agent.slam import SlamStreamSource, TumReplaySource, load_tum
+from doanet.services.runtime import Envelope
 
 TUM = """# timestamp tx ty tz qx qy qz qw
 1305031102.175304 1.0 2.0 1.5 0 0 0 1

@@ -10,13 +10,13 @@ import cv2
 import numpy as np
 import pytest
 
-from common.config import ConfigError, load_config
-from common.scene import load_scene
-from services.pose_agent.board_source import CheckerboardSource
-from services.pose_agent.extrinsics import HARK_TO_RGB
-from services.pose_agent.frames import FolderFrames, Frame, FrameError, FrameSourceError, VideoFrames
-from services.pose_agent.render import RenderNoise, render_board
-from services.pose_agent.service import PoseAgent, PoseAgentConfig, make_source
+from doanet.common.config import ConfigError, load_config
+from doanet.common.scene import load_scene
+from doanet.services.pose_agent.board_source import CheckerboardSource
+from doanet.services.pose_agent.extrinsics import HARK_TO_RGB
+from doanet.services.pose_agent.frames import FolderFrames, Frame, FrameError, FrameSourceError, VideoFrames
+from doanet.services.pose_agent.render import RenderNoise, render_board
+from doanet.services.pose_agent.service import PoseAgent, PoseAgentConfig, make_source
 from tests.pose.helpers import BOARD, CAMERA, T_WORLD_BOARD, camera_of, sensor_facing_board
 
 REPO = Path(__file__).parents[2]

@@ -4,17 +4,17 @@ import math
 import numpy as np
 import pytest
 
-from common.config import ConfigError, load_config
-from common.counters import Counters
-from common.geometry import Pose, bearing_to_world_ray, wrap_angle
-from common.scene import load_scene
-from services.doa_agent.bearings import BearingSimulator, fold_front
-from services.doa_agent.config import DoaAgentConfig
-from services.doa_agent.detectors import sensor_and_array
-from services.doa_agent.service import DoaAgent
-from services.pose_agent.service import PoseAgent, PoseAgentConfig, make_source
-from services.pose_agent.sources import SceneSource
-from services.sim.demo import DEFAULT_SCENE
+from doanet.common.config import ConfigError, load_config
+from doanet.common.counters import Counters
+from doanet.common.geometry import Pose, bearing_to_world_ray, wrap_angle
+from doanet.common.scene import load_scene
+from doanet.services.doa_agent.bearings import BearingSimulator, fold_front
+from doanet.services.doa_agent.config import DoaAgentConfig
+from doanet.services.doa_agent.detectors import sensor_and_array
+from doanet.services.doa_agent.service import DoaAgent
+from doanet.services.pose_agent.service import PoseAgent, PoseAgentConfig, make_source
+from doanet.services.pose_agent.sources import SceneSource
+from doanet.services.sim.demo import DEFAULT_SCENE
 
 SCENE = load_scene(DEFAULT_SCENE)
 T_SOUNDING = int(2.0e9)  # the speaker holds still and sounds at scene time 2 s

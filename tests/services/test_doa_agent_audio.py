@@ -17,19 +17,19 @@ import pytest
 import soundfile as sf
 import zenoh
 
-from common import keys
-from common.codec import decode
-from common.config import load_config
-from common.doa.arrays import get_array
-from common.geometry import world_point_to_bearing
-from common.messages import DoaFrame
-from common.scene import load_scene
-from services.doa_agent import audio
-from services.doa_agent import service as doa_service
-from services.doa_agent.audio import AudioError, FileSource
-from services.doa_agent.config import DoaAgentConfig
-from services.doa_agent.sim_audio import SceneAudio
-from services.sim.demo import DEFAULT_SCENE
+from doanet.common import keys
+from doanet.common.codec import decode
+from doanet.common.config import load_config
+from doanet.common.doa.arrays import get_array
+from doanet.common.geometry import world_point_to_bearing
+from doanet.common.messages import DoaFrame
+from doanet.common.scene import load_scene
+from doanet.services.doa_agent import audio
+from doanet.services.doa_agent import service as doa_service
+from doanet.services.doa_agent.audio import AudioError, FileSource
+from doanet.services.doa_agent.config import DoaAgentConfig
+from doanet.services.doa_agent.sim_audio import SceneAudio
+from doanet.services.sim.demo import DEFAULT_SCENE
 from tests.conftest import Collector, zenoh_config
 
 SCENE = load_scene(DEFAULT_SCENE)
@@ -52,7 +52,7 @@ def _recording(path: Path, sensor_id: str = "kinect-sw", seconds: float = 1.0, f
 
 def test_scene_audio_is_heard_from_the_true_direction() -> None:
     sim = SceneAudio(SCENE, "kinect-se", KINECT.positions_m, 16000, 0.1, 10, snr_db=25, seed=0)
-    from common.doa.processor import DoaProcessor
+    from doanet.common.doa.processor import DoaProcessor
     proc = DoaProcessor(KINECT)
     errors = []
     for i in range(8):
@@ -69,7 +69,7 @@ def test_scene_audio_is_heard_from_the_true_direction() -> None:
 def test_doa_analyze_prints_one_json_line_per_block(tmp_path: Path) -> None:
     wav = tmp_path / "rec.wav"
     truth = _recording(wav)
-    out = subprocess.run([sys.executable, "-m", "services.cli", "doa", "analyze", str(wav), "--array", "kinect",
+    out = subprocess.run([sys.executable, "-m", "doanet", "doa", "analyze", str(wav), "--array", "kinect",
                           "--band", "300", "7800", "--method", "srp"], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     lines = [json.loads(line) for line in out.stdout.splitlines()]
@@ -93,7 +93,7 @@ def test_wrong_channel_count_or_rate_is_refused(tmp_path: Path) -> None:
         FileSource(wav48, 4, 16000, 0.1)
     with pytest.raises(AudioError, match="cannot read"):
         FileSource(tmp_path / "missing.wav", 4, 16000, 0.1)
-    out = subprocess.run([sys.executable, "-m", "services.cli", "doa", "analyze", str(wav)], capture_output=True,
+    out = subprocess.run([sys.executable, "-m", "doanet", "doa", "analyze", str(wav)], capture_output=True,
                          text=True, timeout=60)
     assert out.returncode == 2 and "has 2 channels" in out.stderr and "Traceback" not in out.stderr
 
@@ -158,7 +158,7 @@ def test_file_replay_through_the_real_agent_over_zenoh(tmp_path: Path, router_en
 
 
 def test_agent_with_no_such_device_stops_at_start_up_naming_it() -> None:
-    out = subprocess.run([sys.executable, "-m", "services.cli", "doa-agent", "--source", "live", "--device",
+    out = subprocess.run([sys.executable, "-m", "doanet", "doa-agent", "--source", "live", "--device",
                           "Kinect USB Audio", "--sensor-id", "k1", "--connect", "tcp/127.0.0.1:1"],
                          capture_output=True, text=True, timeout=30)
     assert out.returncode == 2, out.stderr

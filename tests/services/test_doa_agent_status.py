@@ -10,12 +10,12 @@ from collections.abc import Iterator
 import pytest
 import zenoh
 
-from common import keys
-from common.config import load_config
-from common.messages import Detection
-from services.doa_agent import service
-from services.doa_agent.config import DoaAgentConfig
-from services.sim.demo import DEFAULT_SCENE
+from doanet.common import keys
+from doanet.common.config import load_config
+from doanet.common.messages import Detection
+from doanet.services.doa_agent import service
+from doanet.services.doa_agent.config import DoaAgentConfig
+from doanet.services.sim.demo import DEFAULT_SCENE
 from tests.conftest import zenoh_config
 
 

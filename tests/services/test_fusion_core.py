@@ -4,15 +4,15 @@ import math
 import numpy as np
 import pytest
 
-from common.codec import encode
-from common.counters import Counters
-from common.geometry import Pose, world_point_to_bearing
-from common.messages import Detection, DoaFrame, SensorPose
-from services.fusion.core import Fusion, FusionSettings
-from services.fusion.grouping import Grouper, window_for_site
-from services.fusion.poses import PoseHistory
-from services.fusion.service import handle
-from services.runtime import Envelope
+from doanet.common.codec import encode
+from doanet.common.counters import Counters
+from doanet.common.geometry import Pose, world_point_to_bearing
+from doanet.common.messages import Detection, DoaFrame, SensorPose
+from doanet.services.fusion.core import Fusion, FusionSettings
+from doanet.services.fusion.grouping import Grouper, window_for_site
+from doanet.services.fusion.poses import PoseHistory
+from doanet.services.fusion.service import handle
+from doanet.services.runtime import Envelope
 
 MS = 1_000_000
 SOURCE = np.array([3.0, 2.0, 1.0])

@@ -11,15 +11,15 @@ import pytest
 import zenoh
 
 from benchmarks.pipeline_scene import scene_messages
-from common import keys
-from common.codec import decode, encode
-from common.config import load_config
-from common.messages import DoaFrame, SourceEstimates
-from common.scene import load_scene
-from common.zenoh_session import REPO_ROOT
-from services.clients import record, replay
-from services.fusion import service as fusion_service
+from doanet.common import keys
+from doanet.common.codec import decode, encode
+from doanet.common.config import load_config
+from doanet.common.messages import DoaFrame, SourceEstimates
+from doanet.common.scene import load_scene
+from doanet.services.clients import record, replay
+from doanet.services.fusion import service as fusion_service
 from tests.conftest import Collector, zenoh_config
+from tests.paths import REPO_ROOT
 from tests.services.test_fusion_zenoh import _wait_alive
 
 TWO = REPO_ROOT / "deploy" / "scenes" / "two_sources.toml"

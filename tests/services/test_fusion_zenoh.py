@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 import zenoh
 
-from common import keys
-from common.codec import decode, encode
-from common.config import load_config
-from common.messages import SourceEstimates
-from services.fusion import service as fusion_service
+from doanet.common import keys
+from doanet.common.codec import decode, encode
+from doanet.common.config import load_config
+from doanet.common.messages import SourceEstimates
+from doanet.services.fusion import service as fusion_service
 from tests.conftest import Collector, zenoh_config
 from tests.services.test_fusion_core import SENSORS, SOURCE, _doa, _pose
 

@@ -11,8 +11,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from common.counters import Counters
-from services.doa_agent import audio
+from doanet.common.counters import Counters
+from doanet.services.doa_agent import audio
 
 FS_HZ = 16000
 

@@ -5,13 +5,13 @@ import cv2
 import numpy as np
 import zenoh
 
-from common import keys
-from common.codec import encode
-from common.config import load_config
-from common.geometry import Pose
-from common.messages import Detection, DoaFrame, SensorPose, SourceEstimate, SourceEstimates
-from services.clients import view
-from services.clients.map_render import ESTIMATE, SENSOR, MapCanvas, SiteState, render
+from doanet.common import keys
+from doanet.common.codec import encode
+from doanet.common.config import load_config
+from doanet.common.geometry import Pose
+from doanet.common.messages import Detection, DoaFrame, SensorPose, SourceEstimate, SourceEstimates
+from doanet.services.clients import view
+from doanet.services.clients.map_render import ESTIMATE, SENSOR, MapCanvas, SiteState, render
 from tests.conftest import zenoh_config
 
 POSE = Pose.from_xy_yaw(1.0, 1.0, 0.0, 1.0)

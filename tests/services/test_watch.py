@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import io
 
-from common.messages import SourceEstimate, SourceEstimates
-from services.clients.watch import Table
+from doanet.common.messages import SourceEstimate, SourceEstimates
+from doanet.services.clients.watch import Table
 
 
 def _estimates(dims: int, z: float) -> SourceEstimates:

@@ -1,0 +1,18 @@
+"""The run-time data shipped in the wheel (``deploy/`` in a checkout, :mod:`doanet.deploy` when installed).
+
+Code never derives data paths from ``__file__``: an installed wheel has no repository around it. Files are
+read through :mod:`importlib.resources`, which sees the same folder in an editable install and in a wheel.
+"""
+
+from __future__ import annotations
+
+from importlib.resources import files
+from pathlib import Path
+
+
+def data_path(relative: str) -> Path:
+    """The packaged file or folder ``relative`` (``"zenoh/router.json5"``, ``"scenes/default.toml"``).
+
+    doanet is always installed as plain files (never zipped), so the resource is a real path.
+    """
+    return Path(str(files("doanet.deploy").joinpath(relative)))
