@@ -4,14 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from .boundary import boundary_covariance, boundary_linearisation, on_sensor, snap
 from .estimate import Estimate, failed
-from .model import FloatArray, Problem, covariance_from, information_from, linearise
+from .model import FloatArray, Problem
 
 # A residual beyond this means the estimate is behind that sensor (the bearing points away from it).
 BEHIND_RAD = 0.5 * np.pi
-# Closer than this to a sensor (far inside any microphone array) a bearing means nothing: the solver has
-# fallen onto the sensor, where the likelihood of inconsistent bearings has its supremum.
-ON_SENSOR_M = 1e-3
 
 
 def finish(
@@ -19,6 +17,8 @@ def finish(
 ) -> Estimate:
     """Estimate for the batch-of-one ``problem`` at position ``r_m`` (d,), with ok/reason filled in.
 
+    An estimate on a sensor (the likelihood's supremum at the edge of its domain, see :mod:`.boundary`) is
+    put exactly on it and judged by the other sensors' bearings.
     ``ok`` is False (with the best-effort position kept) when the Fisher information is singular, when a
     residual exceeds 90 degrees (the point is behind a sensor), when the 1-sigma uncertainty along the worst
     direction exceeds the mean sensor range (nothing is really known), or when the solver did not converge.
@@ -27,14 +27,16 @@ def finish(
     n, d = problem.sensors_m.shape[1:]
     if not np.isfinite(r_m).all():
         return failed(d, n, method, "no solution: bearings are parallel or do not intersect")
-    ranges = np.sqrt(((problem.sensors_m[0] - r_m) ** 2).sum(axis=1))
     far = float(np.sqrt(((r_m - problem.sensors_m[0].sum(axis=0) / n) ** 2).sum()))
     if far > max_range_m:
         why = f"estimate {far:.3g} m from the sensors exceeds max_range_m={max_range_m:g} (near-parallel bearings)"
         return failed(d, n, method, why)
-    lin = linearise(problem, r_m[None, :])
+    k = on_sensor(problem, r_m[None, :])
+    r_m = snap(problem, r_m[None, :], k)[0]
+    ranges = np.sqrt(((problem.sensors_m[0] - r_m) ** 2).sum(axis=1))
+    lin = boundary_linearisation(problem, r_m[None, :], k)
     res = lin[0][0]
-    cov, eig = covariance_from(information_from(lin))
+    cov, eig = boundary_covariance(problem, k, lin)
     reason = _reason(ranges, res[:n], cov[0], eig[0], converged)
     return Estimate(
         position_m=r_m,
@@ -49,8 +51,6 @@ def finish(
 
 
 def _reason(ranges: FloatArray, az_res: FloatArray, cov: FloatArray, info_eig: FloatArray, converged: bool) -> str:
-    if np.min(ranges) < ON_SENSOR_M:
-        return f"estimate collapsed onto sensor {int(np.argmin(ranges))}: bearings are inconsistent"
     if not np.isfinite(cov[0, 0]):
         return "unobservable: Fisher information is singular (parallel bearings or source on a baseline)"
     behind = np.flatnonzero(np.abs(az_res) > BEHIND_RAD)

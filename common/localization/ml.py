@@ -4,7 +4,8 @@ The likelihood is the one GP-DOA evaluates on a grid (eq. 4.5 in 2-D; in 3-D the
 of :mod:`.model` rather than the isotropic eq. 4.9), maximised here by continuous optimisation of the
 wrapped angular residuals. It starts from a range-reweighted WLS-DOA solution and, when that start lies
 behind a sensor (the WLS lines have no direction) or is undetermined, from the best pairwise ray
-intersection.
+intersection. Near a sensor the likelihood can have its supremum on that sensor (see :mod:`.boundary`): the
+points along each sensor's own ray, the sensor included, are candidates too whenever they could beat the fit.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from .boundary import along_rays, at_sensors, fit_cost
 from .intersections import closest_points, pair_indices
 from .model import FloatArray, Linearisation, Problem, chi2, linearise, residuals
 from .wls import directions, sensor_weights, wls_solve
@@ -154,4 +156,42 @@ def ml(problem: Problem, range_m: float = 10.0) -> tuple[FloatArray, NDArray[np.
         alt, alt_conv = levenberg_marquardt(sub, alt_start, box_m=(box[0][redo], box[1][redo]))
         better = np.isfinite(alt).all(axis=1) & (chi2(sub, np.nan_to_num(alt)) < chi2(sub, np.nan_to_num(r[redo])))
         r[redo[better]], conv[redo[better]] = alt[better], alt_conv[better]
+    return _on_rays(problem, r, conv, box, range_m)
+
+
+def _on_rays(problem: Problem, r: FloatArray, conv: NDArray[np.bool_], box: tuple[FloatArray, FloatArray],
+             range_m: float) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """Replace fits beaten by a point on a sensor's own ray (the sensor itself included, see :mod:`.boundary`).
+
+    Searched: every sensor of a row whose fit is missing, inconsistent or behind a sensor, and elsewhere the
+    sensors whose own position already fits better than the solution (so it can only improve). An interior
+    best point on a ray is polished by Levenberg–Marquardt on the full problem.
+    """
+    cur = fit_cost(problem, r)
+    finite = np.isfinite(r).all(axis=1)
+    suspect = ~finite | _inconsistent(problem, r) | _behind(problem, r)
+    rows, ks = np.nonzero((at_sensors(problem) < cur[:, None]) | suspect[:, None])
+    if not len(rows):
+        return r, conv
+    pts, cost = along_rays(problem, rows, ks, range_m)
+    pconv = np.ones(len(rows), dtype=bool)
+    inner = np.flatnonzero(np.isfinite(cost))
+    inner = inner[np.sqrt(((pts[inner] - problem.sensors_m[rows[inner], ks[inner]]) ** 2).sum(axis=1)) > 0]
+    if len(inner):
+        sub, lo, hi = problem.select(rows[inner]), box[0][rows[inner]], box[1][rows[inner]]
+        pol, pol_conv = levenberg_marquardt(sub, np.clip(pts[inner], lo, hi), box_m=(lo, hi))
+        better = fit_cost(sub, pol) < cost[inner]
+        pts[inner[better]], cost[inner[better]], pconv[inner[better]] = pol[better], fit_cost(sub, pol)[better], \
+            pol_conv[better]
+    best = np.full(len(r), np.inf)
+    np.minimum.at(best, rows, cost)
+    win = np.flatnonzero((cost == best[rows]) & (cost < cur[rows]))
+    _, first = np.unique(rows[win], return_index=True)
+    win = win[first]
+    r[rows[win]], conv[rows[win]] = pts[win], pconv[win]
     return r, conv
+
+
+def _behind(problem: Problem, r: FloatArray) -> NDArray[np.bool_]:
+    n = problem.sensors_m.shape[1]
+    return np.asarray((np.abs(residuals(problem, np.nan_to_num(r))[:, :n]) > 0.5 * np.pi).any(axis=1))

@@ -111,13 +111,19 @@ def test_source_behind_sensors_is_flagged(method: str) -> None:
     assert "behind" in est.reason or "constrained" in est.reason or "no solution" in est.reason
 
 
-def test_inconsistent_bearings_near_a_sensor_are_flagged_not_placed_behind_it() -> None:
-    # B, C, D intersect behind A, while A insists the source is in front of it: no consistent point exists
-    # (the likelihood's supremum sits on sensor A itself).
+def test_source_beside_a_sensor_that_the_others_place_behind_it_is_put_on_the_sensor() -> None:
+    # B, C, D intersect just behind A, while A says the source is in front of it. Along A's own ray A's
+    # residual is zero and the others' likelihood grows all the way to A: the supremum, and the ML answer,
+    # is A itself (the source is 0.3 m away), with the others' uncertainty along A's ray as covariance.
     sensors = np.array([[0.0, 0.0], [5.0, 5.0], [5.0, -5.0], [6.0, 0.5]])
-    az, _ = true_bearings(sensors, np.array([0.3, 0.0]))
+    source = np.array([0.3, 0.0])
+    az, _ = true_bearings(sensors, source)
     az += np.array([0.0, -0.05, 0.05, 0.0])
-    for method in ("wls", "ml"):
-        est = localize(sensors, az, 0.05, method=method)  # type: ignore[arg-type]
-        assert not est.ok
-        assert "sensor" in est.reason
+    est = localize(sensors, az, 0.05, method="ml")
+    assert est.ok, est.reason
+    np.testing.assert_allclose(est.position_m, sensors[0])
+    along = np.sqrt(est.covariance_m2[0, 0])
+    assert 0.1 < along < 1.0 and np.sqrt(est.covariance_m2[1, 1]) < 0.1
+    # WLS-DOA has no such treatment: its lines cross behind A, and it says so.
+    wls = localize(sensors, az, 0.05, method="wls")
+    assert not wls.ok and "behind" in wls.reason

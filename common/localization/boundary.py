@@ -1,0 +1,149 @@
+"""A source at a sensor: where the Gaussian angular likelihood has its supremum on the edge of its domain.
+
+Along sensor k's own measured ray r = s_k + t u_k (t > 0) the residual of k is zero, so the likelihood
+there is that of the other sensors alone. When the others' best point along that ray lies behind the
+sensor (a source centimetres to a metre from sensor k, whose noisy bearings place it slightly "behind"),
+the likelihood grows all the way to t = 0: its supremum is at the sensor itself. That is the maximum
+likelihood answer, not an inconsistency; at the sensor k's bearing carries no information on the position
+(its Jacobian vanishes), the others' do. These helpers recognise such an estimate, put it exactly on the
+sensor, and give it a covariance: along k's ray the others' likelihood restricted to the ray's half-line,
+across it the Cramér–Rao bound near the sensor (see :func:`boundary_covariance`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.special import erfcx
+
+from .model import FloatArray, Linearisation, Problem, covariance_from, information_from, linearise
+
+IntArray = NDArray[np.intp]
+
+# Closer than this to a sensor (far inside any microphone array) an estimate is the sensor's own position.
+ON_SENSOR_M = 1e-3
+
+
+def on_sensor(problem: Problem, r_m: FloatArray) -> IntArray:
+    """Index of the sensor within ``ON_SENSOR_M`` of each position (B, d), -1 where none, shape (B,)."""
+    dist = np.sqrt(((np.nan_to_num(r_m, nan=np.inf)[:, None, :] - problem.sensors_m) ** 2).sum(axis=-1))
+    k = np.argmin(dist, axis=1)
+    near = dist[np.arange(len(k)), k] < ON_SENSOR_M
+    return np.where(near, k, -1).astype(np.intp)
+
+
+def sensor_columns(problem: Problem, k: IntArray) -> NDArray[np.bool_]:
+    """(B, M) mask of sensor k's measurements (its azimuth, and elevation in 3-D); all False where k < 0."""
+    n = problem.sensors_m.shape[1]
+    cols = np.arange(problem.measured_rad.shape[1]) % n
+    return np.asarray((cols[None, :] == k[:, None]) & (k[:, None] >= 0), dtype=bool)
+
+
+def snap(problem: Problem, r_m: FloatArray, k: IntArray) -> FloatArray:
+    """Positions (B, d) with the rows that lie on a sensor moved exactly onto it."""
+    rows = np.flatnonzero(k >= 0)
+    out = r_m.copy()
+    out[rows] = problem.sensors_m[rows, k[rows]]
+    return out
+
+
+def boundary_linearisation(problem: Problem, r_m: FloatArray, k: IntArray) -> Linearisation:
+    """:func:`linearise` at ``r_m`` (B, d), with the residual of the sensor each row sits on set to zero.
+
+    At a sensor the limit along its own ray is the supremum, and there its residual is zero; its Jacobian at
+    the sensor is zero already (the model clamps the range), so the information is the others'.
+    """
+    res, w, jac = linearise(problem, r_m)
+    mask = sensor_columns(problem, k)
+    return np.where(mask, 0.0, res), w, np.where(mask[..., None], 0.0, jac)
+
+
+def boundary_covariance(problem: Problem, k: IntArray, lin: Linearisation) -> tuple[FloatArray, FloatArray]:
+    """Covariance (B, d, d) and information eigenvalues (B, d, ascending) for estimates on sensor k.
+
+    ``lin`` is the :func:`boundary_linearisation` at the estimates; rows with k < 0 get the inverse of its
+    information. On a sensor the others' likelihood along k's ray t >= 0 (unit vector u) is, to second
+    order, Gaussian with mean t* = u.g / a and standard deviation rho = a^-1/2 (a = u^T I u, g = J^T W res),
+    with t* <= 0 (else the fit would lie on the ray, not on the sensor). Restricted to t >= 0, the mean
+    square distance of the source from the sensor along u is m2 = rho^2 (1 + alpha^2 - alpha lambda),
+    alpha = -t*/rho, lambda the inverse Mills ratio. The bound at p = s_k + sqrt(m2) u (where it is finite)
+    gives the shape; its variance along u is set to m2.
+    """
+    info = information_from(lin)
+    cov, eig = covariance_from(info)
+    rows = np.flatnonzero(k >= 0)
+    if not len(rows):
+        return cov, eig
+    sub, kr = problem.select(rows), k[rows]
+    u = _bearing_unit(sub, kr)
+    res, w, jac = (a[rows] for a in lin)
+    g = np.einsum("bmi,bm->bi", jac, w * res)
+    a = np.maximum(np.einsum("bi,bij,bj->b", u, info[rows], u), 1e-300)
+    rho = 1.0 / np.sqrt(a)
+    alpha = -np.einsum("bi,bi->b", u, g) / a / rho
+    lam = np.sqrt(2.0 / np.pi) / erfcx(alpha / np.sqrt(2.0))
+    m2 = rho**2 * np.maximum(1.0 + alpha**2 - alpha * lam, 0.0)
+    dist = np.maximum(np.sqrt(m2), ON_SENSOR_M)
+    point = sub.sensors_m[np.arange(len(rows)), kr] + dist[:, None] * u
+    c, _ = covariance_from(information_from(linearise(sub, point)))
+    along = np.einsum("bi,bij,bj->b", u, c, u)
+    scale = np.sqrt(np.maximum(m2, ON_SENSOR_M**2) / along) - 1.0
+    stretch = np.eye(problem.dims)[None] + scale[:, None, None] * u[:, :, None] * u[:, None, :]
+    c = stretch @ c @ stretch.transpose(0, 2, 1)
+    cov[rows] = c
+    eig[rows] = 1.0 / np.linalg.eigvalsh(c)[:, ::-1]
+    return cov, eig
+
+
+def _bearing_unit(problem: Problem, k: IntArray) -> FloatArray:
+    """Unit vectors (B, d) of sensor k's measured bearing in each row."""
+    n = problem.sensors_m.shape[1]
+    b = np.arange(len(k))
+    az = problem.measured_rad[b, k]
+    if problem.dims == 2:
+        return np.stack([np.cos(az), np.sin(az)], axis=-1)
+    el = problem.measured_rad[b, n + k]
+    return np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], axis=-1)
+
+
+# Points searched along a sensor's ray, as fractions of the search box side: the sensor itself, then
+# geometric steps from 1 mm (at a 10 m box) out; the best one is polished by the solver.
+_RAY_STEPS = np.concatenate([[0.0], np.geomspace(1e-4, 1.0, 25)])
+
+
+def fit_cost(problem: Problem, r_m: FloatArray) -> FloatArray:
+    """chi^2 (B,) at positions (B, d), an estimate on a sensor counting that sensor's residual as zero; inf
+    where the position is not finite."""
+    finite: NDArray[np.bool_] = np.all(np.isfinite(r_m), axis=1)
+    r = np.where(finite[:, None], r_m, 0.0)
+    k = np.where(finite, on_sensor(problem, r), -1)
+    res, w, _ = boundary_linearisation(problem, snap(problem, r, k), k)
+    return np.where(finite, (res * res * w).sum(axis=1), np.inf)
+
+
+def at_sensors(problem: Problem) -> FloatArray:
+    """chi^2 (B, N) of the position of each sensor itself (the supremum along its own ray)."""
+    bsz, n, _ = problem.sensors_m.shape
+    rows, ks = np.repeat(np.arange(bsz), n), np.tile(np.arange(n), bsz)
+    res, w, _ = boundary_linearisation(problem.select(rows), problem.sensors_m[rows, ks], ks)
+    return np.asarray((res * res * w).sum(axis=1).reshape(bsz, n), dtype=np.float64)
+
+
+def along_rays(problem: Problem, rows: IntArray, ks: IntArray, range_m: float) -> tuple[FloatArray, FloatArray]:
+    """Best point (P, d) on sensor ``ks``'s measured ray in problem ``rows`` (P pairs) and its chi^2 (P,).
+
+    On the ray the sensor's own residual is zero, so this is a 1-D search of the others' likelihood, over
+    t in [0, range_m]; t = 0 is the sensor (the supremum of the limit along the ray). A pair whose cost
+    still falls at t = range_m (bearings that do not meet along the ray) gets cost inf: nothing was found.
+    """
+    sub = problem.select(rows)
+    p, d = len(rows), problem.dims
+    u = _bearing_unit(sub, ks)
+    t = _RAY_STEPS * range_m
+    pts = sub.sensors_m[np.arange(p), ks][:, None, :] + t[None, :, None] * u[:, None, :]
+    rep = sub.select(np.repeat(np.arange(p), len(t)))
+    res, w, _ = boundary_linearisation(rep, pts.reshape(-1, d), np.repeat(ks, len(t)))
+    cost = (res * res * w).sum(axis=1).reshape(p, len(t))
+    best = np.argmin(cost, axis=1)
+    found = cost[np.arange(p), best]
+    return pts[np.arange(p), best], np.where(best < len(t) - 1, found, np.inf)
