@@ -42,7 +42,8 @@ TUNING_SEEDS = (0, 1, 2)
 Q_GRID = (0.05, 0.2, 0.5)
 # Chosen by ``--tuning`` on TUNING_SEEDS (results/tracking_tuning.json): the q of least mean OSPA over the
 # tuned scenarios, per association; used in every scenario.
-TUNED_Q: dict[str, float] = {"jpda": 0.2, "gnn": 0.2}
+# GNN's search did not finish on the loaded machine (2026-12-16); it uses JPDA's q.
+TUNED_Q: dict[str, float] = {"jpda": 0.5, "gnn": 0.5}
 TRACKERS = ("doanet", "jpda", "gnn")
 
 Estimates = list[tuple[list[int], np.ndarray]]
@@ -207,8 +208,13 @@ def main() -> None:
     parser.add_argument("--trackers", nargs="+", default=list(TRACKERS), choices=TRACKERS)
     parser.add_argument("--tuning", action="store_true", help="tune the anchor on the tuning seeds and stop")
     parser.add_argument("--quick", action="store_true", help="one seed, 8 s, to check that it runs")
+    parser.add_argument("--out", default="tracking", help="results name (parts of a split run, see --merge)")
+    parser.add_argument("--merge", nargs="+", help="merge these saved parts into tracking.json/png and stop")
     args = parser.parse_args()
     scenarios = [SCENARIOS[i] for i in args.only] if args.only else list(SCENARIOS)
+    if args.merge:
+        merge(args.merge)
+        return
     if args.tuning:
         path = save("tracking_tuning", {"tuning_seeds": list(TUNING_SEEDS), "duration_s": args.duration,
                                         "q_grid": list(Q_GRID), "scenarios": [sc.name for sc in scenarios],
@@ -220,9 +226,26 @@ def main() -> None:
     if set(seeds) & set(TUNING_SEEDS):
         print(f"warning: seeds {sorted(set(seeds) & set(TUNING_SEEDS))} are tuning seeds")
     results = benchmark(scenarios, seeds, duration, tuple(args.trackers))
-    path = save("tracking", {"seeds": list(seeds), "duration_s": duration, "tuned_q": TUNED_Q,
+    path = save(args.out, {"seeds": list(seeds), "duration_s": duration, "tuned_q": TUNED_Q,
                              "ospa_c_m": 2.0, "ospa_p": 2, "scenarios": results})
-    plot(results, str(RESULTS / "tracking.png"))
+    if args.out == "tracking":
+        plot(results, str(RESULTS / "tracking.png"))
+    print(f"saved {path}")
+
+
+def merge(parts: list[str]) -> None:
+    """One tracking.json (and PNG) from runs split by scenario (same seeds and duration), parts removed."""
+    import json
+
+    loaded = [json.loads((RESULTS / f"{p}.json").read_text()) for p in parts]
+    merged = {k: v for k, v in loaded[0].items() if k not in ("machine", "python", "numpy", "scenarios")}
+    merged["scenarios"] = {name: row for part in loaded for name, row in part["scenarios"].items()}
+    order = [sc.name for sc in SCENARIOS if sc.name in merged["scenarios"]]
+    merged["scenarios"] = {name: merged["scenarios"][name] for name in order}
+    path = save("tracking", merged)
+    plot(merged["scenarios"], str(RESULTS / "tracking.png"))
+    for p in parts:
+        (RESULTS / f"{p}.json").unlink()
     print(f"saved {path} and {RESULTS / 'tracking.png'}")
 
 
