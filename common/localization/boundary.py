@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.special import erfcx
 
-from .model import FloatArray, Linearisation, Problem, covariance_from, information_from, linearise
+from .model import FloatArray, Linearisation, Problem, covariance_from, information_from, linearise, wrap
 
 IntArray = NDArray[np.intp]
 
@@ -122,11 +122,24 @@ def fit_cost(problem: Problem, r_m: FloatArray) -> FloatArray:
 
 
 def at_sensors(problem: Problem) -> FloatArray:
-    """chi^2 (B, N) of the position of each sensor itself (the supremum along its own ray)."""
-    bsz, n, _ = problem.sensors_m.shape
-    rows, ks = np.repeat(np.arange(bsz), n), np.tile(np.arange(n), bsz)
-    res, w, _ = boundary_linearisation(problem.select(rows), problem.sensors_m[rows, ks], ks)
-    return np.asarray((res * res * w).sum(axis=1).reshape(bsz, n), dtype=np.float64)
+    """chi^2 (B, N) of the position of each sensor itself (the supremum along its own ray), in one pass."""
+    s = problem.sensors_m
+    n = s.shape[1]
+    off = s[:, None, :, :] - s[:, :, None, :]  # (B, i, k, d): from sensor i to sensor k
+    h2 = np.maximum(off[..., 0] ** 2 + off[..., 1] ** 2, 1e-18)
+    var = problem.sigma_rad[:, :n, None] ** 2
+    if problem.position_sigma_m is not None:
+        var = var + problem.position_sigma_m[:, :, None] ** 2 / h2
+    res = wrap(problem.measured_rad[:, :n, None] - np.arctan2(off[..., 1], off[..., 0]))
+    z2 = res * res / var
+    if problem.dims == 3:
+        el = np.arctan2(off[..., 2], np.sqrt(h2))
+        var_el = problem.sigma_rad[:, n:, None] ** 2
+        if problem.position_sigma_m is not None:
+            var_el = var_el + problem.position_sigma_m[:, :, None] ** 2 / (h2 + off[..., 2] ** 2)
+        z2 = z2 + wrap(problem.measured_rad[:, n:, None] - el) ** 2 / var_el
+    z2[:, np.arange(n), np.arange(n)] = 0.0
+    return np.asarray(z2.sum(axis=1), dtype=np.float64)
 
 
 def along_rays(problem: Problem, rows: IntArray, ks: IntArray, range_m: float) -> tuple[FloatArray, FloatArray]:

@@ -156,42 +156,53 @@ def ml(problem: Problem, range_m: float = 10.0) -> tuple[FloatArray, NDArray[np.
         alt, alt_conv = levenberg_marquardt(sub, alt_start, box_m=(box[0][redo], box[1][redo]))
         better = np.isfinite(alt).all(axis=1) & (chi2(sub, np.nan_to_num(alt)) < chi2(sub, np.nan_to_num(r[redo])))
         r[redo[better]], conv[redo[better]] = alt[better], alt_conv[better]
-    return _on_rays(problem, r, conv, box, range_m)
+    r, conv = _on_rays(problem, r, conv, box, range_m)
+    # A curved, narrow valley (a source beside one sensor, seen by the others from afar) can need more than
+    # the first pass's iterations: only those rows go on, when their fit is consistent (a source is there).
+    slow = np.flatnonzero(~conv & np.isfinite(r).all(axis=1) & ~_inconsistent(problem, r))
+    if len(slow):
+        r[slow], conv[slow] = levenberg_marquardt(problem.select(slow), r[slow], max_iter=200,
+                                                  box_m=(box[0][slow], box[1][slow]))
+    return r, conv
 
 
 def _on_rays(problem: Problem, r: FloatArray, conv: NDArray[np.bool_], box: tuple[FloatArray, FloatArray],
              range_m: float) -> tuple[FloatArray, NDArray[np.bool_]]:
     """Replace fits beaten by a point on a sensor's own ray (the sensor itself included, see :mod:`.boundary`).
 
-    Searched: every sensor of a row whose fit is missing, inconsistent or behind a sensor, and elsewhere the
-    sensors whose own position already fits better than the solution (so it can only improve). An interior
-    best point on a ray is polished by Levenberg–Marquardt on the full problem.
+    Searched: the sensors whose own position already fits better than the solution (so it can only
+    improve), and for a row whose fit is missing, inconsistent or behind a sensor also the two sensors
+    whose positions fit best. The best point per row is polished by Levenberg–Marquardt on the full problem.
     """
     cur = fit_cost(problem, r)
-    finite = np.isfinite(r).all(axis=1)
-    suspect = ~finite | _inconsistent(problem, r) | _behind(problem, r)
-    rows, ks = np.nonzero((at_sensors(problem) < cur[:, None]) | suspect[:, None])
+    n, m = problem.sensors_m.shape[1], problem.measured_rad.shape[1]
+    suspect = ~np.isfinite(cur) | (cur > m + 4.0 * np.sqrt(2.0 * m)) | _behind(problem, r, n)
+    f0 = at_sensors(problem)
+    pick = f0 < cur[:, None]
+    if suspect.any():
+        top = np.argsort(f0[suspect], axis=1)[:, :2]
+        pick[np.flatnonzero(suspect)[:, None], top] = True
+    rows, ks = np.nonzero(pick)
     if not len(rows):
         return r, conv
     pts, cost = along_rays(problem, rows, ks, range_m)
+    best = np.full(len(r), np.inf)
+    np.minimum.at(best, rows, cost)
+    win = np.flatnonzero(np.isfinite(cost) & (cost == best[rows]) & (cost < cur[rows]))
+    _, first = np.unique(rows[win], return_index=True)
+    win = win[first]
+    rows, ks, pts, cost = rows[win], ks[win], pts[win], cost[win]
     pconv = np.ones(len(rows), dtype=bool)
-    inner = np.flatnonzero(np.isfinite(cost))
-    inner = inner[np.sqrt(((pts[inner] - problem.sensors_m[rows[inner], ks[inner]]) ** 2).sum(axis=1)) > 0]
+    inner = np.flatnonzero(np.sqrt(((pts - problem.sensors_m[rows, ks]) ** 2).sum(axis=1)) > 0)
     if len(inner):
         sub, lo, hi = problem.select(rows[inner]), box[0][rows[inner]], box[1][rows[inner]]
         pol, pol_conv = levenberg_marquardt(sub, np.clip(pts[inner], lo, hi), box_m=(lo, hi))
-        better = fit_cost(sub, pol) < cost[inner]
-        pts[inner[better]], cost[inner[better]], pconv[inner[better]] = pol[better], fit_cost(sub, pol)[better], \
-            pol_conv[better]
-    best = np.full(len(r), np.inf)
-    np.minimum.at(best, rows, cost)
-    win = np.flatnonzero((cost == best[rows]) & (cost < cur[rows]))
-    _, first = np.unique(rows[win], return_index=True)
-    win = win[first]
-    r[rows[win]], conv[rows[win]] = pts[win], pconv[win]
+        pol_cost = fit_cost(sub, pol)
+        better = pol_cost < cost[inner]
+        pts[inner[better]], pconv[inner[better]] = pol[better], pol_conv[better]
+    r[rows], conv[rows] = pts, pconv
     return r, conv
 
 
-def _behind(problem: Problem, r: FloatArray) -> NDArray[np.bool_]:
-    n = problem.sensors_m.shape[1]
+def _behind(problem: Problem, r: FloatArray, n: int) -> NDArray[np.bool_]:
     return np.asarray((np.abs(residuals(problem, np.nan_to_num(r))[:, :n]) > 0.5 * np.pi).any(axis=1))

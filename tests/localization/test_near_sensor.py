@@ -1,0 +1,79 @@
+"""A source beside a sensor (issue 11): localized, not refused, in 2-D and 3-D; degenerate input still refused."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from doanet.common.localization import localize, localize_batch
+
+from .conftest import true_bearings
+
+SIGMA5 = float(np.radians(5.0))
+SENSORS_2D = np.array([[1.0, 1.0], [9.0, 2.0], [6.0, 9.0]])
+SENSORS_3D = np.array([[1.0, 1.0, 1.0], [9.0, 2.0, 2.5], [6.0, 9.0, 0.5], [2.0, 8.0, 2.0]])
+
+
+@pytest.mark.parametrize("dist_m", [0.05, 0.1, 0.3, 1.0])
+def test_noise_free_source_beside_a_sensor_is_exact(dist_m: float) -> None:
+    source = SENSORS_2D[0] + dist_m * np.array([np.cos(2.0), np.sin(2.0)])
+    az, _ = true_bearings(SENSORS_2D, source)
+    est = localize(SENSORS_2D, az, SIGMA5)
+    assert est.ok, est.reason
+    np.testing.assert_allclose(est.position_m, source, atol=1e-4)
+
+
+def _trials(rng: np.random.Generator, n: int, dist_m: float, dims: int, trials: int) -> tuple[int, float]:
+    refused, errors = 0, []
+    for _ in range(trials):
+        sensors = rng.uniform(0.0, 10.0, (n, dims))
+        u = rng.standard_normal(dims)
+        source = sensors[0] + dist_m * u / np.linalg.norm(u)
+        az, el = true_bearings(sensors, source)
+        az = az + rng.normal(0.0, SIGMA5, n)
+        el = None if el is None else el + rng.normal(0.0, SIGMA5, n)
+        est = localize(sensors, az, SIGMA5, elevation_rad=el)
+        refused += not est.ok
+        errors.append(float(np.linalg.norm(est.position_m - source)))
+    return refused, float(np.mean(errors))
+
+
+@pytest.mark.parametrize(("n", "dims"), [(3, 2), (5, 2), (3, 3)])
+def test_sources_beside_a_sensor_are_localized(rng: np.random.Generator, n: int, dims: int) -> None:
+    # Before the fix 35% / 26% / 6% of these were refused with 3 sensors ("collapsed onto sensor").
+    for dist in (0.1, 0.3, 1.0):
+        refused, mean = _trials(rng, n, dist, dims, 40)
+        assert refused <= 1, (dist, refused)
+        assert mean < 0.6, (dist, mean)
+
+
+def test_estimate_on_the_sensor_is_ok_and_matches_the_batch_path() -> None:
+    # The others cross slightly behind sensor 0, which says the source is in front: the ML supremum is on it.
+    sensors = np.array([[0.0, 0.0], [5.0, 5.0], [5.0, -5.0], [6.0, 0.5]])
+    az, _ = true_bearings(sensors, np.array([0.3, 0.0]))
+    az += np.array([0.0, -0.05, 0.05, 0.0])
+    single = localize(sensors, az, 0.05)
+    batch = localize_batch(sensors[None], az[None], 0.05)
+    assert single.ok and bool(batch.ok[0])
+    np.testing.assert_allclose(single.position_m, sensors[0])
+    np.testing.assert_allclose(batch.position_m[0], sensors[0])
+    np.testing.assert_allclose(batch.covariance_m2[0], single.covariance_m2)
+
+
+def test_source_behind_a_linear_array_beside_it_is_localized() -> None:
+    # Sensor 0 is a linear array facing +x (yaw 0); the source is 0.3 m behind it, so it reports the mirror.
+    sensors = np.array([[2.0, 2.0], [9.0, 2.0], [6.0, 9.0], [1.0, 8.0]])
+    source = sensors[0] + 0.3 * np.array([np.cos(2.6), np.sin(2.6)])
+    az, _ = true_bearings(sensors, source)
+    az[0] = np.pi - az[0]
+    est = localize(sensors, az, SIGMA5, front_back=[True, False, False, False], sensor_yaw_rad=np.zeros(4))
+    assert est.ok, est.reason
+    assert est.mirrored is not None and bool(est.mirrored[0])
+    assert np.linalg.norm(est.position_m - source) < 0.05
+
+
+def test_source_on_the_line_of_collinear_sensors_is_still_refused() -> None:
+    sensors = np.array([[0.0, 0.0], [3.0, 0.0], [7.0, 0.0]])
+    az, _ = true_bearings(sensors, np.array([10.0, 0.0]))
+    est = localize(sensors, az, SIGMA5)
+    assert not est.ok and est.reason
