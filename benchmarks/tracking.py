@@ -153,7 +153,9 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def benchmark(scenarios: list[Scenario], seeds: tuple[int, ...], duration_s: float,
-              trackers: tuple[str, ...], log: Callable[[str], None] = print) -> dict[str, Any]:
+              trackers: tuple[str, ...], log: Callable[[str], None] = print,
+              progress: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
+    """Every scenario x tracker over ``seeds``; ``progress`` gets the results so far after each row."""
     out: dict[str, Any] = {}
     for sc in scenarios:
         row = {}
@@ -163,7 +165,9 @@ def benchmark(scenarios: list[Scenario], seeds: tuple[int, ...], duration_s: flo
             log(f"{sc.name:38s} {tr:7s} OSPA {r['ospa_m']:.3f}  RMSE {r['rmse_m']:.3f}  IDsw {r['id_switches']:.1f}"
                 f"  breaks {r['track_breaks']:.1f}  false {r['false_tracks']:.1f}  ids {r['track_ids']:.1f}"
                 f"  confirm {r['time_to_confirm_s']:.2f} s  CPU {r['cpu_ms_per_scan']:.2f} ms/scan")
-        out[sc.name] = row
+            out[sc.name] = row
+            if progress is not None:
+                progress(out)
     return out
 
 
@@ -225,9 +229,12 @@ def main() -> None:
     duration = 8.0 if args.quick else args.duration
     if set(seeds) & set(TUNING_SEEDS):
         print(f"warning: seeds {sorted(set(seeds) & set(TUNING_SEEDS))} are tuning seeds")
-    results = benchmark(scenarios, seeds, duration, tuple(args.trackers))
-    path = save(args.out, {"seeds": list(seeds), "duration_s": duration, "tuned_q": TUNED_Q,
-                             "ospa_c_m": 2.0, "ospa_p": 2, "scenarios": results})
+    def keep(results: dict[str, Any]) -> Any:
+        return save(args.out, {"seeds": list(seeds), "duration_s": duration, "tuned_q": TUNED_Q,
+                               "ospa_c_m": 2.0, "ospa_p": 2, "scenarios": results})
+
+    results = benchmark(scenarios, seeds, duration, tuple(args.trackers), progress=keep)
+    path = keep(results)
     if args.out == "tracking":
         plot(results, str(RESULTS / "tracking.png"))
     print(f"saved {path}")
