@@ -33,8 +33,8 @@ import pyroomacoustics as pra
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
+from doanet.common.acoustics import Room, SimSource, add_sensor_noise, make_signal, simulate_array
 from doanet.common.doa import DoaConfig, DoaProcessor, StreamState, get_array
-from doanet.services.sim.acoustics import Room, SimSource, add_sensor_noise, make_signal, simulate_array
 
 FloatArray = NDArray[np.float64]
 FS_HZ = 16000

@@ -40,8 +40,8 @@ import numpy as np  # noqa: E402
 from numpy.typing import NDArray  # noqa: E402
 
 from benchmarks.doa_accuracy import ANCHOR_BAND, FS_HZ, make_trial, parse_overrides, pra_estimator  # noqa: E402
+from doanet.common.acoustics import add_sensor_noise  # noqa: E402
 from doanet.common.doa import DoaConfig, DoaProcessor, StreamState, get_array  # noqa: E402
-from doanet.services.sim.acoustics import add_sensor_noise  # noqa: E402
 
 FloatArray = NDArray[np.float64]
 BLOCK_SIZES_S = (0.1, 1.0)

@@ -36,6 +36,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from benchmarks.localization_common import ROOM_M, save, stats
+from doanet.common.geometry import wrap_angle
 from doanet.common.localization import localize, locate_sources
 
 SIGMA = float(np.deg2rad(5.0))
@@ -67,7 +68,7 @@ def separation_sigma(sensors: np.ndarray, sources: np.ndarray) -> np.ndarray:
     """(N, S): angle from source s's true bearing at sensor i to the nearest other source's, in sigmas."""
     d = sources[None] - sensors[:, None]
     th = np.arctan2(d[..., 1], d[..., 0])
-    diff = np.abs((th[:, :, None] - th[:, None, :] + np.pi) % (2 * np.pi) - np.pi)
+    diff = np.abs(wrap_angle(th[:, :, None] - th[:, None, :]))
     diff[:, np.arange(len(sources)), np.arange(len(sources))] = np.inf
     return np.asarray(diff.min(axis=2) / SIGMA)
 
@@ -99,7 +100,7 @@ def correct_oracle(sensors: np.ndarray, sources: np.ndarray, az: list[np.ndarray
     ok = np.zeros(slots.shape, dtype=bool)
     for i, (p, a) in enumerate(zip(sensors, az, strict=True)):
         pred = np.arctan2(sources[:, 1] - p[1], sources[:, 0] - p[0])
-        z2 = (((a[None, :] - pred[:, None] + np.pi) % (2 * np.pi) - np.pi) / SIGMA) ** 2
+        z2 = (wrap_angle(a[None, :] - pred[:, None]) / SIGMA) ** 2
         cost = np.hstack([np.minimum(z2, GATE**2), np.where(np.eye(s, dtype=bool), GATE**2, np.inf)])
         src, det = linear_sum_assignment(cost)
         inside = (det < len(a)) & (cost[src, det] < GATE**2)

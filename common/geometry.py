@@ -9,6 +9,7 @@ Pure numpy/scipy: no I/O.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -82,11 +83,33 @@ class Pose:
 
 
 def direction_from_angles(azimuth_rad: ArrayLike, elevation_rad: ArrayLike | None = None) -> FloatArray:
-    """Unit direction vectors (..., 3) for azimuth/elevation (elevation 0 when None)."""
+    """Unit direction vectors, shape (*broadcast shape, 3), of azimuth/elevation (elevation 0 when None)."""
     az = np.asarray(azimuth_rad, dtype=float)
-    el = np.zeros_like(az) if elevation_rad is None else np.asarray(elevation_rad, dtype=float)
+    if elevation_rad is None:
+        return np.stack([np.cos(az), np.sin(az), np.zeros_like(az)], axis=-1)
+    az, el = np.broadcast_arrays(az, np.asarray(elevation_rad, dtype=float))
     cos_el = np.cos(el)
     return np.stack([cos_el * np.cos(az), cos_el * np.sin(az), np.sin(el)], axis=-1)
+
+
+def unit_vector(azimuth_rad: float, elevation_rad: float = 0.0) -> tuple[float, float, float]:
+    """One direction of :func:`direction_from_angles` in plain floats (for loops over a few peaks)."""
+    cos_el = math.cos(elevation_rad)
+    return cos_el * math.cos(azimuth_rad), cos_el * math.sin(azimuth_rad), math.sin(elevation_rad)
+
+
+def rotation_matrices(xyzw: ArrayLike) -> FloatArray:
+    """Rotation matrices (N, 3, 3) of N unit quaternions (N, 4) in (x, y, z, w) order.
+
+    The same matrices as ``Rotation.from_quat(xyzw).as_matrix()``, written out so that a batch of poses
+    needs no scipy object each.
+    """
+    x, y, z, w = np.asarray(xyzw, dtype=float).reshape(-1, 4).T
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], axis=-1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], axis=-1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], axis=-1),
+    ], axis=1)
 
 
 def angles_from_direction(direction: ArrayLike) -> tuple[FloatArray, FloatArray]:

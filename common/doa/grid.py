@@ -9,15 +9,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from doanet.common.doa.arrays import SPEED_OF_SOUND_M_S, MicArray
+from doanet.common.geometry import direction_from_angles
 
 FloatArray = NDArray[np.floating[Any]]
 ComplexArray = NDArray[np.complexfloating[Any, Any]]
-
-
-def unit_vectors(azimuth_rad: FloatArray, elevation_rad: FloatArray) -> FloatArray:
-    """Unit direction vectors, shape (*broadcast shape, 3), from azimuth/elevation (REP 103 sensor frame)."""
-    az, el = np.broadcast_arrays(np.asarray(azimuth_rad, float), np.asarray(elevation_rad, float))
-    return np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], axis=-1)
 
 
 @dataclass(frozen=True, eq=False)
@@ -54,7 +49,7 @@ class DirectionGrid:
     def directions(self) -> FloatArray:
         """Unit vectors of every grid point, shape (n_el * n_az, 3), elevation-major."""
         el, az = np.meshgrid(self.elevation_rad, self.azimuth_rad, indexing="ij")
-        return unit_vectors(az, el).reshape(-1, 3)
+        return direction_from_angles(az, el).reshape(-1, 3)
 
 
 def make_grid(array: MicArray, step_deg: float = 1.0, elevation_step_deg: float | None = None) -> DirectionGrid:
@@ -79,7 +74,7 @@ def make_grid(array: MicArray, step_deg: float = 1.0, elevation_step_deg: float 
     ee, aa = np.meshgrid(el, az, indexing="ij")
     valid = np.ones(ee.shape, dtype=bool)
     if array.half_space is not None and array.ambiguity != "front_back":
-        valid = unit_vectors(aa, ee) @ np.asarray(array.half_space) >= -1e-9
+        valid = direction_from_angles(aa, ee) @ np.asarray(array.half_space) >= -1e-9
     return DirectionGrid(az, el, wraps, valid)
 
 

@@ -1,4 +1,7 @@
-"""Broadband MUSIC with per-bin normalisation (NormMUSIC), vectorised over bins and grid. Pure numpy."""
+"""Narrowband MUSIC pieces (noise subspace, pseudo-spectrum), vectorised over bins and grid. Pure numpy.
+
+The broadband, per-bin normalised sum (NormMUSIC) is built from them in :mod:`.spectra`.
+"""
 
 from __future__ import annotations
 
@@ -32,39 +35,3 @@ def narrowband_music(noise_vecs: ComplexArray, steer: ComplexArray) -> FloatArra
     """
     proj = np.sum(np.abs(steer.conj() @ noise_vecs) ** 2, axis=-1)
     return np.asarray(1.0 / (proj / steer.shape[-1] + MUSIC_REGULARISATION))
-
-
-def music_spectrum(
-    cov: ComplexArray,
-    steer: ComplexArray,
-    n_sources: int = 1,
-    normalise: bool = True,
-    bin_weights: FloatArray | None = None,
-) -> FloatArray:
-    """Broadband MUSIC pseudo-spectrum, shape (n_dirs,).
-
-    Parameters
-    ----------
-    cov : ndarray, shape (n_bins, n_mics, n_mics)
-        Spatial covariance per bin.
-    steer : ndarray, shape (n_bins, n_dirs, n_mics)
-        Unit-modulus steering vectors.
-    n_sources : int
-        Signal-subspace dimension.
-    normalise : bool
-        Divide each bin's narrowband spectrum by its maximum over ``steer``'s directions before summing, so
-        every bin votes equally whatever its power (NormMUSIC); otherwise loud bins dominate.
-    bin_weights : ndarray, shape (n_bins,), optional
-        Weight of every bin in the sum (default: equal).
-
-    Returns
-    -------
-    ndarray, shape (n_dirs,)
-        ``sum_f w_f P_f(u) / max_u P_f(u)`` (or without the division); with ``normalise`` it lies in
-        ``[0, sum_f w_f]``.
-    """
-    narrow = narrowband_music(noise_subspace(cov, n_sources), steer)
-    if normalise:
-        narrow = narrow / narrow.max(axis=1, keepdims=True)
-    w = np.ones(cov.shape[0]) if bin_weights is None else np.asarray(bin_weights, float)
-    return np.asarray(w @ narrow)

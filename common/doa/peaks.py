@@ -9,7 +9,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from doanet.common.doa.grid import DirectionGrid, unit_vectors
+from doanet.common.doa.grid import DirectionGrid
+from doanet.common.geometry import direction_from_angles, unit_vector
 
 FloatArray = NDArray[np.floating[Any]]  # float32 on the fast path, float64 accepted
 Scorer = Callable[[FloatArray], FloatArray]
@@ -79,8 +80,7 @@ def select_peaks(
 
 def _unit(grid: DirectionGrid, ie: int, ia: int) -> tuple[float, float, float]:
     """Unit vector of one grid point, in floats (a few peaks: several times cheaper than numpy)."""
-    az, el = float(grid.azimuth_rad[ia]), float(grid.elevation_rad[ie])
-    return math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)
+    return unit_vector(float(grid.azimuth_rad[ia]), float(grid.elevation_rad[ie]))
 
 
 def _median(values: FloatArray) -> float:
@@ -131,7 +131,7 @@ def refine_peak(
     for zoom in ZOOMS:
         for _ in range(max_moves + 1):
             ee, aa = _local_grid(az0, el0, step_rad * zoom, None if el_step_rad is None else el_step_rad * zoom)
-            vals: FloatArray = scorer(unit_vectors(aa, ee).reshape(-1, 3)).reshape(ee.shape)
+            vals: FloatArray = scorer(direction_from_angles(aa, ee).reshape(-1, 3)).reshape(ee.shape)
             ke, ka = (int(i) for i in np.unravel_index(int(np.argmax(vals)), vals.shape))
             moved = (float(aa[ke, ka]), float(ee[ke, ka])) != (az0, el0)
             az0, el0 = float(aa[ke, ka]), float(ee[ke, ka])
@@ -147,7 +147,7 @@ def refine_peak(
         de = _parabolic_offset(vals[ke - 1, ka], vals[ke, ka], vals[ke + 1, ka])
         best_el = float(ee[ke, ka]) + de * float(ee[1, 0] - ee[0, 0])
         best_el = float(np.clip(best_el, -np.pi / 2, np.pi / 2))
-    score = float(scorer(unit_vectors(np.array([best_az]), np.array([best_el])))[0])
+    score = float(scorer(direction_from_angles(np.array([best_az]), np.array([best_el])))[0])
     return best_az, best_el, score
 
 

@@ -24,7 +24,7 @@ from doanet.common.doa.peaks import prefer_direct_path, refine_on_row, refine_pe
 from doanet.common.doa.spectra import Scorer, SpatialSpectrum, music_spectrum_for, srp_spectrum_for
 from doanet.common.doa.stft import as_slice, band_bins, bin_frequencies_hz, stft
 from doanet.common.doa.weighting import bin_power, noise_power, onset_weights
-from doanet.common.geometry import wrap_angle
+from doanet.common.geometry import unit_vector, wrap_angle
 
 FloatArray = NDArray[np.floating[Any]]  # float32 on the fast path, float64 accepted
 Method = Literal["srp", "music"]
@@ -245,8 +245,7 @@ class DoaProcessor:
 
     def _direction(self, az_raw: float, el_raw: float) -> tuple[FloatArray, float, float]:
         """Unit vector, azimuth and elevation of a refined peak, folded into the searched half-space."""
-        cos_el = math.cos(el_raw)  # unit_vectors of one direction, in floats: several times cheaper
-        u = np.array([cos_el * math.cos(az_raw), cos_el * math.sin(az_raw), math.sin(el_raw)])
+        u = np.array(unit_vector(az_raw, el_raw))
         if self.array.half_space is None and not self.array.measures_elevation:
             return u, float(wrap_angle(az_raw)), 0.0
         u = fold_into_half_space(u, self.array.half_space)

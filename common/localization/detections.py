@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..geometry import direction_from_angles
 from .inputs import per_sensor
 from .intersections import closest_points
 from .model import FloatArray, Problem
@@ -44,8 +45,7 @@ class DetectionTable:
         az = np.where(self.valid, self.azimuth_rad, 0.0)
         if self.elevation_rad is None:
             return np.stack([np.cos(az), np.sin(az)], axis=-1)
-        el = np.where(self.valid, self.elevation_rad, 0.0)
-        return np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], axis=-1)
+        return direction_from_angles(az, np.where(self.valid, self.elevation_rad, 0.0))
 
     def spent(self, used: NDArray[np.bool_]) -> NDArray[np.bool_]:
         """Detections (N, M) no source may take once those ``used`` are taken: each with its exclusive group."""
@@ -65,29 +65,6 @@ class DetectionTable:
             meas, sig = np.concatenate([meas, self.elevation_rad[rows, cols]]), np.concatenate([sig, esig])
         ps = None if self.position_sigma_m is None else self.position_sigma_m[rows][None]
         return Problem(self.positions_m[rows][None], meas[None], sig[None], ps)
-
-    def normalised_sq(self, points_m: FloatArray) -> FloatArray:
-        """Squared normalised angular distance (M, P, N) of every detection at each of P points; inf if padded.
-
-        The distance is the chord |e^jX - e^jY| of Griffin's eq. 3.15, equal to the angle to within 1% up to
-        14 degrees and monotone beyond, which is all gating and scoring need; it costs no transcendental
-        function. Detection-major layout, so reductions over detections are elementwise over planes.
-        """
-        off = points_m[:, None, :] - self.positions_m[None]
-        h2 = np.maximum(off[..., 0] ** 2 + off[..., 1] ** 2, 1e-18)
-        h = np.sqrt(h2)
-        var = self.sigma_rad**2 + (0.0 if self.position_sigma_m is None else self.position_sigma_m**2 / h2)
-        ca, sa = np.cos(self.azimuth_rad).T[:, None, :], np.sin(self.azimuth_rad).T[:, None, :]
-        z2 = (2.0 - 2.0 * (ca * (off[..., 0] / h)[None] + sa * (off[..., 1] / h)[None])) / var[None]
-        if self.elevation_rad is not None:
-            rho2 = h2 + off[..., 2] ** 2
-            rho = np.sqrt(rho2)
-            esig = self.sigma_rad if self.elevation_sigma_rad is None else self.elevation_sigma_rad
-            evar = esig**2 + (0.0 if self.position_sigma_m is None else self.position_sigma_m**2 / rho2)
-            ce, se = np.cos(self.elevation_rad).T[:, None, :], np.sin(self.elevation_rad).T[:, None, :]
-            z2 = z2 + (2.0 - 2.0 * (ce * (h / rho)[None] + se * (off[..., 2] / rho)[None])) / evar[None]
-        z2[~np.broadcast_to(self.valid.T[:, None, :], z2.shape)] = np.inf
-        return z2
 
 
 def table(

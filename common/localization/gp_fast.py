@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .gp import grid_centre, log_likelihood
-from .model import FloatArray, Problem
+from .model import FloatArray, Problem, wrap
 
 IntArray = NDArray[np.intp]
 Leaf = Callable[[IntArray], FloatArray]
@@ -61,7 +61,7 @@ def _leaf(problem: Problem, origin_m: FloatArray, precision_m: float) -> Leaf:
 
     def leaf(idx: IntArray) -> FloatArray:
         q = origin_m + precision_m * idx
-        ang = (np.arctan2(q[:, 1:2] - sy, q[:, 0:1] - sx) - phi + np.pi) % (2.0 * np.pi) - np.pi
+        ang = wrap(np.arctan2(q[:, 1:2] - sy, q[:, 0:1] - sx) - phi)
         return -(ang * ang) @ half_w
 
     return leaf

@@ -14,14 +14,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ..geometry import wrap_angle as wrap  # the angular difference of eq. 4.4, in (-pi, pi]
+
 FloatArray = NDArray[np.float64]
 
 _TINY_M = 1e-9
-
-
-def wrap(angle_rad: FloatArray) -> FloatArray:
-    """Wrap angles into [-pi, pi); the angular difference of eq. 4.4."""
-    return np.asarray((angle_rad + np.pi) % (2.0 * np.pi) - np.pi, dtype=np.float64)
 
 
 @dataclass(frozen=True)
@@ -123,7 +120,7 @@ def linearise(problem: Problem, r_m: FloatArray) -> Linearisation:
     dx = r_m[:, 0:1] - problem.sensors_m[:, :, 0]
     dy = r_m[:, 1:2] - problem.sensors_m[:, :, 1]
     h2 = np.maximum(dx * dx + dy * dy, _TINY_M**2)
-    res = (problem.measured_rad - np.arctan2(dy, dx) + np.pi) % (2.0 * np.pi) - np.pi
+    res = wrap(problem.measured_rad - np.arctan2(dy, dx))
     var = problem.sigma_rad**2
     if problem.position_sigma_m is not None:
         var = var + problem.position_sigma_m**2 / h2

@@ -17,8 +17,9 @@ from .model import FloatArray
 def plane_residuals(tab: DetectionTable, points_m: FloatArray) -> FloatArray:
     """Squared normalised angular distance (M, C, N) of every detection at each candidate; inf if padded.
 
-    The same quantity as :meth:`.detections.DetectionTable.normalised_sq` (the chord of Griffin's eq. 3.15
-    over the variance, sensor-position term included), computed plane by plane.
+    The distance is the chord |e^jX - e^jY| of Griffin's eq. 3.15 over the variance (sensor-position term
+    included): equal to the angle to within 1% up to 14 degrees and monotone beyond, which is all gating and
+    scoring need, and it costs no transcendental function. Computed plane by plane.
 
     Parameters
     ----------

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from ..geometry import direction_from_angles
 from .model import FloatArray, Problem
 
 # Relative smallest eigenvalue of the normal matrix below which the lines are taken as parallel.
@@ -17,9 +18,7 @@ def directions(problem: Problem) -> FloatArray:
     az = problem.measured_rad[:, :n]
     if problem.dims == 2:
         return np.stack([np.cos(az), np.sin(az)], axis=-1)
-    el = problem.measured_rad[:, n:]
-    ce = np.cos(el)
-    return np.stack([ce * np.cos(az), ce * np.sin(az), np.sin(el)], axis=-1)
+    return direction_from_angles(az, problem.measured_rad[:, n:])
 
 
 def sensor_weights(problem: Problem) -> FloatArray:

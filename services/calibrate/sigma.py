@@ -30,13 +30,8 @@ from doanet.services.calibrate.live import collect
 from doanet.services.calibrate.pairs import Pair, Pairer, front_mask, load_pairs, pair_errors, save_pairs
 from doanet.services.calibrate.simulate import SENSOR_ID, SimSetup, simulate
 from doanet.services.command import Command
-from doanet.services.pose_agent.board import (
-    DEFAULT_BOARD_POSE,
-    Board,
-    parse_board_pose,
-    parse_board_size,
-    parse_numbers,
-)
+from doanet.services.pose_agent.board import Board, parse_board_pose, parse_board_size, parse_numbers
+from doanet.services.pose_agent.config import DEFAULT_BOARD_POSE
 from doanet.services.runtime import setup_logging, stop_event
 
 log = logging.getLogger("doanet.calibrate")

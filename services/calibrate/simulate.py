@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from doanet.common.acoustics import Room, SimSource, make_signal, simulate_array
 from doanet.common.calibration import plane_normal_error
 from doanet.common.doa import DoaProcessor, get_array
 from doanet.common.geometry import Pose
@@ -29,7 +30,6 @@ from doanet.services.pose_agent.camera import CameraModel, kinect_rgb_camera
 from doanet.services.pose_agent.extrinsics import HARK_TO_RGB
 from doanet.services.pose_agent.frames import SimFrames
 from doanet.services.pose_agent.render import RenderNoise
-from doanet.services.sim.acoustics import Room, SimSource, make_signal, simulate_array
 
 SENSOR_ID = "kinect"
 STEP_NS = 100_000_000  # one stop of the cart every 0.1 s of simulated time

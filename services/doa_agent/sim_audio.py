@@ -22,9 +22,9 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.signal import fftconvolve
 
+from doanet.common.acoustics import Room, make_signal, mic_positions_world, room_impulse_responses
 from doanet.common.scene import Scene
 from doanet.services.doa_agent.audio import AudioBlock
-from doanet.services.sim.acoustics import Room, make_signal, mic_positions_world, room_impulse_responses
 
 LOOP_S = 4.0
 REFERENCE_M = 2.0

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from doanet.common.geometry import direction_from_angles, rotation_matrices
 from doanet.common.messages import DoaFrame
 from doanet.services.fusion.poses import PoseAt
 
@@ -49,16 +50,6 @@ class Bearings:
         return int(self.obs.shape[0])
 
 
-def rotation_matrices(xyzw: FloatArray) -> FloatArray:
-    """(N, 3, 3) rotation matrices of N unit quaternions (x, y, z, w); no scipy object per pose."""
-    x, y, z, w = xyzw.T
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], axis=-1),
-        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], axis=-1),
-        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], axis=-1),
-    ], axis=1)
-
-
 def _rows(frames: list[DoaFrame]) -> tuple[IntArray, IntArray, FloatArray, FloatArray, NDArray[np.bool_]]:
     """Per detection: observation, detection index, sensor-frame azimuth and elevation, front_back flag."""
     obs, det, az, el, amb = [], [], [], [], []
@@ -86,7 +77,7 @@ def observe_all(items: list[tuple[DoaFrame, PoseAt]], dims: int) -> Bearings:
     order = np.lexsort((np.arange(len(obs)), det, obs))  # by sensor, then detection: mirror after original
     obs, det, az, el = obs[order], det[order], az[order], el[order]
     quats = np.array([p.pose.orientation_xyzw for _, p in items], dtype=float).reshape(-1, 4)
-    local = np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], axis=-1)
+    local = direction_from_angles(az, el)
     world = np.einsum("hij,hj->hi", rotation_matrices(quats)[obs], local) if len(obs) else local
     observations = tuple(
         Observation(f.sensor_id, f.t_ns, np.asarray(p.pose.position_m, dtype=float),

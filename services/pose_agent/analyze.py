@@ -18,10 +18,11 @@ from typing import Any
 from doanet.common.config import ConfigError, ServiceConfig, require, setting
 from doanet.common.geometry import Pose
 from doanet.services.command import Command
-from doanet.services.pose_agent.board import DEFAULT_BOARD_POSE, Board, parse_board_pose, parse_board_size
+from doanet.services.pose_agent.board import Board, parse_board_pose, parse_board_size
 from doanet.services.pose_agent.camera import CameraFileError, load_camera
 from doanet.services.pose_agent.chain import board_chain
 from doanet.services.pose_agent.checkerboard import BoardNotFound, detect_board
+from doanet.services.pose_agent.config import DEFAULT_BOARD_POSE
 from doanet.services.pose_agent.extrinsics import parse_extrinsic
 from doanet.services.pose_agent.frames import FrameError, read_image
 

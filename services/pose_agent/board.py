@@ -92,9 +92,6 @@ def upright_board_pose(x_m: float, y_m: float, z_m: float, facing_yaw_deg: float
     return Pose((x_m, y_m, z_m), (float(quat[0]), float(quat[1]), float(quat[2]), float(quat[3])))
 
 
-DEFAULT_BOARD_POSE = "0 0 1.5 -90"
-
-
 def parse_numbers(text: str, what: str) -> tuple[float, ...]:
     """Numbers separated by spaces or commas; ``ValueError`` naming ``what`` otherwise."""
     try:

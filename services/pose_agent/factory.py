@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from doanet.common.config import ConfigError
 from doanet.common.counters import Counters
@@ -14,14 +13,12 @@ from doanet.common.scene import Scene, load_scene
 from doanet.services.pose_agent.board import Board, parse_board_pose, parse_board_size
 from doanet.services.pose_agent.board_source import CheckerboardSource
 from doanet.services.pose_agent.camera import CameraFileError, CameraModel, kinect_rgb_camera, load_camera
+from doanet.services.pose_agent.config import PoseAgentConfig
 from doanet.services.pose_agent.extrinsics import parse_extrinsics
 from doanet.services.pose_agent.frames import FolderFrames, FrameSource, FrameSourceError, SimFrames, VideoFrames
 from doanet.services.pose_agent.render import RenderNoise
 from doanet.services.pose_agent.slam import SlamStreamSource, TumReplaySource, load_tum
 from doanet.services.pose_agent.sources import PoseSource, SceneSource, StaticSource, static_pose
-
-if TYPE_CHECKING:
-    from doanet.services.pose_agent.service import PoseAgentConfig
 
 
 def make_source(cfg: PoseAgentConfig, counters: Counters | None = None) -> PoseSource:

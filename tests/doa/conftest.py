@@ -6,7 +6,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from doanet.common.doa.arrays import SPEED_OF_SOUND_M_S, MicArray
-from doanet.common.doa.grid import unit_vectors
+from doanet.common.geometry import direction_from_angles as unit_vectors
 
 FS_HZ = 16000
 

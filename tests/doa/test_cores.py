@@ -7,10 +7,10 @@ import pytest
 
 from doanet.common.doa.arrays import get_array
 from doanet.common.doa.covariance import phat_normalise
-from doanet.common.doa.grid import unit_vectors
 from doanet.common.doa.srp import cross_spectra, gcc_lags, mic_pairs, pair_tdoa_s, srp_exact, srp_from_gcc
 from doanet.common.doa.stft import band_bins, bin_frequencies_hz, stft
 from doanet.common.doa.weighting import decaying_peak_hold, onset_weights
+from doanet.common.geometry import direction_from_angles as unit_vectors
 from tests.doa.conftest import FS_HZ, plane_wave
 
 

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from doanet.common.acoustics import Room, SimSource, make_signal, simulate_array
 from doanet.common.doa import DoaProcessor, StreamState, get_array
 from doanet.common.doa.peaks import prefer_direct_path
 from doanet.common.doa.stft import stft
 from doanet.common.doa.weighting import bin_power, noise_power
-from doanet.services.sim.acoustics import Room, SimSource, make_signal, simulate_array
 from tests.doa.conftest import FS_HZ, plane_wave
 
 

@@ -8,7 +8,6 @@ import pytest
 from doanet.common.doa.arrays import get_array
 from doanet.common.doa.covariance import phat_normalise
 from doanet.common.doa.events import detect_events
-from doanet.common.doa.grid import unit_vectors
 from doanet.common.doa.peaks import _median, refine_on_row
 from doanet.common.doa.srp import (
     cross_spectra,
@@ -25,6 +24,7 @@ from doanet.common.doa.srp import (
 )
 from doanet.common.doa.stft import as_slice, band_bins, bin_frequencies_hz, stft
 from doanet.common.doa.weighting import noise_floor, running_max
+from doanet.common.geometry import direction_from_angles as unit_vectors
 from tests.doa.conftest import FS_HZ, plane_wave
 
 

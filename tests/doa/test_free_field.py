@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from doanet.common.acoustics import Room, SimSource, make_signal, simulate_array
 from doanet.common.doa import DoaConfig, DoaProcessor, get_array
-from doanet.services.sim.acoustics import Room, SimSource, make_signal, simulate_array
 
 
 @pytest.mark.parametrize("method", ["srp", "music"])

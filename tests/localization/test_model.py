@@ -85,4 +85,4 @@ def test_singular_information_gives_nan_covariance() -> None:
 
 def test_wrap_range() -> None:
     a = wrap(np.array([np.pi, -np.pi, 3 * np.pi + 0.1, -0.1]))
-    np.testing.assert_allclose(a, [-np.pi, -np.pi, -np.pi + 0.1, -0.1])
+    np.testing.assert_allclose(a, [np.pi, np.pi, -np.pi + 0.1, -0.1])  # (-pi, pi], DESIGN.md

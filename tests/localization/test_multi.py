@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
 
+from doanet.common.geometry import wrap_angle
 from doanet.common.localization import localize, locate_sources, mirror_azimuth
 
 SIGMA = np.deg2rad(2.0)
@@ -103,7 +104,7 @@ def test_front_back_hypotheses_are_resolved(n_ambiguous: int) -> None:
     # Every other sensor faces away from the source, so its array reports the mirror.
     yaw = world + np.pi * (np.arange(n) % 2) + rng.uniform(-1.0, 1.0, n)
     ambiguous = np.arange(n) < n_ambiguous
-    in_front = np.abs((world - yaw + np.pi) % (2 * np.pi) - np.pi) <= np.pi / 2
+    in_front = np.abs(wrap_angle(world - yaw)) <= np.pi / 2
     # A linear array reports the front-half-plane member of the pair.
     reported = np.where(ambiguous & ~in_front, mirror_azimuth(world, yaw), world)
     est = localize(sensors, reported, SIGMA, front_back=ambiguous, sensor_yaw_rad=yaw)

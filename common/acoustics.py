@@ -1,5 +1,8 @@
 """Physically simulated microphone signals: a shoebox room, sources, and one array at a pose.
 
+A library, not a service: the doa-agent's ``sim`` source, the sigma calibration, the DOA tests and the
+benchmarks share it. It is not a pure core (it may run espeak-ng and read audio files).
+
 The doa-agent's ``sim`` audio source and the DOA benchmark both call :func:`simulate_array`: the image-source
 model of pyroomacoustics gives the room impulse responses (absorption from the RT60 by inverse Sabine), the
 source signals are convolved with them, and white sensor noise is added at a given SNR.
