@@ -21,13 +21,15 @@ import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
-import pyroomacoustics as pra
 import soundfile as sf
 from numpy.typing import ArrayLike, NDArray
 from scipy.signal import butter, lfilter, resample_poly, sosfilt
 from scipy.spatial.transform import Rotation
+
+from doanet.common.extras import require_extra
 
 FloatArray = NDArray[np.float64]
 SIGNAL_KINDS = ("noise", "clap", "speech")
@@ -78,7 +80,9 @@ def room_impulse_responses(
 
     ``max_order`` caps the image-source order that inverse Sabine asks for (None: no cap); a cap of about 12
     keeps the early reflections that bias a DOA and makes the RIR ~15x cheaper, for real-time simulation.
+    Needs pyroomacoustics (the ``sim`` extra), imported here so that the rest of the module works without it.
     """
+    pra: Any = require_extra("pyroomacoustics")
     if room.rt60_s > 0:
         absorption, max_order_sabine = pra.inverse_sabine(room.rt60_s, list(room.size_m))
         max_order = max_order_sabine if max_order is None else min(max_order, max_order_sabine)

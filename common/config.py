@@ -22,7 +22,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
 
+from doanet.common.endpoints import endpoint_problem
 from doanet.common.keys import is_valid_id
+from doanet.common.resources import user_path
 
 ENV_PREFIX = "DOANET_"
 C = TypeVar("C", bound="ServiceConfig")
@@ -36,8 +38,8 @@ def setting(default: Any, help: str, *, positional: bool = False, nargs: int | N
     """A config field with its help text (lists and tuples become tuples).
 
     ``positional=True`` makes it a positional command-line argument (e.g. the FILE of
-    ``doanet doa analyze FILE``); it can still come from the file or environment. ``nargs``
-    makes a tuple flag take that many values at once (``--band 300 3500``) instead of repeating.
+    ``doanet doa analyze FILE``); it can still come from the file or environment. ``nargs`` is the number
+    of values a list setting needs (the flag itself takes any number, ``--band 300 3500`` or ``300,3500``).
     """
     meta = {"help": help, "positional": positional, "nargs": nargs}
     if isinstance(default, list | tuple):
@@ -64,10 +66,12 @@ class ServiceConfig:
         require(not self.service_id or is_valid_id(self.service_id), "service_id", "not a valid id")
         require(self.mode in ("client", "peer", "router"), "mode", "must be client, peer or router")
         require(self.log_level.upper() in ("DEBUG", "INFO", "WARNING", "ERROR"), "log_level", "unknown level")
-        for endpoint in (*self.connect, *self.listen):
-            require("/" in endpoint, "connect/listen", f"{endpoint!r} is not a zenoh endpoint like tcp/host:port")
+        for key, endpoints in (("connect", self.connect), ("listen", self.listen)):
+            for endpoint in endpoints:
+                problem = endpoint_problem(endpoint, listen=key == "listen")
+                require(problem is None, key, str(problem))
         if self.zenoh_config:
-            require(Path(self.zenoh_config).is_file(), "zenoh_config", f"no such file {self.zenoh_config!r}")
+            require(user_path(self.zenoh_config).is_file(), "zenoh_config", f"no such file {self.zenoh_config!r}")
 
 
 def require(condition: bool, key: str, message: str) -> None:
@@ -77,26 +81,35 @@ def require(condition: bool, key: str, message: str) -> None:
 
 
 def add_arguments(parser: argparse.ArgumentParser, cls: type[ServiceConfig]) -> None:
-    """Add ``--config`` and one flag per field of ``cls`` (defaults left to the lower layers)."""
+    """Add ``--config`` and one flag per field of ``cls``; the help shows each default.
+
+    The flags' own defaults stay None, so that the file and environment layers below them still count. A
+    list flag takes values separated by spaces or commas, and may be repeated (``--channels 0,1 --channels 2``).
+    """
     parser.add_argument("--config", metavar="FILE", help="TOML config file (then DOANET_* env, then flags)")
     for f in dataclasses.fields(cls):
         kind = _field_type(cls, f.name)
         flag = "--" + f.name.replace("_", "-")
-        helptext = f"{f.metadata.get('help', '')} [env {ENV_PREFIX}{f.name.upper()}]"
+        helptext = f"{f.metadata.get('help', '')} (default: {_shown(f)}) [env {ENV_PREFIX}{f.name.upper()}]"
         if f.metadata.get("positional"):
             parser.add_argument(f.name, nargs="*" if _is_tuple(kind) else "?", default=None,
                                 metavar=f.name.upper(), help=helptext)
         elif kind is bool:
             parser.add_argument(flag, dest=f.name, action=argparse.BooleanOptionalAction, default=None,
                                 help=helptext)
-        elif _is_tuple(kind) and f.metadata.get("nargs"):
-            parser.add_argument(flag, dest=f.name, nargs=f.metadata["nargs"], default=None, metavar="V",
-                                help=helptext)
         elif _is_tuple(kind):
-            parser.add_argument(flag, dest=f.name, action="append", default=None, metavar="VALUE",
-                                help=helptext + " (repeatable)")
+            parser.add_argument(flag, dest=f.name, action="extend", nargs="+", default=None, metavar="V",
+                                help=helptext)
         else:
             parser.add_argument(flag, dest=f.name, default=None, metavar=f.name.upper(), help=helptext)
+
+
+def _shown(f: dataclasses.Field[Any]) -> str:
+    """A field's default as a user would type it (lists comma-separated, '' for empty)."""
+    value = f.default_factory() if f.default is dataclasses.MISSING else f.default  # type: ignore[operator]
+    if isinstance(value, tuple):
+        return ",".join(str(v) for v in value) or "''"
+    return "''" if value == "" else str(value)
 
 
 def load_config(
@@ -156,6 +169,8 @@ def _coerce(cls: type[ServiceConfig], name: str, raw: Any, origin: str) -> Any:
             items = raw.split(",") if isinstance(raw, str) else raw
             if not isinstance(items, Sequence):
                 raise TypeError("expected a list")
+            if origin.startswith("--"):  # flags: "0,1 2" and repeated flags all give one flat list
+                items = [part for item in items for part in str(item).split(",")]
             inner = typing.get_args(kind)[0]
             return tuple(_scalar(inner, item) for item in items if not (isinstance(item, str) and not item))
         return _scalar(kind, raw)

@@ -16,3 +16,20 @@ def data_path(relative: str) -> Path:
     doanet is always installed as plain files (never zipped), so the resource is a real path.
     """
     return Path(str(files("doanet.deploy").joinpath(relative)))
+
+
+def user_path(path: str | Path) -> Path:
+    """A path a user gave: the file itself if it exists, else the packaged file of that name, else as given.
+
+    ``deploy/scenes/default.toml`` (as the README writes it, relative to a checkout) and ``scenes/default.toml``
+    both find the packaged scene from any folder, so the README's commands work from an installed wheel too.
+    """
+    given = Path(path)
+    if given.exists() or given.is_absolute():
+        return given
+    parts = given.parts[1:] if given.parts[:1] == ("deploy",) else given.parts
+    if parts:
+        packaged = data_path("/".join(parts))
+        if packaged.exists():
+            return packaged
+    return given

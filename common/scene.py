@@ -9,6 +9,7 @@ kinematics only.
 
 from __future__ import annotations
 
+import difflib
 import itertools
 import math
 from dataclasses import dataclass
@@ -20,6 +21,7 @@ import numpy as np
 from doanet.common.config import ConfigError, read_toml
 from doanet.common.geometry import Pose, wrap_angle
 from doanet.common.keys import is_valid_id
+from doanet.common.resources import user_path
 
 
 @dataclass(frozen=True)
@@ -128,17 +130,69 @@ class Scene:
         return [(s.source_id, s.trajectory.position_at(t_s)) for s in self.sources if s.is_active(t_s)]
 
 
+# The keys each table of a scene file may hold; anything else is a typo and stops the load, named.
+_KEYS = {
+    "scene": ("name", "room_m", "rt60_s", "period_s", "sources", "robots"),
+    "source": ("id", "signal", "active", "position_m", "yaw_deg", "waypoints"),
+    "robot": ("id", "sensors", "position_m", "yaw_deg", "waypoints"),
+    "sensor": ("id", "array", "sigma_deg", "mount_m", "mount_yaw_deg"),
+    "waypoint": ("t_s", "position_m", "yaw_deg"),
+}
+
+
 def load_scene(path: str | Path, epoch_ns: int = 0) -> Scene:
-    """Parse a scene file; errors name the file and the offending key."""
-    path = Path(path)
+    """Parse a scene file; errors name the file and the offending key.
+
+    A path that does not exist falls back to the packaged scene of that name (``deploy/scenes/x.toml``).
+    """
+    path = user_path(path)
     data = read_toml(path, "scene file")
     try:
         return _parse_scene(data, path.stem, epoch_ns)
-    except (KeyError, TypeError, ValueError) as exc:
+    except KeyError as exc:
+        raise ConfigError(f"scene file {str(path)!r}: missing key {exc}") from None
+    except (TypeError, ValueError) as exc:
         raise ConfigError(f"scene file {str(path)!r}: {exc}") from None
 
 
+def _check_keys(data: Any, kind: str, where: str) -> None:
+    """A ``ValueError`` naming an unknown key of table ``where`` (with the nearest known one)."""
+    if not isinstance(data, dict):
+        raise TypeError(f"{where} must be a table, got {data!r}")
+    known = _KEYS[kind]
+    for key in data:
+        if key not in known:
+            near = difflib.get_close_matches(key, known, n=1)
+            hint = f"did you mean {near[0]!r}? " if near else ""
+            raise ValueError(f"unknown key {key!r} in {where}; {hint}known keys: {', '.join(known)}")
+
+
+def _check_tables(data: dict[str, Any]) -> None:
+    _check_keys(data, "scene", "the top level")
+    for i, s in enumerate(data.get("sources", [])):
+        _check_keys(s, "source", f"sources[{i}]")
+        for j, w in enumerate(s.get("waypoints", [])):
+            _check_keys(w, "waypoint", f"sources[{i}].waypoints[{j}]")
+    for i, r in enumerate(data.get("robots", [])):
+        _check_keys(r, "robot", f"robots[{i}]")
+        for j, w in enumerate(r.get("waypoints", [])):
+            _check_keys(w, "waypoint", f"robots[{i}].waypoints[{j}]")
+        for j, sensor in enumerate(r.get("sensors", [])):
+            _check_keys(sensor, "sensor", f"robots[{i}].sensors[{j}]")
+
+
+def _check_arrays(scene: Scene) -> None:
+    from doanet.common.doa.arrays import ARRAYS  # the DOA package, only once a scene is read
+
+    for r in scene.robots:
+        for s in r.sensors:
+            if s.array not in ARRAYS:
+                raise ValueError(f"sensor {s.sensor_id!r} of robot {r.robot_id!r}: unknown array {s.array!r}; "
+                                 f"known arrays: {', '.join(sorted(ARRAYS))}")
+
+
 def _parse_scene(data: dict[str, Any], default_name: str, epoch_ns: int) -> Scene:
+    _check_tables(data)
     room = _vec(data["room_m"], "room_m")
     scene = Scene(
         name=str(data.get("name", default_name)),
@@ -154,6 +208,7 @@ def _parse_scene(data: dict[str, Any], default_name: str, epoch_ns: int) -> Scen
     ids = [s.sensor_id for r in scene.robots for s in r.sensors]
     if len(ids) != len(set(ids)):
         raise ValueError(f"sensor ids must be unique, got {ids}")
+    _check_arrays(scene)
     return scene
 
 

@@ -13,7 +13,7 @@ import json5
 import zenoh
 
 from doanet.common.config import ConfigError, ServiceConfig
-from doanet.common.resources import data_path
+from doanet.common.resources import data_path, user_path
 
 DEPLOY_ZENOH = data_path("zenoh")
 
@@ -24,7 +24,7 @@ RETRY = {"period_init_ms": 100, "period_max_ms": 2000, "period_increase_factor":
 
 def load_json5(path: str | Path) -> zenoh.Config:
     """A zenoh config from a JSON5 file, with a ``ConfigError`` naming the file when it is bad."""
-    path = Path(path)
+    path = user_path(path)
     try:
         text = path.read_text()
         json5.loads(text)  # a readable error before zenoh's

@@ -1,4 +1,9 @@
-"""The ``doanet`` command: one sub-command per service and client."""
+"""The ``doanet`` command: one sub-command per service and client.
+
+Nothing here imports a service: the top-level parser lists the commands by name, and only the chosen
+command's light config module is imported to build its flags (so ``--help`` is quick); its service module
+is imported when it runs.
+"""
 
 from __future__ import annotations
 
@@ -6,29 +11,58 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+from doanet import __version__
 from doanet.common.config import ConfigError, add_arguments, load_config
-from doanet.common.zenoh_session import ZenohUnavailable
-from doanet.services.calibrate import sigma as calibrate_sigma
-from doanet.services.clients import record, replay, status, view, watch
+from doanet.common.extras import MissingExtra, missing_extra
 from doanet.services.command import Command
-from doanet.services.doa_agent import analyze as doa_analyze
-from doanet.services.doa_agent import service as doa_agent
-from doanet.services.fusion import service as fusion
-from doanet.services.pose_agent import analyze as pose_analyze
-from doanet.services.pose_agent import service as pose_agent
-from doanet.services.router import service as router
-from doanet.services.sim import demo
 
+_S = "doanet.services."
 COMMANDS: tuple[Command, ...] = (
-    router.COMMAND, pose_agent.COMMAND, doa_agent.COMMAND, fusion.COMMAND, watch.COMMAND, view.COMMAND,
-    status.COMMAND, demo.COMMAND, doa_analyze.COMMAND, record.COMMAND, replay.COMMAND,
-    pose_analyze.COMMAND, calibrate_sigma.COMMAND,
+    Command("router", "run a zenoh router", _S + "router.config:RouterConfig", _S + "router.service:main"),
+    Command("pose-agent", "publish the poses of one robot's DOA sensors",
+            _S + "pose_agent.config:PoseAgentConfig", _S + "pose_agent.service:main"),
+    Command("doa-agent", "publish the DOAs one microphone array hears",
+            _S + "doa_agent.config:DoaAgentConfig", _S + "doa_agent.service:main"),
+    Command("fusion", "fuse a site's DOAs and poses into source estimates",
+            _S + "fusion.config:FusionConfig", _S + "fusion.service:main"),
+    Command("watch", "print a site's source estimates as a live table",
+            _S + "clients.config:WatchConfig", _S + "clients.watch:main"),
+    Command("view", "draw a live top-down picture of a site into a PNG",
+            _S + "clients.config:ViewConfig", _S + "clients.view:main"),
+    Command("status", "show the liveliness and counters of a site's services",
+            _S + "clients.config:StatusConfig", _S + "clients.status:main"),
+    Command("demo", "run the multi-robot simulation on this machine",
+            _S + "sim.config:DemoConfig", _S + "sim.demo:main"),
+    Command("doa analyze", "analyse a recording offline: one JSON line of DoaFrame fields per block",
+            _S + "doa_agent.config:AnalyzeConfig", _S + "doa_agent.analyze:main"),
+    Command("record", "record a site's DOA and pose streams to an MCAP file",
+            _S + "clients.config:RecordConfig", _S + "clients.record:main"),
+    Command("replay", "play a recording back onto zenoh at recorded or faster speed",
+            _S + "clients.config:ReplayConfig", _S + "clients.replay:main"),
+    Command("pose analyze", "detect a checkerboard in one image and print the camera pose as JSON",
+            _S + "pose_agent.config:PoseAnalyzeConfig", _S + "pose_agent.analyze:main"),
+    Command("calibrate sigma", "measure a DOA sensor's sigma with a checkerboard and a speaker (thesis 6.2)",
+            _S + "calibrate.config:SigmaConfig", _S + "calibrate.sigma:main"),
 )
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """One sub-command per ``Command``; a name with a space (``doa analyze``) nests under its first word."""
+def chosen(argv: Sequence[str]) -> Command | None:
+    """The command the leading words of ``argv`` name (``fusion``, ``doa analyze``), if any."""
+    words = [a for a in argv[:2] if not a.startswith("-")]
+    for command in COMMANDS:
+        n = len(command.name.split())
+        if words[:n] == command.name.split():
+            return command
+    return None
+
+
+def build_parser(selected: Command | None = None) -> argparse.ArgumentParser:
+    """Every command by name; only ``selected`` gets its flags (so only its config module is imported).
+
+    A name with a space (``doa analyze``) nests under its first word.
+    """
     parser = argparse.ArgumentParser(prog="doanet", description="Robots that hear: DOA fusion over zenoh.")
+    parser.add_argument("--version", action="version", version=f"doanet {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     groups: dict[str, argparse._SubParsersAction[argparse.ArgumentParser]] = {}
     for command in COMMANDS:
@@ -40,21 +74,32 @@ def build_parser() -> argparse.ArgumentParser:
             p = groups[head].add_parser(tail, help=command.help, description=command.help)
         else:
             p = sub.add_parser(head, help=command.help, description=command.help)
-        add_arguments(p, command.config)
+        if command is selected:
+            add_arguments(p, command.config())
         p.set_defaults(_command=command)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = build_parser(chosen(argv)).parse_args(argv)
     command: Command = args._command
     try:
-        cfg = load_config(command.config, args)
-        return command.main(cfg)
-    except ConfigError as exc:
+        cfg = load_config(command.config(), args)
+        return command.main()(cfg)
+    except (ConfigError, MissingExtra) as exc:
         print(f"doanet {command.name}: {exc}", file=sys.stderr)
         return 2
-    except ZenohUnavailable as exc:
+    except ModuleNotFoundError as exc:  # an optional dependency imported late, e.g. matplotlib for a plot
+        if (missing := missing_extra(exc)) is None:
+            raise
+        print(f"doanet {command.name}: {missing}", file=sys.stderr)
+        return 2
+    except Exception as exc:
+        from doanet.common.zenoh_session import ZenohUnavailable  # here: it imports zenoh
+
+        if not isinstance(exc, ZenohUnavailable):
+            raise
         print(f"doanet {command.name}: {exc}", file=sys.stderr)
         return 3
 

@@ -9,8 +9,11 @@ from __future__ import annotations
 
 import json
 import logging
+import os
 import queue
+import re
 import signal
+import socket
 import threading
 import time
 from collections.abc import Callable
@@ -103,12 +106,45 @@ class Inbox:
             self._counters.reject("inbox_full", envelope.key, "service loop is behind; input dropped")
 
 
+# Settings named in a service's start-up line when it has them (what it serves and how).
+_DESCRIBED = ("robot_id", "source", "method", "array", "dims", "scene", "file")
+
+
+def default_service_id(cfg: ServiceConfig, role: str) -> str:
+    """``service_id`` if set, else the sensor or robot the service serves, else ``ROLE-HOST-PID``.
+
+    The key already holds the role (``alive/doa-agent/kinect-sw``), so agents started by hand as the README
+    shows are told apart, and the fusion hears of ``sensor kinect-sw left``.
+    """
+    subject = cfg.service_id or getattr(cfg, "sensor_id", "") or getattr(cfg, "robot_id", "")
+    if subject:
+        return str(subject)
+    host = re.sub(r"[^A-Za-z0-9_.-]", "-", socket.gethostname().split(".")[0]) or "host"
+    return f"{role}-{host}-{os.getpid()}"
+
+
+def startup_line(cfg: ServiceConfig, role: str, service_id: str) -> str:
+    """One line saying who started, where, and on what: role, id, site, zenoh mode and endpoints, source."""
+    endpoints = ", ".join([*(f"connect {e}" for e in cfg.connect), *(f"listen {e}" for e in cfg.listen)])
+    if cfg.zenoh_config:
+        endpoints = ", ".join(filter(None, [endpoints, f"config {cfg.zenoh_config}"]))
+    details = [f"{name}={getattr(cfg, name)}" for name in _DESCRIBED
+               if name != "robot_id" or "sensor_id" not in vars(cfg)
+               if getattr(cfg, name, "") not in ("", None)]
+    return (f"{role} {service_id} started: site {cfg.site}, {cfg.mode} ({endpoints or 'no endpoints'})"
+            + (f", {' '.join(details)}" if details else ""))
+
+
 class Presence:
-    """A service's liveliness token and status queryable on ``doanet/{site}/alive|status/{role}/{id}``."""
+    """A service's liveliness token and status queryable on ``doanet/{site}/alive|status/{role}/{id}``.
+
+    Every service makes one as it starts, so this is where the start-up line is logged.
+    """
 
     def __init__(self, session: zenoh.Session, cfg: ServiceConfig, role: str, inbox: Inbox) -> None:
         self.role = role
-        self.service_id = cfg.service_id or role
+        self.service_id = default_service_id(cfg, role)
+        logging.getLogger(f"doanet.{role}").info("%s", startup_line(cfg, role, self.service_id))
         self.status_key = keys.status(cfg.site, role, self.service_id)
         self._token = session.liveliness().declare_token(keys.alive(cfg.site, role, self.service_id))
         inbox.serve_queries(session, self.status_key)

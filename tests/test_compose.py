@@ -14,7 +14,7 @@ from doanet.common.config import load_config
 from doanet.common.scene import load_scene
 from doanet.common.zenoh_session import load_json5
 from doanet.services.cli import COMMANDS
-from doanet.services.sim.demo import DEFAULT_SCENE
+from doanet.services.sim.config import DEFAULT_SCENE
 from doanet.services.sim.launcher import scene_graph
 from tests.paths import REPO_ROOT
 
@@ -56,10 +56,10 @@ def test_every_service_is_a_real_subcommand_configured_by_environment(name: str)
     [sub] = service["command"]
     command = BY_NAME[sub]
     env = _local(_env(service))
-    fields = {f"DOANET_{f.upper()}" for f in command.config.__dataclass_fields__}
+    fields = {f"DOANET_{f.upper()}" for f in command.config().__dataclass_fields__}
     unknown = {k for k in env if k.startswith("DOANET_")} - fields
     assert not unknown, f"{name}: {unknown} are not settings of `doanet {sub}`"
-    cfg = load_config(command.config, argparse.Namespace(), env=env)  # validates like start-up does
+    cfg = load_config(command.config(), argparse.Namespace(), env=env)  # validates like start-up does
     assert cfg.connect == ("tcp/router:7447",) and cfg.site == "lab"
 
 

@@ -22,6 +22,7 @@ from doanet.common.doa import DoaProcessor, get_array
 from doanet.common.geometry import Pose
 from doanet.common.messages import Detection, DoaFrame, SensorPose
 from doanet.common.scene import RobotSpec, Scene, SensorSpec, SourceSpec, Trajectory, Waypoint
+from doanet.services.calibrate.config import SENSOR_ID
 from doanet.services.calibrate.pairs import Pair, Pairer
 from doanet.services.doa_agent.bearings import BearingSimulator
 from doanet.services.pose_agent.board import Board
@@ -31,7 +32,6 @@ from doanet.services.pose_agent.extrinsics import HARK_TO_RGB
 from doanet.services.pose_agent.frames import SimFrames
 from doanet.services.pose_agent.render import RenderNoise
 
-SENSOR_ID = "kinect"
 STEP_NS = 100_000_000  # one stop of the cart every 0.1 s of simulated time
 BURST_S, RECORD_S, ONSET_S = 0.3, 0.5, 0.1  # audio: a noise burst, recorded from before its start
 ROOM_MARGIN_M = 1.0  # audio: walls this far beyond the speaker and every stop

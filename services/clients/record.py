@@ -13,35 +13,19 @@ import logging
 import math
 import threading
 import time
-from dataclasses import dataclass
-from pathlib import Path
 from typing import IO
 
 import zenoh
 from mcap.writer import CompressionType, Writer
 
 from doanet.common import keys
-from doanet.common.config import ServiceConfig, require, setting
 from doanet.common.counters import Counters
-from doanet.services.command import Command
+from doanet.services.clients.config import RecordConfig
 from doanet.services.runtime import Inbox, Presence, serve
 
 log = logging.getLogger("doanet.record")
 MESSAGE_ENCODING = "msgpack"
 SCHEMAS = {"doa": "doanet.DoaFrame", "pose": "doanet.SensorPose", "sources": "doanet.SourceEstimates"}
-
-
-@dataclass(frozen=True)
-class RecordConfig(ServiceConfig):
-    file: str = setting("", "MCAP file to write", positional=True)
-    duration_s: float = setting(0.0, "stop after this many seconds (0: until Ctrl-C)")
-    sources: bool = setting(True, "also record the fusion's estimates (doanet/{site}/sources)")
-
-    def validate(self) -> None:
-        super().validate()
-        require(bool(self.file), "file", "give the MCAP file to write")
-        require(Path(self.file).parent.is_dir(), "file", f"folder of {self.file!r} does not exist")
-        require(self.duration_s >= 0, "duration_s", "must be >= 0")
 
 
 def stream_of(key: str) -> str:
@@ -120,5 +104,3 @@ def main(cfg: RecordConfig) -> int:
     serve(cfg, run)
     return 0
 
-
-COMMAND = Command("record", "record a site's DOA and pose streams to an MCAP file", RecordConfig, main)

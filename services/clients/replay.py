@@ -18,31 +18,17 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import zenoh
+from mcap.exceptions import EndOfFile, McapError
 from mcap.reader import make_reader
 
 from doanet.common import keys
-from doanet.common.config import ServiceConfig, require, setting
+from doanet.common.config import ConfigError
+from doanet.services.clients.config import ReplayConfig
 from doanet.services.clients.record import stream_of
-from doanet.services.command import Command
 from doanet.services.runtime import serve
 
 log = logging.getLogger("doanet.replay")
 KEYS = {"doa": keys.doa, "pose": keys.pose}
-
-
-@dataclass(frozen=True)
-class ReplayConfig(ServiceConfig):
-    file: str = setting("", "MCAP file written by doanet record", positional=True)
-    speed: float = setting(1.0, "playback speed: 1 as recorded, 10 ten times faster, 0 as fast as possible")
-    streams: tuple[str, ...] = setting(("doa", "pose"), "which recorded streams to publish: doa, pose")
-    wait_s: float = setting(0.5, "pause after declaring publishers, so that routes to subscribers exist")
-
-    def validate(self) -> None:
-        super().validate()
-        require(Path(self.file).is_file(), "file", f"no such recording {self.file!r}")
-        require(self.speed >= 0, "speed", "must be >= 0 (0: as fast as possible)")
-        require(set(self.streams) <= set(KEYS), "streams", f"must be among {sorted(KEYS)}")
-        require(self.wait_s >= 0, "wait_s", "must be >= 0")
 
 
 @dataclass(frozen=True)
@@ -79,12 +65,25 @@ def pace(samples: Iterator[Recorded], speed: float, stop: threading.Event) -> It
         yield sample
 
 
-def run(session: zenoh.Session, cfg: ReplayConfig, stop: threading.Event) -> int:
-    """Publish the recording onto ``cfg.site``; returns the number of samples sent."""
+def load(path: str | Path, streams: tuple[str, ...] = ("doa", "pose")) -> list[Recorded]:
+    """Every sample of ``streams``; a ``ConfigError`` naming the file when it is not a whole MCAP recording."""
+    try:
+        return list(read(path, streams))
+    except EndOfFile:
+        raise ConfigError(f"config key 'file': {str(path)!r} ends early (truncated?): an MCAP recording "
+                          "must end with its footer; record it again with doanet record") from None
+    except McapError as exc:
+        raise ConfigError(f"config key 'file': {str(path)!r} is not an MCAP recording ({exc}); give a file "
+                          "written by doanet record") from None
+
+
+def run(session: zenoh.Session, cfg: ReplayConfig, stop: threading.Event,
+        samples: list[Recorded] | None = None) -> int:
+    """Publish the recording (``samples``, default: read from ``cfg.file``) onto ``cfg.site``; returns the count."""
     publishers: dict[str, zenoh.Publisher] = {}
     sent = 0
     try:
-        samples = list(read(cfg.file, cfg.streams))
+        samples = load(cfg.file, cfg.streams) if samples is None else samples
         for sample in samples:
             key = KEYS[sample.stream](cfg.site, sample.sensor_id)
             if key not in publishers:
@@ -102,7 +101,6 @@ def run(session: zenoh.Session, cfg: ReplayConfig, stop: threading.Event) -> int
 
 
 def main(cfg: ReplayConfig) -> int:
-    return 0 if serve(cfg, run) else 1
+    samples = load(cfg.file, cfg.streams)  # a bad file stops here, before zenoh is touched
+    return 0 if serve(cfg, lambda session, c, stop: run(session, c, stop, samples)) else 1
 
-
-COMMAND = Command("replay", "play a recording back onto zenoh at recorded or faster speed", ReplayConfig, main)

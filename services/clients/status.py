@@ -3,17 +3,10 @@
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
 
 from doanet.common import keys
-from doanet.common.config import ServiceConfig, setting
 from doanet.common.zenoh_session import open_session
-from doanet.services.command import Command
-
-
-@dataclass(frozen=True)
-class StatusConfig(ServiceConfig):
-    timeout_s: float = setting(2.0, "how long to wait for answers")
+from doanet.services.clients.config import StatusConfig
 
 
 def main(cfg: StatusConfig) -> int:
@@ -26,5 +19,3 @@ def main(cfg: StatusConfig) -> int:
                      indent=2))
     return 0 if alive else 1
 
-
-COMMAND = Command("status", "show the liveliness and counters of a site's services", StatusConfig, main)

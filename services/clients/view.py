@@ -12,38 +12,20 @@ import math
 import os
 import threading
 import time
-from dataclasses import dataclass
 
 import cv2
 import zenoh
 
 from doanet.common import keys
 from doanet.common.codec import DecodeError, decode
-from doanet.common.config import ServiceConfig, require, setting
 from doanet.common.counters import Counters
 from doanet.common.messages import DoaFrame, SensorPose, SourceEstimates
 from doanet.common.scene import Scene, load_scene
+from doanet.services.clients.config import ViewConfig
 from doanet.services.clients.map_render import MapCanvas, SiteState, render
-from doanet.services.command import Command
 from doanet.services.runtime import Envelope, Inbox, Presence, serve
 
 log = logging.getLogger("doanet.view")
-
-
-@dataclass(frozen=True)
-class ViewConfig(ServiceConfig):
-    out: str = setting("doanet-view.png", "PNG file the picture is written to")
-    room_m: tuple[float, ...] = setting((6.0, 5.0), "size of the area shown, x,y (default: the scene's room)")
-    scene: str = setting("", "scene file: also show the true source positions")
-    scene_epoch_ns: int = setting(0, "wall time (ns) at which scene time is 0")
-    fps: float = setting(2.0, "at most this many redraws per second")
-    duration_s: float = setting(0.0, "stop after this many seconds (0: until Ctrl-C)")
-
-    def validate(self) -> None:
-        super().validate()
-        require(len(self.room_m) == 2 and min(self.room_m) > 0, "room_m", "must be two positive lengths x,y")
-        require(0 < self.fps <= 30, "fps", "must be in (0, 30]")
-        require(self.out.lower().endswith(".png"), "out", "must be a .png file")
 
 
 def absorb(state: SiteState, envelope: Envelope, counters: Counters) -> bool:
@@ -101,5 +83,3 @@ def main(cfg: ViewConfig) -> int:
     serve(cfg, run)
     return 0
 
-
-COMMAND = Command("view", "draw a live top-down picture of a site into a PNG", ViewConfig, main)

@@ -20,26 +20,13 @@ import numpy as np
 
 from doanet.common import keys
 from doanet.common.codec import DecodeError, decode
-from doanet.common.config import ServiceConfig, require, setting
 from doanet.common.counters import Counters
 from doanet.common.messages import SourceEstimates
 from doanet.common.scene import Scene, load_scene
-from doanet.services.command import Command
+from doanet.services.clients.config import WatchConfig
 from doanet.services.runtime import Inbox, Presence, serve
 
 log = logging.getLogger("doanet.watch")
-
-
-@dataclass(frozen=True)
-class WatchConfig(ServiceConfig):
-    scene: str = setting("", "scene file: also show truth and error")
-    scene_epoch_ns: int = setting(0, "wall time (ns) at which scene time is 0")
-    duration_s: float = setting(0.0, "stop after this many seconds (0: until Ctrl-C)")
-    summary_json: str = setting("", "also write the summary to this JSON file")
-
-    def validate(self) -> None:
-        super().validate()
-        require(self.duration_s >= 0, "duration_s", "must be >= 0")
 
 
 @dataclass
@@ -147,5 +134,3 @@ def main(cfg: WatchConfig) -> int:
             json.dump(summary, fh, indent=2)
     return 0 if table.tally.count or not cfg.duration_s else 1
 
-
-COMMAND = Command("watch", "print a site's source estimates as a live table", WatchConfig, main)

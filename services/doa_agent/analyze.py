@@ -11,26 +11,13 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 
-from doanet.common.config import ConfigError, require, setting
+from doanet.common.config import ConfigError
 from doanet.common.doa.processor import DoaProcessor
 from doanet.common.messages import DoaFrame
-from doanet.services.command import Command
 from doanet.services.doa_agent.audio import AudioError, FileSource
-from doanet.services.doa_agent.config import ProcessingConfig
-
-
-@dataclass(frozen=True)
-class AnalyzeConfig(ProcessingConfig):
-    file: str = setting("", "WAV/FLAC recording with one channel per mic", positional=True)
-    channels: tuple[int, ...] = setting((), "file channel of each mic, in array order (default 0..n-1)")
-    sensor_id: str = setting("file", "sensor_id written into each line")
-    sigma_deg: float = setting(5.0, "sigma_rad written into each line")
-
-    def validate(self) -> None:
-        super().validate()
-        require(bool(self.file), "file", "give the recording to analyse")
+from doanet.services.doa_agent.config import AnalyzeConfig
 
 
 def main(cfg: AnalyzeConfig) -> int:
@@ -51,6 +38,3 @@ def main(cfg: AnalyzeConfig) -> int:
         print(json.dumps(line), flush=True)
     return 0
 
-
-COMMAND = Command("doa analyze", "analyse a recording offline: one JSON line of DoaFrame fields per block",
-                  AnalyzeConfig, main)

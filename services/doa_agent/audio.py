@@ -45,10 +45,17 @@ def channel_map(channels: Sequence[int], n_mics: int, available: int, what: str)
     """Validate a channel map (empty: the first ``n_mics`` channels in order)."""
     chosen = list(channels) or list(range(n_mics))
     if len(chosen) != n_mics:
-        raise AudioError(f"the array has {n_mics} mics but the channel map lists {len(chosen)} channels")
-    if available < max(chosen) + 1 or min(chosen) < 0:
-        raise AudioError(f"{what} has {available} channels; the array needs {n_mics} "
-                         f"(channel map {chosen})")
+        raise AudioError(f"the array has {n_mics} mics but the channel map {','.join(map(str, chosen))} lists "
+                         f"{len(chosen)} channels: give one channel per mic, in array order")
+    if available < n_mics:
+        raise AudioError(f"{what} has {available} channels; the array needs {n_mics}, one per mic: record all "
+                         "mics, or choose the array that was recorded (--array)")
+    bad = [c for c in chosen if not 0 <= c < available]
+    if bad:
+        raise AudioError(f"channel {bad[0]} of the channel map {','.join(map(str, chosen))} does not exist: {what} "
+                         f"has {available} channels, numbered 0 to {available - 1}; fix --channels")
+    if len(set(chosen)) != len(chosen):
+        raise AudioError(f"the channel map {','.join(map(str, chosen))} lists a channel twice; each mic needs its own")
     return chosen
 
 

@@ -3,15 +3,19 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from doanet.common import keys
 from doanet.common.config import ConfigError, ServiceConfig, require, setting
-from doanet.common.doa.arrays import ARRAYS, MicArray, custom, get_array
-from doanet.common.doa.processor import DoaConfig
+
+if TYPE_CHECKING:
+    from doanet.common.doa.arrays import MicArray
+    from doanet.common.doa.processor import DoaConfig
 
 SOURCES = ("bearings", "sim", "file", "live")
+METHODS = ("srp", "music")
+# common.doa.arrays.ARRAYS, spelled out so that --help does not import the DOA pipeline (a test keeps them equal).
+ARRAYS = ("composite_3d", "kinect", "nao_v4", "respeaker_4mic", "respeaker_6mic")
 
 
 def _nfft(fs_hz: int) -> int:
@@ -44,17 +48,32 @@ class ProcessingConfig(ServiceConfig):
         require(self.block_s > 0 and self.fs_hz > 0, "block_s", "block_s and fs_hz must be > 0")
         require(len(self.band) == 2, "band", "must be two frequencies LO HI")
         require(0 <= self.hop <= _nfft(self.fs_hz), "hop", f"must be in [0, nfft = {_nfft(self.fs_hz)}] samples")
+        require(self.method in METHODS, "method", f"{self.method!r}: choose one of {', '.join(METHODS)}")
+        require(self.weighting in ("onset", "none"), "weighting", f"{self.weighting!r}: choose onset or none")
+        lo, hi = (self.band[0], self.band[1]) if len(self.band) == 2 else (0.0, 0.0)
+        require(0 <= lo < hi, "band", f"{lo:g} {hi:g}: give LO HI in Hz with 0 <= LO < HI")
+        require(hi <= self.fs_hz / 2, "band", f"{hi:g} Hz is above the Nyquist frequency {self.fs_hz / 2:g} Hz of "
+                f"fs_hz={self.fs_hz}: lower the band's top (e.g. --band {lo:g} {self.fs_hz * 0.4875:g})")
+        require(0.05 <= self.grid_step_deg <= 30, "grid_step_deg", "must be in [0.05, 30] degrees")
+        require(self.max_sources >= 1 and self.hysteresis_db >= 0, "max_sources/hysteresis_db", "must be >= 1, >= 0")
         try:
             self.processing()
         except ValueError as exc:
             raise ConfigError(f"config key 'method' or 'band': {exc}") from None
 
+    # The DOA pipeline (numpy, scipy) is imported when a config is used, not when --help is printed.
     def mic_array(self, default: str = "kinect") -> MicArray:
+        import numpy as np
+
+        from doanet.common.doa.arrays import custom, get_array
+
         if self.array == "custom":
             return custom(np.reshape(self.mic_positions_m, (-1, 3)))
         return get_array(self.array or default)
 
     def processing(self) -> DoaConfig:
+        from doanet.common.doa.processor import DoaConfig
+
         nfft = _nfft(self.fs_hz)
         return DoaConfig(fs_hz=self.fs_hz, nfft=nfft, hop=self.hop or nfft // 4,
                          band_hz=(self.band[0], self.band[1]), method=self.method, weighting=self.weighting,  # type: ignore[arg-type]
@@ -94,3 +113,15 @@ class DoaAgentConfig(ProcessingConfig):
         require(self.source != "sim" or self.rate_hz * self.block_s <= 1.0, "rate_hz",
                 "source=sim: blocks of block_s at rate_hz would overlap")
         require(0 <= self.detection_prob <= 1, "detection_prob", "must be in [0, 1]")
+
+
+@dataclass(frozen=True)
+class AnalyzeConfig(ProcessingConfig):
+    file: str = setting("", "WAV/FLAC recording with one channel per mic", positional=True)
+    channels: tuple[int, ...] = setting((), "file channel of each mic, in array order (default 0..n-1)")
+    sensor_id: str = setting("file", "sensor_id written into each line")
+    sigma_deg: float = setting(5.0, "sigma_rad written into each line")
+
+    def validate(self) -> None:
+        super().validate()
+        require(bool(self.file), "file", "give the recording to analyse")

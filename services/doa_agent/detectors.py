@@ -11,6 +11,7 @@ from doanet.common.config import ConfigError
 from doanet.common.counters import Counters
 from doanet.common.doa.arrays import MicArray
 from doanet.common.doa.processor import DoaProcessor
+from doanet.common.extras import require_extra
 from doanet.common.messages import Ambiguity, Detection
 from doanet.common.scene import Scene, load_scene
 from doanet.services.doa_agent.audio import (
@@ -69,6 +70,8 @@ def sensor_and_array(cfg: DoaAgentConfig) -> tuple[Sensor, MicArray, Scene | Non
 
 def check_audio(cfg: DoaAgentConfig, array: MicArray) -> None:
     """Stop start-up with a clear message when the file or the device cannot serve this array."""
+    if cfg.source == "sim":
+        require_extra("pyroomacoustics")
     try:
         if cfg.source == "file":
             FileSource(cfg.file, array.n_mics, cfg.fs_hz, cfg.block_s, cfg.channels).close()

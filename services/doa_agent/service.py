@@ -21,7 +21,6 @@ from doanet.common.codec import encode
 from doanet.common.counters import Counters
 from doanet.common.doa.processor import DoaProcessor
 from doanet.common.messages import Detection, DoaFrame
-from doanet.services.command import Command
 from doanet.services.doa_agent.config import DoaAgentConfig
 from doanet.services.doa_agent.detectors import (
     Sensor,
@@ -148,5 +147,3 @@ def main(cfg: DoaAgentConfig) -> int:
     serve(cfg, run)
     return 0
 
-
-COMMAND = Command("doa-agent", "publish the DOAs one microphone array hears", DoaAgentConfig, main)

@@ -6,85 +6,23 @@ import collections
 import logging
 import threading
 import time
-from dataclasses import dataclass
-from typing import Any, cast
+from typing import Any
 
 import zenoh
 
 from doanet.common import keys
 from doanet.common.codec import DecodeError, decode, encode
-from doanet.common.config import ServiceConfig, require, setting
 from doanet.common.counters import Counters
-from doanet.common.localization import METHODS, Method
 from doanet.common.messages import DoaFrame, SensorPose
-from doanet.services.command import Command
-from doanet.services.fusion.core import Emission, Fusion, FusionSettings
+from doanet.services.fusion.config import FusionConfig
+from doanet.services.fusion.core import Emission, Fusion
 from doanet.services.fusion.metrics import Percentiles
-from doanet.services.fusion.tracking import TrackerSettings
+from doanet.services.fusion.silence import Silence
 from doanet.services.runtime import Envelope, Inbox, Presence, serve
 
 log = logging.getLogger("doanet.fusion")
 S = 1_000_000_000
-
-
-@dataclass(frozen=True)
-class FusionConfig(ServiceConfig):
-    method: str = setting("ml", f"localization method: {', '.join(METHODS)}")
-    dims: int = setting(2, "2 (x, y) or 3 (x, y, z; needs DOA elevations)")
-    window_s: float = setting(0.06, "grouping window: sound travel across the site plus capture jitter")
-    latency_s: float = setting(0.15, "how long (message time) to wait for late DOAs beyond the window")
-    timeout_s: float = setting(0.3, "idle wall time beyond window+latency after which a group closes anyway")
-    pose_tolerance_s: float = setting(0.2, "max distance in time from a DOA to its sensor's nearest pose")
-    sensor_timeout_s: float = setting(2.0, "a sensor silent this long (message time) is not waited for")
-    future_s: float = setting(2.0, "DOAs stamped further than this ahead of the fusion's clock are rejected")
-    min_sensors: int = setting(2, "sensors needed for an estimate")
-    gate_sigma: float = setting(3.0, "association gate on the normalised bearing residual")
-    max_sources: int = setting(8, "most sources located per group")
-    range_m: float = setting(10.0, "grid methods: side of the search grid around the WLS solution (range)")
-    precision_m: float = setting(0.0, "grid methods: grid spacing (precision_grid); 0: the method's default")
-    max_subset_size: int = setting(0, "rwls: largest subset; 0: all sizes")
-    track: bool = setting(True, "track sources (Kalman) and publish filtered tracks; false: raw estimates")
-    confirm_hits: int = setting(3, "updates before a track is confirmed and published")
-    delete_after_s: float = setting(2.0, "a confirmed track not updated this long is deleted")
-    birth_min_sensors: int = setting(3, "sensors an estimate needs to start a track (fewer if fewer are live)")
-    accel_sigma_m_s2: float = setting(0.2, "tracker process noise: source acceleration sigma")
-    measurement_floor_m: float = setting(0.1, "added in quadrature to every estimate's CRB sigma")
-    birth_exclusion_m: float = setting(0.5, "no new track this close to a confirmed one (its outliers)")
-    batch: int = setting(2000, "most inputs handled between two looks at the groups")
-
-    def validate(self) -> None:
-        super().validate()
-        require(self.method in METHODS, "method", f"must be one of {METHODS}")
-        require(self.dims in (2, 3), "dims", "must be 2 or 3")
-        require(0 < self.window_s <= 5, "window_s", "must be in (0, 5]")
-        require(0 <= self.latency_s <= 10, "latency_s", "must be in [0, 10]")
-        require(0 <= self.timeout_s <= 60, "timeout_s", "must be in [0, 60]")
-        require(0 < self.pose_tolerance_s <= 60, "pose_tolerance_s", "must be in (0, 60]")
-        require(self.sensor_timeout_s > 0 and self.future_s > 0, "sensor_timeout_s/future_s", "must be > 0")
-        require(self.min_sensors >= 2, "min_sensors", "must be >= 2")
-        require(self.gate_sigma > 0 and self.max_sources >= 1, "gate_sigma/max_sources", "must be > 0 and >= 1")
-        require(self.range_m > 0 and self.precision_m >= 0, "range_m/precision_m", "must be > 0 and >= 0")
-        require(self.max_subset_size >= 0, "max_subset_size", "must be >= 0")
-        require(self.confirm_hits >= 1 and self.delete_after_s > 0, "confirm_hits/delete_after_s", "must be >= 1, > 0")
-        require(self.birth_min_sensors >= 2, "birth_min_sensors", "must be >= 2")
-        require(min(self.accel_sigma_m_s2, self.measurement_floor_m, self.birth_exclusion_m) >= 0,
-                "accel_sigma_m_s2/measurement_floor_m/birth_exclusion_m", "must be >= 0")
-        require(self.batch >= 1, "batch", "must be >= 1")
-
-    def settings(self) -> FusionSettings:
-        tracker = TrackerSettings(self.dims, self.accel_sigma_m_s2, measurement_floor_m=self.measurement_floor_m,
-                                  birth_exclusion_m=self.birth_exclusion_m, birth_min_sensors=self.birth_min_sensors,
-                                  confirm_hits=self.confirm_hits,
-                                  delete_after_ns=int(self.delete_after_s * S))
-        options: dict[str, Any] = {"range_m": self.range_m}
-        if self.precision_m:
-            options["precision_m"] = self.precision_m
-        if self.max_subset_size:
-            options["max_subset_size"] = self.max_subset_size
-        return FusionSettings(
-            self.site, cast(Method, self.method), int(self.window_s * S), int(self.latency_s * S),
-            int(self.pose_tolerance_s * S), self.min_sensors, self.dims, int(self.timeout_s * S),
-            int(self.sensor_timeout_s * S), self.gate_sigma, self.max_sources, self.track, tracker, options)
+SILENCE_LOOK_S = 5.0  # how often the fusion checks whether (and why) it publishes nothing
 
 
 def handle(fusion: Fusion, envelope: Envelope, future_ns: int | None = None) -> None:
@@ -140,11 +78,19 @@ class Loop:
         self.fusion, self.cfg, self.inbox, self.presence, self.publish = fusion, cfg, inbox, presence, publish
         self.latency_ms = Percentiles()
         self.age_ms = Percentiles()
+        self.silence = Silence(cfg.min_sensors, cfg.dims)
 
     def status(self) -> dict[str, object]:
         return {**self.fusion.counters.snapshot(), "latency_ms": self.latency_ms.summary(),
                 "age_ms": self.age_ms.summary(), "live_sensors": len(self.fusion.grouper.live_sensors()),
-                "pending": len(self.fusion.grouper), "tracks": len(self.fusion.tracker.tracks)}
+                "pending": len(self.fusion.grouper), "tracks": len(self.fusion.tracker.tracks),
+                "silent_because": self.silence.reason}
+
+    def look_at_silence(self) -> None:
+        """Log once why nothing is published, when that is the case (see :mod:`.silence`)."""
+        reason = self.silence.update(self.fusion.counters.snapshot(), len(self.fusion.grouper.live_sensors()))
+        if reason is not None:
+            log.warning("publishing nothing: %s", reason)
 
     def once(self, wait_s: float) -> None:
         drained = 0
@@ -178,9 +124,13 @@ def run(session: zenoh.Session, cfg: FusionConfig, stop: threading.Event) -> Non
     presence = Presence(session, cfg, "fusion", inbox)  # alive only once it listens
     loop = Loop(fusion, cfg, inbox, presence, publisher.put)
     log.info("fusing %s and %s with %s in %dD", keys.doa(cfg.site), keys.pose(cfg.site), cfg.method, cfg.dims)
+    next_look = time.monotonic()
     try:
         while not stop.is_set():
             loop.once(0.01)
+            if time.monotonic() >= next_look:
+                next_look = time.monotonic() + SILENCE_LOOK_S
+                loop.look_at_silence()
             for sensor_id in departures.drain():
                 log.info("sensor %s left (liveliness token gone)", sensor_id)
                 fusion.sensor_gone(sensor_id)
@@ -195,5 +145,3 @@ def main(cfg: FusionConfig) -> int:
     serve(cfg, run)
     return 0
 
-
-COMMAND = Command("fusion", "fuse a site's DOAs and poses into source estimates", FusionConfig, main)

@@ -12,40 +12,16 @@ import json
 import math
 import sys
 import time
-from dataclasses import dataclass
 from typing import Any
 
-from doanet.common.config import ConfigError, ServiceConfig, require, setting
 from doanet.common.geometry import Pose
-from doanet.services.command import Command
 from doanet.services.pose_agent.board import Board, parse_board_pose, parse_board_size
 from doanet.services.pose_agent.camera import CameraFileError, load_camera
 from doanet.services.pose_agent.chain import board_chain
 from doanet.services.pose_agent.checkerboard import BoardNotFound, detect_board
-from doanet.services.pose_agent.config import DEFAULT_BOARD_POSE
+from doanet.services.pose_agent.config import PoseAnalyzeConfig
 from doanet.services.pose_agent.extrinsics import parse_extrinsic
 from doanet.services.pose_agent.frames import FrameError, read_image
-
-
-@dataclass(frozen=True)
-class PoseAnalyzeConfig(ServiceConfig):
-    image: str = setting("", "image of the checkerboard", positional=True)
-    board: str = setting("9x6", "inner corners COLSxROWS")
-    square_m: float = setting(0.1, "square size in metres")
-    camera: str = setting("", "camera intrinsics, OpenCV calibration YAML")
-    board_pose: str = setting(DEFAULT_BOARD_POSE, "T_world_board: 'x y z facing_yaw_deg' or 'x y z qx qy qz qw'")
-    extrinsic: str = setting("kinect", "T_cam_sensor of the DOA sensor (kinect: appendix A.6.1 hark_to_rgb)")
-
-    def validate(self) -> None:
-        super().validate()
-        require(bool(self.image), "image", "give the image to analyse")
-        require(bool(self.camera), "camera", "give the camera intrinsics YAML (--camera CAMERA.yaml)")
-        try:
-            Board(*parse_board_size(self.board), self.square_m)
-            parse_board_pose(self.board_pose)
-            parse_extrinsic(self.extrinsic)
-        except ValueError as exc:
-            raise ConfigError(f"config key 'board' / 'board_pose' / 'extrinsic': {exc}") from None
 
 
 def analyze(cfg: PoseAnalyzeConfig) -> dict[str, Any]:
@@ -88,6 +64,3 @@ def main(cfg: PoseAnalyzeConfig) -> int:
     print(json.dumps(result, indent=2))
     return 0 if result["found"] else 1
 
-
-COMMAND = Command("pose analyze", "detect a checkerboard in one image and print the camera pose as JSON",
-                  PoseAnalyzeConfig, main)

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from doanet.common import keys
-from doanet.common.config import ServiceConfig, require, setting
+from doanet.common.config import ConfigError, ServiceConfig, require, setting
 
 SOURCES = ("static", "scene", "checkerboard", "slam", "tum")
 # T_world_board, 'x y z facing_yaw_deg' (board.parse_board_pose): here, not in board.py, to keep this light.
@@ -83,3 +83,27 @@ class PoseAgentConfig(ServiceConfig):
         from doanet.services.pose_agent.extrinsics import parse_extrinsics
 
         parse_extrinsics(self.sensor_ids, self.extrinsic, self.extrinsics)
+
+
+@dataclass(frozen=True)
+class PoseAnalyzeConfig(ServiceConfig):
+    image: str = setting("", "image of the checkerboard", positional=True)
+    board: str = setting("9x6", "inner corners COLSxROWS")
+    square_m: float = setting(0.1, "square size in metres")
+    camera: str = setting("", "camera intrinsics, OpenCV calibration YAML")
+    board_pose: str = setting(DEFAULT_BOARD_POSE, "T_world_board: 'x y z facing_yaw_deg' or 'x y z qx qy qz qw'")
+    extrinsic: str = setting("kinect", "T_cam_sensor of the DOA sensor (kinect: appendix A.6.1 hark_to_rgb)")
+
+    def validate(self) -> None:
+        super().validate()
+        require(bool(self.image), "image", "give the image to analyse")
+        require(bool(self.camera), "camera", "give the camera intrinsics YAML (--camera CAMERA.yaml)")
+        from doanet.services.pose_agent.board import Board, parse_board_pose, parse_board_size
+        from doanet.services.pose_agent.extrinsics import parse_extrinsic
+
+        try:
+            Board(*parse_board_size(self.board), self.square_m)
+            parse_board_pose(self.board_pose)
+            parse_extrinsic(self.extrinsic)
+        except ValueError as exc:
+            raise ConfigError(f"config key 'board' / 'board_pose' / 'extrinsic': {exc}") from None

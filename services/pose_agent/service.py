@@ -18,7 +18,6 @@ from doanet.common import keys
 from doanet.common.codec import DecodeError, decode, encode
 from doanet.common.counters import Counters
 from doanet.common.messages import SensorPose
-from doanet.services.command import Command
 from doanet.services.pose_agent.config import PoseAgentConfig
 from doanet.services.pose_agent.factory import make_source
 from doanet.services.pose_agent.slam import SlamStreamSource
@@ -110,5 +109,3 @@ def main(cfg: PoseAgentConfig) -> int:
     serve(cfg, lambda session, c, stop: run(session, c, stop, source, counters))
     return 0
 
-
-COMMAND = Command("pose-agent", "publish the poses of one robot's DOA sensors", PoseAgentConfig, main)

@@ -13,40 +13,23 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 
-from doanet.common.config import ServiceConfig, require, setting
+from doanet.common.config import ConfigError
+from doanet.common.extras import require_extra
 from doanet.common.resources import data_path
-from doanet.common.scene import load_scene
-from doanet.services.command import Command
+from doanet.common.scene import Scene, load_scene
+from doanet.services.sim.config import DemoConfig
 from doanet.services.sim.launcher import ProcessGroup, ProcessSpec, free_port, scene_graph
 
-DEFAULT_SCENE = data_path("scenes/default.toml")
 #: The services take a few seconds to start on two cores: the scene (and the watch) start after them, so the
 #: speaker's first spot is not missed.
 STARTUP_S = 6.0
 
 
-@dataclass(frozen=True)
-class DemoConfig(ServiceConfig):
-    scene: str = setting(str(DEFAULT_SCENE), "scene to simulate")
-    duration_s: float = setting(20.0, "how long to watch the estimates")
-    port: int = setting(0, "router port on 127.0.0.1 (0: a free one)")
-    log_dir: str = setting("", "where the services' logs go (default: a temporary folder)")
-    doa_source: str = setting("sim", "DOA agents' source: sim (simulated audio) or bearings (geometric)")
-    dims: int = setting(2, "localize in 2 or 3 dimensions (3 needs arrays that give elevation: three_d.toml)")
-
-    def validate(self) -> None:
-        super().validate()
-        require(self.duration_s > 0, "duration_s", "must be > 0")
-        require(0 <= self.port < 65536, "port", "must be a TCP port")
-        require(self.doa_source in ("sim", "bearings"), "doa_source", "must be sim or bearings")
-        require(self.dims in (2, 3), "dims", "must be 2 or 3")
-
-
 def main(cfg: DemoConfig) -> int:
     scene = load_scene(cfg.scene)
+    _check(cfg, scene)
     port = cfg.port or free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     log_dir = Path(cfg.log_dir or tempfile.mkdtemp(prefix="doanet-demo-"))
@@ -84,17 +67,42 @@ def main(cfg: DemoConfig) -> int:
         print("demo: interrupted; every process stopped")
         return 130
     summary = json.loads(summary_file.read_text()) if summary_file.exists() else {}
-    return 0 if summary.get("estimates") else 1
+    if summary.get("estimates"):
+        return 0
+    print(f"demo: the fusion published no estimates; its log ends:\n{_tail(log_dir / 'fusion.log')}", file=sys.stderr)
+    return 1
+
+
+def _check(cfg: DemoConfig, scene: Scene) -> None:
+    """Stop before starting anything when the demo cannot work: a missing extra, or 3-D without elevation."""
+    if cfg.doa_source == "sim":
+        require_extra("pyroomacoustics")
+    if cfg.dims == 3:
+        from doanet.common.doa.arrays import get_array
+
+        flat = sorted({s.array for r in scene.robots for s in r.sensors if not get_array(s.array).measures_elevation})
+        if flat:
+            raise ConfigError(f"config key 'dims': 3-D needs arrays that give elevation; scene {cfg.scene!r} has "
+                              f"{', '.join(flat)}, which do not (try --scene {data_path('scenes/three_d.toml')})")
+
+
+def _tail(log: Path, lines: int = 4) -> str:
+    """The last few lines of a child's log, indented (what it said before it stopped)."""
+    try:
+        text = log.read_text(errors="replace").strip().splitlines()
+    except OSError:
+        return f"    (no log at {log})"
+    return "\n".join("    " + line for line in text[-lines:]) or "    (empty log)"
 
 
 def _supervise(group: ProcessGroup, log_dir: Path, done: Callable[[], bool]) -> bool:
     """Wait until ``done()``; False (and a message) as soon as a service other than the watch has exited."""
     while not done():
         if dead := [n for n in group.dead() if n != "watch"]:
-            print(f"demo: {', '.join(dead)} exited early; see {log_dir}", file=sys.stderr)
+            for name in dead:
+                print(f"demo: {name} exited early; its log ({log_dir / (name + '.log')}) ends:\n"
+                      f"{_tail(log_dir / (name + '.log'))}", file=sys.stderr)
             return False
         time.sleep(0.2)
     return True
 
-
-COMMAND = Command("demo", "run the multi-robot simulation on this machine", DemoConfig, main)

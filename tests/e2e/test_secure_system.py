@@ -18,7 +18,7 @@ from doanet.common.codec import decode
 from doanet.common.messages import SourceEstimates
 from doanet.common.scene import load_scene
 from doanet.common.zenoh_session import DEPLOY_ZENOH
-from doanet.services.sim.demo import DEFAULT_SCENE
+from doanet.services.sim.config import DEFAULT_SCENE
 from doanet.services.sim.launcher import ProcessGroup, ProcessSpec, scene_graph
 from tests.conftest import Collector
 

@@ -14,7 +14,7 @@ from doanet.services.doa_agent.detectors import sensor_and_array
 from doanet.services.doa_agent.service import DoaAgent
 from doanet.services.pose_agent.service import PoseAgent, PoseAgentConfig, make_source
 from doanet.services.pose_agent.sources import SceneSource
-from doanet.services.sim.demo import DEFAULT_SCENE
+from doanet.services.sim.config import DEFAULT_SCENE
 
 SCENE = load_scene(DEFAULT_SCENE)
 T_SOUNDING = int(2.0e9)  # the speaker holds still and sounds at scene time 2 s

@@ -29,7 +29,7 @@ from doanet.services.doa_agent import service as doa_service
 from doanet.services.doa_agent.audio import AudioError, FileSource
 from doanet.services.doa_agent.config import DoaAgentConfig
 from doanet.services.doa_agent.sim_audio import SceneAudio
-from doanet.services.sim.demo import DEFAULT_SCENE
+from doanet.services.sim.config import DEFAULT_SCENE
 from tests.conftest import Collector, zenoh_config
 
 SCENE = load_scene(DEFAULT_SCENE)

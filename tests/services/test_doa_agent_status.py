@@ -15,7 +15,7 @@ from doanet.common.config import load_config
 from doanet.common.messages import Detection
 from doanet.services.doa_agent import service
 from doanet.services.doa_agent.config import DoaAgentConfig
-from doanet.services.sim.demo import DEFAULT_SCENE
+from doanet.services.sim.config import DEFAULT_SCENE
 from tests.conftest import zenoh_config
 
 

@@ -1,0 +1,34 @@
+"""Optional dependencies (pyproject.toml extras): a missing one is named with the ``pip install`` that adds it.
+
+A robot that only runs a doa-agent or a pose-agent needs no simulation, plotting or recording library.
+"""
+
+from __future__ import annotations
+
+import importlib
+from types import ModuleType
+
+#: Optional dependencies and the extra that installs each (pyproject.toml ``[project.optional-dependencies]``).
+EXTRAS = {"pyroomacoustics": "sim", "matplotlib": "viz", "mcap": "record"}
+
+
+class MissingExtra(RuntimeError):
+    """An optional dependency is not installed; the message names it and the ``pip install`` that adds it."""
+
+
+def missing_extra(exc: ModuleNotFoundError) -> MissingExtra | None:
+    """The ``MissingExtra`` for an import that failed on an optional dependency, else None."""
+    top = (exc.name or "").partition(".")[0]
+    if top not in EXTRAS:
+        return None
+    extra = EXTRAS[top]
+    return MissingExtra(f"this needs {top}, which is not installed; it comes with the {extra!r} extra: "
+                        f"pip install 'doanet[{extra}]'")
+
+
+def require_extra(module: str) -> ModuleType:
+    """Import the optional dependency ``module`` (a key of :data:`EXTRAS`) or raise its ``MissingExtra``."""
+    try:
+        return importlib.import_module(module)
+    except ModuleNotFoundError as exc:
+        raise missing_extra(exc) or exc from None

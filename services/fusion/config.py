@@ -1,0 +1,79 @@
+"""Settings of ``doanet fusion`` (light to import: ``--help`` reads them without numpy or scipy)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, cast
+
+from doanet.common.config import ServiceConfig, require, setting
+
+if TYPE_CHECKING:
+    from doanet.common.localization import Method
+    from doanet.services.fusion.core import FusionSettings
+
+S = 1_000_000_000
+# common.localization.METHODS, spelled out so that --help does not import the solvers (a test keeps them equal).
+METHODS = ("centroid", "wls", "rwls", "grid", "gp", "gp-fast", "ml")
+
+
+@dataclass(frozen=True)
+class FusionConfig(ServiceConfig):
+    method: str = setting("ml", f"localization method: {', '.join(METHODS)}")
+    dims: int = setting(2, "2 (x, y) or 3 (x, y, z; needs DOA elevations)")
+    window_s: float = setting(0.06, "grouping window: sound travel across the site plus capture jitter")
+    latency_s: float = setting(0.15, "how long (message time) to wait for late DOAs beyond the window")
+    timeout_s: float = setting(0.3, "idle wall time beyond window+latency after which a group closes anyway")
+    pose_tolerance_s: float = setting(0.2, "max distance in time from a DOA to its sensor's nearest pose")
+    sensor_timeout_s: float = setting(2.0, "a sensor silent this long (message time) is not waited for")
+    future_s: float = setting(2.0, "DOAs stamped further than this ahead of the fusion's clock are rejected")
+    min_sensors: int = setting(2, "sensors needed for an estimate")
+    gate_sigma: float = setting(3.0, "association gate on the normalised bearing residual")
+    max_sources: int = setting(8, "most sources located per group")
+    range_m: float = setting(10.0, "grid methods: side of the search grid around the WLS solution (range)")
+    precision_m: float = setting(0.0, "grid methods: grid spacing (precision_grid); 0: the method's default")
+    max_subset_size: int = setting(0, "rwls: largest subset; 0: all sizes")
+    track: bool = setting(True, "track sources (Kalman) and publish filtered tracks; false: raw estimates")
+    confirm_hits: int = setting(3, "updates before a track is confirmed and published")
+    delete_after_s: float = setting(2.0, "a confirmed track not updated this long is deleted")
+    birth_min_sensors: int = setting(3, "sensors an estimate needs to start a track (fewer if fewer are live)")
+    accel_sigma_m_s2: float = setting(0.2, "tracker process noise: source acceleration sigma")
+    measurement_floor_m: float = setting(0.1, "added in quadrature to every estimate's CRB sigma")
+    birth_exclusion_m: float = setting(0.5, "no new track this close to a confirmed one (its outliers)")
+    batch: int = setting(2000, "most inputs handled between two looks at the groups")
+
+    def validate(self) -> None:
+        super().validate()
+        require(self.method in METHODS, "method", f"must be one of {METHODS}")
+        require(self.dims in (2, 3), "dims", "must be 2 or 3")
+        require(0 < self.window_s <= 5, "window_s", "must be in (0, 5]")
+        require(0 <= self.latency_s <= 10, "latency_s", "must be in [0, 10]")
+        require(0 <= self.timeout_s <= 60, "timeout_s", "must be in [0, 60]")
+        require(0 < self.pose_tolerance_s <= 60, "pose_tolerance_s", "must be in (0, 60]")
+        require(self.sensor_timeout_s > 0 and self.future_s > 0, "sensor_timeout_s/future_s", "must be > 0")
+        require(self.min_sensors >= 2, "min_sensors", "must be >= 2")
+        require(self.gate_sigma > 0 and self.max_sources >= 1, "gate_sigma/max_sources", "must be > 0 and >= 1")
+        require(self.range_m > 0 and self.precision_m >= 0, "range_m/precision_m", "must be > 0 and >= 0")
+        require(self.max_subset_size >= 0, "max_subset_size", "must be >= 0")
+        require(self.confirm_hits >= 1 and self.delete_after_s > 0, "confirm_hits/delete_after_s", "must be >= 1, > 0")
+        require(self.birth_min_sensors >= 2, "birth_min_sensors", "must be >= 2")
+        require(min(self.accel_sigma_m_s2, self.measurement_floor_m, self.birth_exclusion_m) >= 0,
+                "accel_sigma_m_s2/measurement_floor_m/birth_exclusion_m", "must be >= 0")
+        require(self.batch >= 1, "batch", "must be >= 1")
+
+    def settings(self) -> FusionSettings:
+        from doanet.services.fusion.core import FusionSettings
+        from doanet.services.fusion.tracking import TrackerSettings
+
+        tracker = TrackerSettings(self.dims, self.accel_sigma_m_s2, measurement_floor_m=self.measurement_floor_m,
+                                  birth_exclusion_m=self.birth_exclusion_m, birth_min_sensors=self.birth_min_sensors,
+                                  confirm_hits=self.confirm_hits,
+                                  delete_after_ns=int(self.delete_after_s * S))
+        options: dict[str, Any] = {"range_m": self.range_m}
+        if self.precision_m:
+            options["precision_m"] = self.precision_m
+        if self.max_subset_size:
+            options["max_subset_size"] = self.max_subset_size
+        return FusionSettings(
+            self.site, cast("Method", self.method), int(self.window_s * S), int(self.latency_s * S),
+            int(self.pose_tolerance_s * S), self.min_sensors, self.dims, int(self.timeout_s * S),
+            int(self.sensor_timeout_s * S), self.gate_sigma, self.max_sources, self.track, tracker, options)
