@@ -17,7 +17,6 @@ from pathlib import Path
 
 from doanet.common.config import ConfigError
 from doanet.common.extras import require_extra
-from doanet.common.resources import data_path
 from doanet.common.scene import Scene, load_scene
 from doanet.services.sim.config import DemoConfig
 from doanet.services.sim.launcher import ProcessGroup, ProcessSpec, free_port, scene_graph
@@ -83,7 +82,7 @@ def _check(cfg: DemoConfig, scene: Scene) -> None:
         flat = sorted({s.array for r in scene.robots for s in r.sensors if not get_array(s.array).measures_elevation})
         if flat:
             raise ConfigError(f"config key 'dims': 3-D needs arrays that give elevation; scene {cfg.scene!r} has "
-                              f"{', '.join(flat)}, which do not (try --scene {data_path('scenes/three_d.toml')})")
+                              f"{', '.join(flat)}, which do not (try --scene deploy/scenes/three_d.toml)")
 
 
 def _tail(log: Path, lines: int = 4) -> str:
