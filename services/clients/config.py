@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from doanet.common.config import ServiceConfig, require, setting
+from doanet.common.keys import is_valid_id
 
 STREAMS = ("doa", "pose")  # the recorded streams replay can publish
 
@@ -41,6 +42,15 @@ class ViewConfig(ServiceConfig):
 @dataclass(frozen=True)
 class StatusConfig(ServiceConfig):
     timeout_s: float = setting(2.0, "how long to wait for answers")
+    expect: str = setting("", "ROLE or ROLE/ID (e.g. doa-agent/kinect-sw): exit 1 unless it is alive; a "
+                              "container health check")
+
+    def validate(self) -> None:
+        super().validate()
+        require(self.timeout_s > 0, "timeout_s", "must be > 0")
+        role, _, service_id = self.expect.partition("/")
+        require(not self.expect or (is_valid_id(role) and (not service_id or is_valid_id(service_id))), "expect",
+                f"{self.expect!r} must be ROLE or ROLE/ID")
 
 
 @dataclass(frozen=True)
