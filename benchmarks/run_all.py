@@ -23,6 +23,7 @@ FULL: list[list[str]] = [
     ["doa_accuracy"],
     ["pose_speed"],
     ["pipeline"],
+    ["cli_startup"],
 ]
 QUICK: dict[str, list[str]] = {
     "localization_accuracy": ["--trials", "50"],
@@ -32,6 +33,7 @@ QUICK: dict[str, list[str]] = {
     "doa_accuracy": ["--trials", "3", "--rt60", "0.4", "--snr", "20"],
     "pose_speed": ["--frames", "30"],
     "pipeline": ["--sensors", "50", "--duration", "5"],
+    "cli_startup": ["--rounds", "2"],
 }
 
 

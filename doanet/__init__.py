@@ -7,9 +7,14 @@ and ``deploy/`` is :mod:`doanet.deploy` (the run-time data: zenoh configs, scene
 
 from __future__ import annotations
 
-from importlib.metadata import PackageNotFoundError, version
 
-try:
-    __version__ = version("doanet")
-except PackageNotFoundError:  # running from a checkout that was never installed
-    __version__ = "0+unknown"
+def __getattr__(name: str) -> str:
+    """``doanet.__version__``, read from the installed metadata only when asked (importlib.metadata is slow)."""
+    if name != "__version__":
+        raise AttributeError(f"module 'doanet' has no attribute {name!r}")
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("doanet")
+    except PackageNotFoundError:  # running from a checkout that was never installed
+        return "0+unknown"

@@ -10,8 +10,8 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
+from typing import Any
 
-from doanet import __version__
 from doanet.common.config import ConfigError, add_arguments, load_config
 from doanet.common.extras import MissingExtra, missing_extra
 from doanet.services.command import Command
@@ -46,6 +46,18 @@ COMMANDS: tuple[Command, ...] = (
 )
 
 
+class _Version(argparse.Action):
+    """``--version``: the metadata is read only when asked for."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str, **kwargs: Any) -> None:
+        super().__init__(option_strings, dest, nargs=0, **kwargs)
+
+    def __call__(self, parser: argparse.ArgumentParser, *args: Any) -> None:
+        import doanet
+
+        parser.exit(message=f"doanet {doanet.__version__}\n")
+
+
 def chosen(argv: Sequence[str]) -> Command | None:
     """The command the leading words of ``argv`` name (``fusion``, ``doa analyze``), if any."""
     words = [a for a in argv[:2] if not a.startswith("-")]
@@ -62,7 +74,7 @@ def build_parser(selected: Command | None = None) -> argparse.ArgumentParser:
     A name with a space (``doa analyze``) nests under its first word.
     """
     parser = argparse.ArgumentParser(prog="doanet", description="Robots that hear: DOA fusion over zenoh.")
-    parser.add_argument("--version", action="version", version=f"doanet {__version__}")
+    parser.add_argument("--version", action=_Version, help="show the installed version and exit")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     groups: dict[str, argparse._SubParsersAction[argparse.ArgumentParser]] = {}
     for command in COMMANDS:
