@@ -55,7 +55,8 @@ class _Version(argparse.Action):
     def __call__(self, parser: argparse.ArgumentParser, *args: Any) -> None:
         import doanet
 
-        parser.exit(message=f"doanet {doanet.__version__}\n")
+        print(f"doanet {doanet.__version__}")
+        parser.exit()
 
 
 def chosen(argv: Sequence[str]) -> Command | None:

@@ -18,7 +18,6 @@ def run(session: zenoh.Session, cfg: RouterConfig, stop: threading.Event) -> Non
     counters = Counters(log)
     inbox = Inbox(counters)
     presence = Presence(session, cfg, "router", inbox)
-    log.info("router up on %s", list(cfg.listen) or "the endpoints of " + cfg.zenoh_config)
     try:
         while not stop.is_set():
             envelope = inbox.get(0.2)
