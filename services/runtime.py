@@ -128,9 +128,8 @@ def startup_line(cfg: ServiceConfig, role: str, service_id: str) -> str:
     endpoints = ", ".join([*(f"connect {e}" for e in cfg.connect), *(f"listen {e}" for e in cfg.listen)])
     if cfg.zenoh_config:
         endpoints = ", ".join(filter(None, [endpoints, f"config {cfg.zenoh_config}"]))
-    details = [f"{name}={getattr(cfg, name)}" for name in _DESCRIBED
-               if name != "robot_id" or "sensor_id" not in vars(cfg)
-               if getattr(cfg, name, "") not in ("", None)]
+    shown = [n for n in _DESCRIBED if not (n == "robot_id" and hasattr(cfg, "sensor_id"))]  # the id says it
+    details = [f"{n}={getattr(cfg, n)}" for n in shown if getattr(cfg, n, "") not in ("", None)]
     return (f"{role} {service_id} started: site {cfg.site}, {cfg.mode} ({endpoints or 'no endpoints'})"
             + (f", {' '.join(details)}" if details else ""))
 

@@ -66,8 +66,11 @@ def test_wheel_installs_and_runs_outside_the_checkout(tmp_path: Path) -> None:
                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         wait_for_port(port, timeout_s=60)
-        status = _run([doanet, "status", "--connect", f"tcp/127.0.0.1:{port}"], empty, env, 90)
+        status = _run([doanet, "status", "--connect", f"tcp/127.0.0.1:{port}", "--expect", "router"], empty, env,
+                      90)  # the compose health check
         assert status.returncode == 0 and '"doanet/lab/alive/router/' in status.stdout, status
+        missing = _run([doanet, "status", "--connect", f"tcp/127.0.0.1:{port}", "--expect", "fusion"], empty, env, 90)
+        assert missing.returncode == 1, missing  # no fusion there: unhealthy
     finally:
         router.terminate()
         router_log = router.communicate(timeout=30)[0]
