@@ -181,14 +181,19 @@ def _check_tables(data: dict[str, Any]) -> None:
             _check_keys(sensor, "sensor", f"robots[{i}].sensors[{j}]")
 
 
-def _check_arrays(scene: Scene) -> None:
-    from doanet.common.doa.arrays import ARRAYS  # the DOA package, only once a scene is read
+def check_arrays(scene: Scene) -> None:
+    """A ``ConfigError`` naming the first sensor whose ``array`` is not a known array.
+
+    Not part of :func:`load_scene`: it imports the DOA package, which the pose agents and clients that read
+    scenes do not need; the demo calls it before it starts anything, and a doa-agent names its own array.
+    """
+    from doanet.common.doa.arrays import ARRAYS
 
     for r in scene.robots:
         for s in r.sensors:
             if s.array not in ARRAYS:
-                raise ValueError(f"sensor {s.sensor_id!r} of robot {r.robot_id!r}: unknown array {s.array!r}; "
-                                 f"known arrays: {', '.join(sorted(ARRAYS))}")
+                raise ConfigError(f"scene {scene.name!r}: sensor {s.sensor_id!r} of robot {r.robot_id!r}: unknown "
+                                  f"array {s.array!r}; known arrays: {', '.join(sorted(ARRAYS))}")
 
 
 def _parse_scene(data: dict[str, Any], default_name: str, epoch_ns: int) -> Scene:
@@ -208,7 +213,6 @@ def _parse_scene(data: dict[str, Any], default_name: str, epoch_ns: int) -> Scen
     ids = [s.sensor_id for r in scene.robots for s in r.sensors]
     if len(ids) != len(set(ids)):
         raise ValueError(f"sensor ids must be unique, got {ids}")
-    _check_arrays(scene)
     return scene
 
 

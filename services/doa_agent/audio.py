@@ -45,8 +45,8 @@ def channel_map(channels: Sequence[int], n_mics: int, available: int, what: str)
     """Validate a channel map (empty: the first ``n_mics`` channels in order)."""
     chosen = list(channels) or list(range(n_mics))
     if len(chosen) != n_mics:
-        raise AudioError(f"the array has {n_mics} mics but the channel map {','.join(map(str, chosen))} lists "
-                         f"{len(chosen)} channels: give one channel per mic, in array order")
+        raise AudioError(f"the array has {n_mics} mics but the channel map lists {len(chosen)} channels "
+                         f"({','.join(map(str, chosen))}): give one channel per mic, in array order")
     if available < n_mics:
         raise AudioError(f"{what} has {available} channels; the array needs {n_mics}, one per mic: record all "
                          "mics, or choose the array that was recorded (--array)")

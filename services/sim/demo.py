@@ -17,7 +17,7 @@ from pathlib import Path
 
 from doanet.common.config import ConfigError
 from doanet.common.extras import require_extra
-from doanet.common.scene import Scene, load_scene
+from doanet.common.scene import Scene, check_arrays, load_scene
 from doanet.services.sim.config import DemoConfig
 from doanet.services.sim.launcher import ProcessGroup, ProcessSpec, free_port, scene_graph
 
@@ -28,6 +28,7 @@ STARTUP_S = 6.0
 
 def main(cfg: DemoConfig) -> int:
     scene = load_scene(cfg.scene)
+    check_arrays(scene)
     _check(cfg, scene)
     port = cfg.port or free_port()
     endpoint = f"tcp/127.0.0.1:{port}"

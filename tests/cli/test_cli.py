@@ -115,7 +115,7 @@ def test_channel_map_errors_name_the_channel() -> None:
     with pytest.raises(AudioError, match=r"channel 7 of the channel map 0,1,2,7 does not exist: 'x.wav' has 4 "
                                          r"channels, numbered 0 to 3"):
         channel_map([0, 1, 2, 7], 4, 4, "'x.wav'")
-    with pytest.raises(AudioError, match="the array has 4 mics but the channel map 0,1 lists 2 channels"):
+    with pytest.raises(AudioError, match=r"the array has 4 mics but the channel map lists 2 channels \(0,1\)"):
         channel_map([0, 1], 4, 4, "'x.wav'")
 
 

@@ -10,7 +10,7 @@ import pytest
 from doanet.common.config import ConfigError, ServiceConfig, load_config
 from doanet.common.endpoints import endpoint_problem
 from doanet.common.resources import data_path, user_path
-from doanet.common.scene import load_scene
+from doanet.common.scene import check_arrays, load_scene
 from tests.paths import REPO_ROOT
 
 
@@ -61,8 +61,9 @@ def test_scene_typo_in_a_nested_table(tmp_path: Path) -> None:
 def test_scene_with_an_unknown_array(tmp_path: Path) -> None:
     path = _scene(tmp_path, '[[robots]]\nid = "r"\nposition_m = [1, 1, 1]\n'
                             'sensors = [{ id = "k", array = "kinnect" }]\n')
+    scene = load_scene(path)  # the array is checked by those who use it (demo, doa-agent), not by every reader
     with pytest.raises(ConfigError, match=r"sensor 'k' of robot 'r': unknown array 'kinnect'; known arrays: .*kinect"):
-        load_scene(path)
+        check_arrays(scene)
 
 
 def test_scene_missing_key_is_named(tmp_path: Path) -> None:
