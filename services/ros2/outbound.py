@@ -78,7 +78,8 @@ def tf_message(poses: list[SensorPose], frame_id: str, child_prefix: str = "") -
     return rt.default(rt.TF_MESSAGE, transforms=transforms)
 
 
-def ellipsoid(covariance_m2: tuple[float, ...], n_sigma: float = 2.0) -> tuple[tuple[float, ...], tuple[float, ...]]:
+def ellipsoid(covariance_m2: tuple[float, ...],
+              n_sigma: float = 2.0) -> tuple[tuple[float, float, float], tuple[float, float, float, float]]:
     """Diameters (3,) in metres and orientation (x, y, z, w) of the ``n_sigma`` ellipsoid of a 3x3 covariance."""
     cov = np.asarray(covariance_m2, dtype=float).reshape(3, 3)
     cov = 0.5 * (cov + cov.T)
@@ -87,7 +88,9 @@ def ellipsoid(covariance_m2: tuple[float, ...], n_sigma: float = 2.0) -> tuple[t
         eigvec[:, 0] = -eigvec[:, 0]
     axes = 2.0 * n_sigma * np.sqrt(np.clip(eigval, 0.0, None))
     quat = Rotation.from_matrix(eigvec).as_quat()
-    return tuple(float(max(a, MIN_AXIS_M)) for a in axes), tuple(float(q) for q in quat)
+    a = [float(max(v, MIN_AXIS_M)) for v in axes]
+    q = [float(v) for v in quat]
+    return (a[0], a[1], a[2]), (q[0], q[1], q[2], q[3])
 
 
 def _color(r: float, g: float, b: float, a: float) -> Any:

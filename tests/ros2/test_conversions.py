@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -28,10 +29,10 @@ def _estimates(*track_ids: int) -> SourceEstimates:
                        n_sensors=2, residual_rms_rad=0.01, score=1.0) for k in track_ids))
 
 
-def _round_trip(message: object) -> object:
+def _round_trip(message: Any) -> Any:
     data = rt.serialize(message)
     assert data[:4] == b"\x00\x01\x00\x00"  # CDR little-endian encapsulation, as rmw_zenoh sends it
-    return rt.deserialize(data, message.__msgtype__)  # type: ignore[attr-defined]
+    return rt.deserialize(data, message.__msgtype__)
 
 
 def test_estimates_become_pose_array_and_poses_with_covariance_that_round_trip() -> None:
@@ -93,7 +94,7 @@ def test_bearing_rays_start_at_the_sensor_and_point_along_the_doa() -> None:
 
 
 def _odometry(x: float, yaw: float, frame: str = "map", cov_diag: tuple[float, ...] = (0.01, 0.04, 1e6, 1e6, 1e6,
-                                                                                         0.0025)) -> object:
+                                                                                         0.0025)) -> Any:
     covariance = np.diag(cov_diag).reshape(36)
     pose = ob.ros_pose((x, 1.0, 0.0), (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)))
     return rt.default(rt.ODOMETRY, header=ob.header(T_NS, frame), child_frame_id="base_link",
@@ -117,7 +118,7 @@ def test_pose_with_covariance_round_trips_and_unknown_covariance_leaves_sigmas_t
     assert inbound.sigmas(np.diag([-1.0, 1, 1, 1, 1, 1]).reshape(36)) == (None, None)
 
 
-def _tf(parent: str, child: str, x: float, yaw: float, t_ns: int = T_NS) -> object:
+def _tf(parent: str, child: str, x: float, yaw: float, t_ns: int = T_NS) -> Any:
     transform = rt.default("geometry_msgs/msg/Transform",
                            translation=rt.default("geometry_msgs/msg/Vector3", x=x, y=0.0, z=0.0),
                            rotation=rt.default("geometry_msgs/msg/Quaternion", z=math.sin(yaw / 2),
