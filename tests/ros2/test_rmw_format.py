@@ -1,13 +1,14 @@
 """rmw_zenoh's wire names: data keys, liveliness tokens, QoS strings, gids and attachments.
 
-Expected strings are written out by hand from rmw_zenoh_cpp's source (liveliness_utils.cpp, qos.cpp,
-attachment_helpers.cpp, zenoh-cpp's ext serializer) and its documented ``/chatter`` example, not computed
-with the functions under test.
+Expected strings are the examples of rmw_zenoh's docs/design.md (demo_nodes_cpp talker/listener) or are
+written out by hand from rmw_zenoh_cpp's source (liveliness_utils.cpp, qos.cpp, attachment_helpers.cpp,
+zenoh-cpp's ext serializer), never computed with the functions under test.
 """
 
 from __future__ import annotations
 
 import struct
+import sys
 
 import pytest
 import zenoh
@@ -45,7 +46,9 @@ def test_type_hashes_are_the_jazzy_rihs01_hashes_rmw_zenoh_publishes() -> None:
 
 def test_data_keys_strip_the_topic_slashes_and_mangle_the_type() -> None:
     assert topic_key(0, "/chatter", "std_msgs/msg/String", STRING_HASH) == \
-        f"0/chatter/std_msgs::msg::dds_::String_/{STRING_HASH}"
+        "0/chatter/std_msgs::msg::dds_::String_/RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18"
+    assert topic_key(0, "/robot1/chatter", "std_msgs/msg/String", STRING_HASH) == \
+        "0/robot1/chatter/std_msgs::msg::dds_::String_/RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18"
     key = topic_key(7, "/doanet/markers", rt.MARKER_ARRAY, "RIHS01_ab")
     assert key == "7/doanet/markers/visualization_msgs::msg::dds_::MarkerArray_/RIHS01_ab"
     parsed = parse_topic_key(key)
@@ -74,6 +77,20 @@ def test_qos_fields_equal_to_rmw_zenohs_defaults_are_left_empty() -> None:
     assert parse_qos("::,100:,:,:,,") == Qos(depth=100)
     with pytest.raises(ValueError):
         parse_qos("::,:")
+
+
+def test_tokens_are_those_of_the_design_documents_examples() -> None:
+    listener = NodeName(2, "aac3178e146ba6f1fc6e6a4085e77f21", 0, "listener")
+    assert node_token(listener) == "@ros2_lv/2/aac3178e146ba6f1fc6e6a4085e77f21/0/0/NN/%/%/listener"
+    sub = Endpoint("MS", 10, "/chatter", "std_msgs/msg/String", STRING_HASH, Qos(depth=10))
+    assert endpoint_token(listener, sub) == (
+        "@ros2_lv/2/aac3178e146ba6f1fc6e6a4085e77f21/0/10/MS/%/%/listener/%chatter/std_msgs::msg::dds_::String_/"
+        "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18/::,10:,:,:,,")
+    talker = NodeName(2, "8b20917502ee955ac4476e0266340d5c", 0, "talker")
+    pub = Endpoint("MP", 10, "/chatter", "std_msgs/msg/String", STRING_HASH, Qos(depth=7))
+    assert endpoint_token(talker, pub) == (
+        "@ros2_lv/2/8b20917502ee955ac4476e0266340d5c/0/10/MP/%/%/talker/%chatter/std_msgs::msg::dds_::String_/"
+        "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18/::,7:,:,:,,")
 
 
 def test_node_and_endpoint_tokens_match_rmw_zenohs_layout() -> None:
@@ -129,3 +146,13 @@ def test_attachment_is_what_zenohs_own_serializer_writes() -> None:
 def test_malformed_attachments_are_refused(bad: bytes) -> None:
     with pytest.raises(ValueError):
         decode_attachment(bad)
+
+
+def test_a_missing_extra_is_named_with_the_command_that_installs_it(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(sys.modules, "rosbags.typesys", None)  # as if rosbags were not installed
+    rt.typestore.cache_clear()
+    try:
+        with pytest.raises(rt.Ros2ExtraMissing, match=r"pip install 'doanet\[ros2\]'"):
+            rt.typestore()
+    finally:
+        rt.typestore.cache_clear()
