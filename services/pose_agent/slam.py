@@ -4,8 +4,8 @@
 ``SensorPose`` (same codec as ``pose/*``) whose ``sensor_id`` is the robot id and whose pose is
 ``T_world_ref`` — the SLAM system's tracked frame (the robot base, or the camera's optical frame for a
 visual SLAM) in the world/map frame — stamped with the capture time ``t_ns`` of the data it was computed
-from. ``position_sigma_m`` / ``yaw_sigma_rad`` are used when present. It is what a ROS 2 bridge publishes
-from ``/tf`` (map -> base_link) or a ``PoseWithCovarianceStamped`` topic.
+from. ``position_sigma_m`` / ``yaw_sigma_rad`` are used when present. It is what ``doanet ros2 --pose-in
+odom|pose|tf`` publishes from a ROS 2 ``Odometry``, ``PoseWithCovarianceStamped`` or ``/tf`` (map -> base_link).
 
 **TUM file** (the format SLAM benchmarks write): one pose per line, ``timestamp tx ty tz qx qy qz qw``
 (seconds, metres, unit quaternion of the tracked frame in the world), ``#`` starts a comment.
