@@ -104,7 +104,7 @@ class Ros2Bridge:
             return []
         out = []
         for pose in poses:
-            if pose.frame_id.lstrip("/") != self.pose_input.world_frame:
+            if kind != "tf" and pose.frame_id.lstrip("/") != self.pose_input.world_frame:  # tf: parent by config
                 self._counters.reject("ros2_wrong_frame", envelope.key,
                                       f"pose in frame {pose.frame_id!r}, expected {self.pose_input.world_frame!r}")
                 continue

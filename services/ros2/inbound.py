@@ -108,12 +108,15 @@ class TfTree:
         return None
 
     def _on_chain(self, frame: str) -> bool:
+        """Whether the edge into ``frame`` lies between child and parent (edges above the parent do not)."""
         walk = self.child
         for _ in range(MAX_TF_DEPTH):
+            if walk == self.parent:
+                return False
             if walk == frame:
                 return True
             edge = self._edges.get(walk)
-            if walk == self.parent or edge is None:
+            if edge is None:
                 return False
             walk = edge[0]
         return False

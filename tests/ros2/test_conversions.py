@@ -166,3 +166,12 @@ def test_the_bridge_feeds_the_slam_stream_and_drops_bad_ros_input() -> None:
     assert bridge.on_ros(Envelope("ros", "0/odom/x", rt.serialize(_odometry(2.0, 0.5, frame="odom")), 0)) == []
     assert bridge.on_ros(Envelope("ros", "0/odom/x", b"\x00\x01\x00\x00\x01", 0)) == []
     assert counters.rejected("ros2_wrong_frame") == 1 and counters.rejected("ros2_malformed") == 1
+
+
+def test_the_bridge_reads_the_robot_pose_from_tf_with_a_configured_parent() -> None:
+    counters = Counters(logging.getLogger("test.ros2"))
+    bridge = Ros2Bridge(Topics(), PoseInput("tf", "robot1", tf_parent="odom", tf_child="base_footprint"), counters)
+    tf = rt.default(rt.TF_MESSAGE, transforms=[_tf("odom", "base_footprint", 3.0, 0.25), _tf("map", "odom", 1.0, 0)])
+    [msg] = bridge.on_ros(Envelope("ros", "0/tf/x", rt.serialize(tf), 0))  # map -> odom is not on the chain
+    assert msg.position_m == (3.0, 0.0, 0.0) and msg.position_sigma_m is None and msg.yaw_sigma_rad is None
+    assert Pose(msg.position_m, msg.orientation_xyzw).yaw_rad == pytest.approx(0.25)
