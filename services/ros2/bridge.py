@@ -15,7 +15,6 @@ from doanet.common.messages import DoaFrame, SensorPose, SourceEstimates
 from doanet.services.ros2 import inbound
 from doanet.services.ros2 import ros_types as rt
 from doanet.services.ros2.outbound import MarkerMaker, pose_array, poses_with_covariance, tf_message
-from doanet.services.runtime import Envelope
 
 log = logging.getLogger("doanet.ros2")
 
@@ -66,13 +65,13 @@ class Ros2Bridge:
         self._tf = inbound.TfTree(pose_input.tf_parent, pose_input.tf_child)
         self._slam_seq = 0
 
-    def on_doanet(self, envelope: Envelope) -> list[Out]:
-        """One ``sources`` / ``pose`` / ``doa`` sample; the ROS 2 messages it becomes."""
-        kind = {"sources": SourceEstimates, "pose": SensorPose, "doa": DoaFrame}[envelope.tag]
+    def on_doanet(self, tag: str, key: str, payload: bytes) -> list[Out]:
+        """One ``sources`` / ``pose`` / ``doa`` sample (``tag``); the ROS 2 messages it becomes."""
+        kind = {"sources": SourceEstimates, "pose": SensorPose, "doa": DoaFrame}[tag]
         try:
-            msg: Any = decode(envelope.payload, kind)
+            msg: Any = decode(payload, kind)
         except DecodeError as exc:
-            self._counters.reject(exc.reason, envelope.key, exc.detail)
+            self._counters.reject(exc.reason, key, exc.detail)
             return []
         out = self._convert(msg)
         self._counters.inc("ros2_published", len(out))
@@ -93,19 +92,19 @@ class Ros2Bridge:
             return []
         return [(t.markers, rt.serialize(self._markers.bearings(msg, pose)))]
 
-    def on_ros(self, envelope: Envelope) -> list[SensorPose]:
-        """One sample of the configured ROS 2 pose topic; the ``slam`` samples it gives (0 or more)."""
+    def on_ros(self, key: str, payload: bytes) -> list[SensorPose]:
+        """One sample (CDR) of the configured ROS 2 pose topic; the ``slam`` samples it gives (0 or more)."""
         kind = self.pose_input.kind
         try:
-            msg = rt.deserialize(envelope.payload, POSE_INPUTS[kind])
+            msg = rt.deserialize(payload, POSE_INPUTS[kind])
             poses = self._tf.push(msg) if kind == "tf" else [inbound.from_pose_with_covariance(msg)]
         except ValueError as exc:
-            self._counters.reject("ros2_malformed", envelope.key, str(exc))
+            self._counters.reject("ros2_malformed", key, str(exc))
             return []
         out = []
         for pose in poses:
             if kind != "tf" and pose.frame_id.lstrip("/") != self.pose_input.world_frame:  # tf: parent by config
-                self._counters.reject("ros2_wrong_frame", envelope.key,
+                self._counters.reject("ros2_wrong_frame", key,
                                       f"pose in frame {pose.frame_id!r}, expected {self.pose_input.world_frame!r}")
                 continue
             self._slam_seq += 1

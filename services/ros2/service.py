@@ -102,10 +102,10 @@ def run(session: zenoh.Session, cfg: Ros2Config, stop: threading.Event, counters
             if envelope.query is not None:
                 presence.reply(envelope, counters.snapshot)
             elif envelope.tag == "ros" and slam_pub is not None:
-                for msg in bridge.on_ros(envelope):
+                for msg in bridge.on_ros(envelope.key, envelope.payload):
                     slam_pub.put(encode(msg))
             else:
-                for topic, cdr in bridge.on_doanet(envelope):
+                for topic, cdr in bridge.on_doanet(envelope.tag, envelope.key, envelope.payload):
                     publishers[topic].put(cdr)
     finally:
         if slam_pub is not None:

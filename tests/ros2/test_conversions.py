@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import logging
 import math
+import subprocess
+import sys
 from typing import Any
 
 import numpy as np
@@ -13,11 +15,11 @@ from doanet.common.codec import encode
 from doanet.common.counters import Counters
 from doanet.common.geometry import Pose
 from doanet.common.messages import Detection, DoaFrame, SensorPose, SourceEstimate, SourceEstimates
+from doanet.services import cli
 from doanet.services.ros2 import inbound
 from doanet.services.ros2 import outbound as ob
 from doanet.services.ros2 import ros_types as rt
 from doanet.services.ros2.bridge import PoseInput, Ros2Bridge, Topics
-from doanet.services.runtime import Envelope
 
 T_NS = 1_765_000_001_250_000_000
 COV = (0.04, 0.01, 0.0, 0.01, 0.09, 0.0, 0.0, 0.0, 0.0)
@@ -143,16 +145,16 @@ def _bridge(kind: str = "odom") -> tuple[Ros2Bridge, Counters]:
 
 def test_the_bridge_turns_doanet_samples_into_cdr_on_its_topics() -> None:
     bridge, counters = _bridge()
-    out = bridge.on_doanet(Envelope("sources", "doanet/lab/sources", encode(_estimates(1)), 0))
+    out = bridge.on_doanet("sources", "doanet/lab/sources", encode(_estimates(1)))
     assert [topic for topic, _ in out] == ["/doanet/markers", "/doanet/sources", "/doanet/source_pose"]
     assert len(rt.deserialize(out[0][1], rt.MARKER_ARRAY).markers) == 3
     frame = DoaFrame(sensor_id="s", seq=1, t_ns=T_NS, detections=(Detection(0.3),), sigma_rad=0.05)
-    assert bridge.on_doanet(Envelope("doa", "doanet/lab/doa/s", encode(frame), 0)) == []  # no pose yet
+    assert bridge.on_doanet("doa", "doanet/lab/doa/s", encode(frame)) == []  # no pose yet
     pose = SensorPose(sensor_id="s", seq=1, t_ns=T_NS, position_m=(0.0, 0.0, 0.0), orientation_xyzw=(0, 0, 0, 1))
-    assert [t for t, _ in bridge.on_doanet(Envelope("pose", "doanet/lab/pose/s", encode(pose), 0))] == ["/tf"]
-    rays = bridge.on_doanet(Envelope("doa", "doanet/lab/doa/s", encode(frame), 0))
+    assert [t for t, _ in bridge.on_doanet("pose", "doanet/lab/pose/s", encode(pose))] == ["/tf"]
+    rays = bridge.on_doanet("doa", "doanet/lab/doa/s", encode(frame))
     assert [t for t, _ in rays] == ["/doanet/markers"]
-    assert bridge.on_doanet(Envelope("sources", "doanet/lab/sources", b"\xc1junk", 0)) == []
+    assert bridge.on_doanet("sources", "doanet/lab/sources", b"\xc1junk") == []
     rejected = counters.snapshot()["rejected"]
     assert counters.get("bearings_without_pose") == 1 and isinstance(rejected, dict)
     assert sum(rejected.values()) == 1  # the junk payload, counted once
@@ -160,11 +162,11 @@ def test_the_bridge_turns_doanet_samples_into_cdr_on_its_topics() -> None:
 
 def test_the_bridge_feeds_the_slam_stream_and_drops_bad_ros_input() -> None:
     bridge, counters = _bridge("odom")
-    [msg] = bridge.on_ros(Envelope("ros", "0/odom/x", rt.serialize(_odometry(2.0, 0.5)), 0))
+    [msg] = bridge.on_ros("0/odom/x", rt.serialize(_odometry(2.0, 0.5)))
     assert (msg.sensor_id, msg.source, msg.t_ns, msg.position_m) == ("robot1", "slam", T_NS, (2.0, 1.0, 0.0))
     assert msg.position_sigma_m == pytest.approx(0.2) and msg.yaw_sigma_rad == pytest.approx(0.05)
-    assert bridge.on_ros(Envelope("ros", "0/odom/x", rt.serialize(_odometry(2.0, 0.5, frame="odom")), 0)) == []
-    assert bridge.on_ros(Envelope("ros", "0/odom/x", b"\x00\x01\x00\x00\x01", 0)) == []
+    assert bridge.on_ros("0/odom/x", rt.serialize(_odometry(2.0, 0.5, frame="odom"))) == []
+    assert bridge.on_ros("0/odom/x", b"\x00\x01\x00\x00\x01") == []
     assert counters.rejected("ros2_wrong_frame") == 1 and counters.rejected("ros2_malformed") == 1
 
 
@@ -172,6 +174,20 @@ def test_the_bridge_reads_the_robot_pose_from_tf_with_a_configured_parent() -> N
     counters = Counters(logging.getLogger("test.ros2"))
     bridge = Ros2Bridge(Topics(), PoseInput("tf", "robot1", tf_parent="odom", tf_child="base_footprint"), counters)
     tf = rt.default(rt.TF_MESSAGE, transforms=[_tf("odom", "base_footprint", 3.0, 0.25), _tf("map", "odom", 1.0, 0)])
-    [msg] = bridge.on_ros(Envelope("ros", "0/tf/x", rt.serialize(tf), 0))  # map -> odom is not on the chain
+    [msg] = bridge.on_ros("0/tf/x", rt.serialize(tf))  # map -> odom is not on the chain
     assert msg.position_m == (3.0, 0.0, 0.0) and msg.position_sigma_m is None and msg.yaw_sigma_rad is None
     assert Pose(msg.position_m, msg.orientation_xyzw).yaw_rad == pytest.approx(0.25)
+
+
+def test_the_pure_modules_do_not_import_zenoh() -> None:
+    code = ("import sys; import doanet.services.ros2.bridge, doanet.services.ros2.rmw, "
+            "doanet.services.ros2.attachment; print('zenoh' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=60)
+    assert out.stdout.strip() == "False"
+
+
+def test_bad_settings_stop_start_up_naming_the_key(capsys: pytest.CaptureFixture[str]) -> None:
+    assert cli.main(["ros2", "--pose-in", "gps"]) == 2
+    assert "'pose_in'" in capsys.readouterr().err
+    assert cli.main(["ros2", "--markers-topic", "markers"]) == 2
+    assert "'markers_topic'" in capsys.readouterr().err
