@@ -22,6 +22,7 @@ from doanet.common.config import ConfigError, ServiceConfig, require, setting
 from doanet.common.counters import Counters
 from doanet.services.command import Command
 from doanet.services.ros2.bridge import DEFAULT_POSE_TOPICS, POSE_INPUTS, PoseInput, Ros2Bridge, Topics
+from doanet.services.ros2.node import RosNode, RosPublisher
 from doanet.services.ros2.rmw import check_topic
 from doanet.services.ros2.ros_types import Ros2ExtraMissing, typestore
 from doanet.services.runtime import Inbox, Presence, serve, setup_logging
@@ -65,6 +66,12 @@ class Ros2Config(ServiceConfig):
                 except ValueError as exc:
                     require(False, key, str(exc))
 
+        outputs = (self.markers_topic, self.sources_topic, self.source_pose_topic, self.tf_topic)
+        require(len(set(outputs)) == len(outputs), "markers_topic", "the four output topics must differ")
+        pose_topic = self.pose_topic or DEFAULT_POSE_TOPICS.get(self.pose_in, "")
+        require(self.pose_in in ("", "tf") or pose_topic not in outputs, "pose_topic",
+                f"{pose_topic} is one of the bridge's own output topics")
+
     def topics(self) -> Topics:
         return Topics(self.markers_topic, self.sources_topic, self.source_pose_topic, self.tf_topic)
 
@@ -74,26 +81,14 @@ class Ros2Config(ServiceConfig):
 
 def run(session: zenoh.Session, cfg: Ros2Config, stop: threading.Event, counters: Counters | None = None) -> None:
     """Bridge until ``stop``: declare the node, its publishers and subscriptions; convert in one loop."""
-    from doanet.services.ros2.node import RosNode
-
     counters = counters or Counters(log)
     inbox = Inbox(counters)
     presence = Presence(session, cfg, "ros2", inbox)
     bridge = Ros2Bridge(cfg.topics(), cfg.pose_input(), counters, cfg.frame_id, cfg.tf_prefix,
                         cfg.marker_lifetime_s, cfg.ray_length_m)
-    node = RosNode(session, cfg.domain_id, cfg.node_name)
-    publishers = {topic: node.publisher(topic, ros_type, TF_DEPTH if topic == cfg.tf_topic else 10)
-                  for topic, ros_type in cfg.topics().types().items()}
     for tag, key in (("sources", keys.sources(cfg.site)), ("pose", keys.pose(cfg.site)), ("doa", keys.doa(cfg.site))):
         inbox.subscribe(session, key, tag)
-    slam_pub = None
-    if cfg.pose_in:
-        topic = cfg.pose_topic or DEFAULT_POSE_TOPICS[cfg.pose_in]
-        node.subscription(inbox, topic, POSE_INPUTS[cfg.pose_in], "ros", TF_DEPTH if cfg.pose_in == "tf" else 10)
-        slam_pub = session.declare_publisher(keys.slam(cfg.site, cfg.robot_id),
-                                             congestion_control=zenoh.CongestionControl.BLOCK)
-    log.info("ROS 2 node /%s on domain %d (zid %s); publishing %s", cfg.node_name, cfg.domain_id,
-             node.name.zid, ", ".join(publishers))
+    node, publishers, slam_pub = _declare_ros_side(session, cfg, inbox)
     try:
         while not stop.is_set():
             envelope = inbox.get(0.2)
@@ -113,6 +108,23 @@ def run(session: zenoh.Session, cfg: Ros2Config, stop: threading.Event, counters
         node.close()
         presence.close()
         inbox.close()
+
+
+def _declare_ros_side(session: zenoh.Session, cfg: Ros2Config,
+                      inbox: Inbox) -> tuple[RosNode, dict[str, RosPublisher], zenoh.Publisher | None]:
+    """The node with its publishers; with ``pose_in``, its subscription and the ``slam`` publisher."""
+    node = RosNode(session, cfg.domain_id, cfg.node_name)
+    publishers = {topic: node.publisher(topic, ros_type, TF_DEPTH if topic == cfg.tf_topic else 10)
+                  for topic, ros_type in cfg.topics().types().items()}
+    slam_pub = None
+    if cfg.pose_in:
+        topic = cfg.pose_topic or DEFAULT_POSE_TOPICS[cfg.pose_in]
+        node.subscription(inbox, topic, POSE_INPUTS[cfg.pose_in], "ros", TF_DEPTH if cfg.pose_in == "tf" else 10)
+        slam_pub = session.declare_publisher(keys.slam(cfg.site, cfg.robot_id),
+                                             congestion_control=zenoh.CongestionControl.BLOCK)
+    log.info("ROS 2 node /%s on domain %d (zid %s): publishing %s%s", cfg.node_name, cfg.domain_id,
+             node.name.zid, ", ".join(publishers), f"; robot pose from {topic}" if cfg.pose_in else "")
+    return node, publishers, slam_pub
 
 
 def main(cfg: Ros2Config) -> int:

@@ -191,3 +191,7 @@ def test_bad_settings_stop_start_up_naming_the_key(capsys: pytest.CaptureFixture
     assert "'pose_in'" in capsys.readouterr().err
     assert cli.main(["ros2", "--markers-topic", "markers"]) == 2
     assert "'markers_topic'" in capsys.readouterr().err
+    assert cli.main(["ros2", "--sources-topic", "/doanet/markers"]) == 2
+    assert "must differ" in capsys.readouterr().err
+    assert cli.main(["ros2", "--pose-in", "pose", "--pose-topic", "/doanet/source_pose"]) == 2
+    assert "own output topics" in capsys.readouterr().err
