@@ -72,13 +72,13 @@ def default(ros_type: str, **fields: Any) -> Any:
 
 def _zero(desc: tuple[Any, Any]) -> Any:
     kind, arg = int(desc[0]), desc[1]
-    if kind == 1:  # base type
+    if kind == 1:  # rosbags Nodetype.BASE
         name = arg[0]
         return "" if name in ("string", "wstring") else False if name == "bool" else \
             0.0 if name.startswith("float") else 0
-    if kind == 2:  # a message
+    if kind == 2:  # Nodetype.NAME: a message
         return default(arg)
-    inner, size = arg
+    inner, size = arg  # Nodetype.ARRAY (3, fixed size) or SEQUENCE (4)
     if int(inner[0]) == 1 and inner[1][0] in _NUMPY:  # numeric arrays and sequences are numpy arrays
         return np.zeros(size if kind == 3 else 0, dtype=_NUMPY[inner[1][0]])
     return [_zero(inner) for _ in range(size)] if kind == 3 else []
