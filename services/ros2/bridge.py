@@ -30,8 +30,13 @@ class Topics:
     sources: str = "/doanet/sources"
     source_pose: str = "/doanet/source_pose"
     tf: str = "/tf"
+    tracks: str = "/doanet/tracks"  # + /track_<id>: one topic per track ('' for none)
+
+    def track(self, track_id: int) -> str:
+        return f"{self.tracks}/track_{track_id}"
 
     def types(self) -> dict[str, str]:
+        """The fixed topics (per-track topics come and go with the tracks: PoseWithCovarianceStamped)."""
         return {self.markers: rt.MARKER_ARRAY, self.sources: rt.POSE_ARRAY,
                 self.source_pose: rt.POSE_COV_STAMPED, self.tf: rt.TF_MESSAGE}
 
@@ -80,9 +85,11 @@ class Ros2Bridge:
     def _convert(self, msg: SourceEstimates | SensorPose | DoaFrame) -> list[Out]:
         t = self.topics
         if isinstance(msg, SourceEstimates):
+            poses = [rt.serialize(m) for m in poses_with_covariance(msg, self._frame_id)]
+            per_track = [(t.track(s.track_id), p) for s, p in zip(msg.sources, poses, strict=True)] if t.tracks else []
             return [(t.markers, rt.serialize(self._markers.estimates(msg))),
                     (t.sources, rt.serialize(pose_array(msg, self._frame_id))),
-                    *((t.source_pose, rt.serialize(m)) for m in poses_with_covariance(msg, self._frame_id))]
+                    *((t.source_pose, p) for p in poses), *per_track]
         if isinstance(msg, SensorPose):
             self._latest_pose[msg.sensor_id] = msg
             return [(t.tf, rt.serialize(tf_message([msg], self._frame_id, self._tf_prefix)))]

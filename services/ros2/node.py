@@ -61,6 +61,11 @@ class RosNode:
         self._publishers.append(pub)
         return pub
 
+    def withdraw(self, pub: RosPublisher) -> None:
+        """Undeclare one publisher (its token goes: the topic leaves ``ros2 topic list``)."""
+        pub.close()
+        self._publishers.remove(pub)
+
     def subscription(self, inbox: Inbox, topic: str, ros_type: str, tag: str, depth: int = 10) -> str:
         """Subscribe ``topic`` into ``inbox`` under ``tag``; any type hash is accepted (older rmw_zenoh)."""
         ep = self._endpoint(SUBSCRIPTION, topic, ros_type, depth)
@@ -81,3 +86,27 @@ class RosNode:
             token.undeclare()
         self._publishers.clear()
         self._declared.clear()
+
+
+class TrackTopics:
+    """One publisher per track, declared at its first estimate and withdrawn after ``idle_s`` without one."""
+
+    def __init__(self, node: RosNode, ros_type: str, idle_s: float) -> None:
+        self._node = node
+        self._ros_type = ros_type
+        self._idle_s = idle_s
+        self._live: dict[str, tuple[RosPublisher, float]] = {}
+
+    def put(self, topic: str, cdr: bytes, now_s: float) -> None:
+        pub = self._live[topic][0] if topic in self._live else self._node.publisher(topic, self._ros_type)
+        self._live[topic] = (pub, now_s)
+        pub.put(cdr)
+
+    def withdraw_idle(self, now_s: float) -> None:
+        for topic, (pub, last_s) in list(self._live.items()):
+            if now_s - last_s > self._idle_s:
+                self._node.withdraw(pub)
+                del self._live[topic]
+
+    def close(self) -> None:
+        self.withdraw_idle(float("inf"))

@@ -1,7 +1,8 @@
 """``doanet ros2``: a bridge between doanet and ROS 2 nodes on rmw_zenoh, through the same zenoh router.
 
 Out: ``doanet/{site}/sources``, ``pose/*`` and ``doa/*`` become ``/doanet/markers`` (MarkerArray),
-``/doanet/sources`` (PoseArray), ``/doanet/source_pose`` (PoseWithCovarianceStamped per estimate) and
+``/doanet/sources`` (PoseArray), ``/doanet/source_pose`` (PoseWithCovarianceStamped per estimate), one
+``/doanet/tracks/track_<id>`` (PoseWithCovarianceStamped) per live track and
 ``/tf`` (``map -> <sensor>``). In (``--pose-in odom|pose|tf``): a robot's pose from ROS 2 is published on
 ``doanet/{site}/slam/{robot}``, the input of ``doanet pose-agent --source slam``, which applies the
 robot-to-array extrinsic. The node (``/doanet_bridge``) and each endpoint are announced with rmw_zenoh's
@@ -12,6 +13,7 @@ from __future__ import annotations
 
 import logging
 import threading
+import time
 from dataclasses import dataclass
 
 import zenoh
@@ -21,8 +23,9 @@ from doanet.common.codec import encode
 from doanet.common.config import ConfigError, ServiceConfig, require, setting
 from doanet.common.counters import Counters
 from doanet.services.command import Command
+from doanet.services.ros2 import ros_types as rt
 from doanet.services.ros2.bridge import DEFAULT_POSE_TOPICS, POSE_INPUTS, PoseInput, Ros2Bridge, Topics
-from doanet.services.ros2.node import RosNode, RosPublisher
+from doanet.services.ros2.node import RosNode, RosPublisher, TrackTopics
 from doanet.services.ros2.rmw import check_topic
 from doanet.services.ros2.ros_types import Ros2ExtraMissing, typestore
 from doanet.services.runtime import Inbox, Presence, serve, setup_logging
@@ -40,6 +43,9 @@ class Ros2Config(ServiceConfig):
     markers_topic: str = setting("/doanet/markers", "MarkerArray: estimates, 2-sigma ellipsoids, labels, rays")
     sources_topic: str = setting("/doanet/sources", "PoseArray of the estimates")
     source_pose_topic: str = setting("/doanet/source_pose", "PoseWithCovarianceStamped, one per estimate")
+    tracks_topic: str = setting("/doanet/tracks", "prefix of one PoseWithCovarianceStamped topic per track, "
+                                                  "<prefix>/track_<id> ('' for none)")
+    track_idle_s: float = setting(10.0, "a track's topic is withdrawn after this long without an estimate")
     tf_topic: str = setting("/tf", "TFMessage of the sensor poses")
     marker_lifetime_s: float = setting(2.0, "markers vanish after this long without an update")
     ray_length_m: float = setting(5.0, "length of the drawn bearing rays")
@@ -58,7 +64,8 @@ class Ros2Config(ServiceConfig):
         require(self.node_name.replace("_", "a").isalnum() and not self.node_name[0].isdigit(), "node_name",
                 "letters, digits and '_', not starting with a digit")
         require(self.marker_lifetime_s >= 0 and self.ray_length_m > 0, "ray_length_m", "must be > 0")
-        for key in ("markers_topic", "sources_topic", "source_pose_topic", "tf_topic", "pose_topic"):
+        require(self.track_idle_s > 0, "track_idle_s", "must be > 0")
+        for key in ("markers_topic", "sources_topic", "source_pose_topic", "tf_topic", "pose_topic", "tracks_topic"):
             value = getattr(self, key)
             if value:
                 try:
@@ -73,7 +80,8 @@ class Ros2Config(ServiceConfig):
                 f"{pose_topic} is one of the bridge's own output topics")
 
     def topics(self) -> Topics:
-        return Topics(self.markers_topic, self.sources_topic, self.source_pose_topic, self.tf_topic)
+        return Topics(self.markers_topic, self.sources_topic, self.source_pose_topic, self.tf_topic,
+                      self.tracks_topic)
 
     def pose_input(self) -> PoseInput:
         return PoseInput(self.pose_in, self.robot_id, self.world_frame, self.tf_parent, self.tf_child)
@@ -89,8 +97,10 @@ def run(session: zenoh.Session, cfg: Ros2Config, stop: threading.Event, counters
     for tag, key in (("sources", keys.sources(cfg.site)), ("pose", keys.pose(cfg.site)), ("doa", keys.doa(cfg.site))):
         inbox.subscribe(session, key, tag)
     node, publishers, slam_pub = _declare_ros_side(session, cfg, inbox)
+    tracks = TrackTopics(node, rt.POSE_COV_STAMPED, cfg.track_idle_s)
     try:
         while not stop.is_set():
+            tracks.withdraw_idle(time.monotonic())
             envelope = inbox.get(0.2)
             if envelope is None:
                 continue
@@ -101,8 +111,12 @@ def run(session: zenoh.Session, cfg: Ros2Config, stop: threading.Event, counters
                     slam_pub.put(encode(msg))
             else:
                 for topic, cdr in bridge.on_doanet(envelope.tag, envelope.key, envelope.payload):
-                    publishers[topic].put(cdr)
+                    if topic in publishers:
+                        publishers[topic].put(cdr)
+                    else:
+                        tracks.put(topic, cdr, time.monotonic())
     finally:
+        tracks.close()
         if slam_pub is not None:
             slam_pub.undeclare()
         node.close()

@@ -54,18 +54,21 @@ def _graph(client: zenoh.Session, domain_id: int) -> list[tuple[NodeName, Endpoi
     return [parse_token(str(r.ok.key_expr)) for r in replies if r.ok is not None]
 
 
-def _wait_graph(client: zenoh.Session, domain_id: int, want: set[tuple[str, str]]) -> list[Any]:
+def _wait_graph(client: zenoh.Session, domain_id: int, want: set[tuple[str, str]],
+                absent: frozenset[tuple[str, str]] | set[tuple[str, str]] = frozenset()) -> list[Any]:
+    """The graph once it holds every ``want`` endpoint and none of ``absent``."""
     deadline = time.monotonic() + DEADLINE_S
     while time.monotonic() < deadline:
         graph = _graph(client, domain_id)
-        if want <= {(ep.kind, ep.topic) for _, ep in graph if ep is not None}:
+        seen = {(ep.kind, ep.topic) for _, ep in graph if ep is not None}
+        if want <= seen and not absent & seen:
             return graph
         time.sleep(0.1)  # polling the graph, as the ROS 2 daemon does
-    raise AssertionError(f"the bridge's endpoints {want} never appeared in the ROS graph")
+    raise AssertionError(f"the ROS graph never held {want} without {set(absent)}")
 
 
 def test_a_ros2_node_sees_the_bridge_and_decodes_its_markers(router_endpoint: str, client: zenoh.Session) -> None:
-    cfg = ros2.Ros2Config(connect=(router_endpoint,), domain_id=5, pose_in="odom")
+    cfg = ros2.Ros2Config(connect=(router_endpoint,), domain_id=5, pose_in="odom", track_idle_s=0.5)
     received: queue.Queue[tuple[str, bytes, bytes | None]] = queue.Queue()
     key = f"5/doanet/markers/visualization_msgs::msg::dds_::MarkerArray_/{rt.type_hash(rt.MARKER_ARRAY)}"
     sub = client.declare_subscriber(key, lambda s: received.put(
@@ -81,6 +84,9 @@ def test_a_ros2_node_sees_the_bridge_and_decodes_its_markers(router_endpoint: st
             [markers_ep] = [ep for _, ep in graph if ep is not None and ep.topic == "/doanet/markers"]
             assert markers_ep.ros_type == rt.MARKER_ARRAY and markers_ep.type_hash == rt.type_hash(rt.MARKER_ARRAY)
             sample = _put_until_received(client, keys.sources("lab"), lambda: encode(est), received)
+            _wait_graph(client, 5, {("MP", "/doanet/tracks/track_7")})  # the track's own topic appears,
+            _wait_graph(client, 5, {("MP", "/doanet/markers")},  # and goes once the track is idle for 0.5 s
+                        absent={("MP", "/doanet/tracks/track_7")})
     finally:
         sub.undeclare()
     topic_key, payload, attachment = sample

@@ -146,7 +146,9 @@ def _bridge(kind: str = "odom") -> tuple[Ros2Bridge, Counters]:
 def test_the_bridge_turns_doanet_samples_into_cdr_on_its_topics() -> None:
     bridge, counters = _bridge()
     out = bridge.on_doanet("sources", "doanet/lab/sources", encode(_estimates(1)))
-    assert [topic for topic, _ in out] == ["/doanet/markers", "/doanet/sources", "/doanet/source_pose"]
+    assert [topic for topic, _ in out] == ["/doanet/markers", "/doanet/sources", "/doanet/source_pose",
+                                           "/doanet/tracks/track_1"]
+    assert out[2][1] == out[3][1]  # the same PoseWithCovarianceStamped, on the track's own topic too
     assert len(rt.deserialize(out[0][1], rt.MARKER_ARRAY).markers) == 3
     frame = DoaFrame(sensor_id="s", seq=1, t_ns=T_NS, detections=(Detection(0.3),), sigma_rad=0.05)
     assert bridge.on_doanet("doa", "doanet/lab/doa/s", encode(frame)) == []  # no pose yet
