@@ -15,7 +15,6 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from doanet.common.geometry import Pose, bearing_to_world_ray
 from doanet.common.messages import DoaFrame, SensorPose, SourceEstimate, SourceEstimates
@@ -87,10 +86,10 @@ def ellipsoid(covariance_m2: tuple[float, ...],
     if np.linalg.det(eigvec) < 0:  # a proper rotation, so it has a quaternion
         eigvec[:, 0] = -eigvec[:, 0]
     axes = 2.0 * n_sigma * np.sqrt(np.clip(eigval, 0.0, None))
-    quat = Rotation.from_matrix(eigvec).as_quat()
+    frame = np.eye(4)
+    frame[:3, :3] = eigvec
     a = [float(max(v, MIN_AXIS_M)) for v in axes]
-    q = [float(v) for v in quat]
-    return (a[0], a[1], a[2]), (q[0], q[1], q[2], q[3])
+    return (a[0], a[1], a[2]), Pose.from_matrix(frame).orientation_xyzw
 
 
 def _color(r: float, g: float, b: float, a: float) -> Any:
