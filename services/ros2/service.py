@@ -27,7 +27,6 @@ from doanet.services.ros2 import ros_types as rt
 from doanet.services.ros2.bridge import DEFAULT_POSE_TOPICS, POSE_INPUTS, PoseInput, Ros2Bridge, Topics
 from doanet.services.ros2.node import RosNode, RosPublisher, TrackTopics
 from doanet.services.ros2.rmw import check_topic
-from doanet.services.ros2.ros_types import Ros2ExtraMissing, typestore
 from doanet.services.runtime import Inbox, Presence, serve, setup_logging
 
 log = logging.getLogger("doanet.ros2")
@@ -144,8 +143,8 @@ def _declare_ros_side(session: zenoh.Session, cfg: Ros2Config,
 def main(cfg: Ros2Config) -> int:
     setup_logging(cfg.log_level)
     try:
-        typestore()  # a missing extra stops start-up before zenoh is touched
-    except Ros2ExtraMissing as exc:
+        rt.typestore()  # a missing extra stops start-up before zenoh is touched
+    except rt.Ros2ExtraMissing as exc:
         raise ConfigError(str(exc)) from None
     serve(cfg, run)
     return 0
