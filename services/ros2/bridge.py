@@ -19,7 +19,6 @@ from doanet.services.ros2.outbound import MarkerMaker, pose_array, poses_with_co
 log = logging.getLogger("doanet.ros2")
 
 POSE_INPUTS = {"odom": rt.ODOMETRY, "pose": rt.POSE_COV_STAMPED, "tf": rt.TF_MESSAGE}
-DEFAULT_POSE_TOPICS = {"odom": "/odom", "pose": "/amcl_pose", "tf": "/tf"}
 
 
 @dataclass(frozen=True)

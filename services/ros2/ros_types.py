@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-MISSING_EXTRA = "doanet ros2 needs the 'ros2' extra (rosbags, xxhash): pip install 'doanet[ros2]'"
+from doanet.common.extras import require_extra
 
 MARKER_ARRAY = "visualization_msgs/msg/MarkerArray"
 MARKER = "visualization_msgs/msg/Marker"
@@ -29,19 +29,12 @@ _NUMPY = {"bool": np.bool_, "int8": np.int8, "uint8": np.uint8, "byte": np.uint8
           "int64": np.int64, "uint64": np.uint64, "float32": np.float32, "float64": np.float64}
 
 
-class Ros2ExtraMissing(RuntimeError):
-    """rosbags or xxhash is not installed."""
-
-
 @cache
 def typestore() -> Any:
-    """The rosbags Jazzy type store (``Ros2ExtraMissing`` naming the extra when rosbags is absent)."""
-    try:
-        import xxhash  # noqa: F401  (needed for gids: fail here, at start-up, not at the first message)
-        from rosbags.typesys import Stores, get_typestore
-    except ImportError:
-        raise Ros2ExtraMissing(MISSING_EXTRA) from None
-    return get_typestore(Stores.ROS2_JAZZY)
+    """The rosbags Jazzy type store; a ``MissingExtra`` naming the ``ros2`` extra when rosbags or xxhash is absent."""
+    require_extra("xxhash")  # needed for gids: fail here, at start-up, not at the first message
+    typesys = require_extra("rosbags.typesys")
+    return typesys.get_typestore(typesys.Stores.ROS2_JAZZY)
 
 
 def type_hash(ros_type: str) -> str:

@@ -14,6 +14,7 @@ import pytest
 import zenoh
 import zenoh.ext
 
+from doanet.common.extras import MissingExtra
 from doanet.services.ros2 import ros_types as rt
 from doanet.services.ros2.attachment import Attachment, decode_attachment, encode_attachment
 from doanet.services.ros2.rmw import (
@@ -152,7 +153,7 @@ def test_a_missing_extra_is_named_with_the_command_that_installs_it(monkeypatch:
     monkeypatch.setitem(sys.modules, "rosbags.typesys", None)  # as if rosbags were not installed
     rt.typestore.cache_clear()
     try:
-        with pytest.raises(rt.Ros2ExtraMissing, match=r"pip install 'doanet\[ros2\]'"):
+        with pytest.raises(MissingExtra, match=r"rosbags.*'ros2' extra: pip install 'doanet\[ros2\]'"):
             rt.typestore()
     finally:
         rt.typestore.cache_clear()
