@@ -128,3 +128,18 @@ def test_demo_prints_why_a_child_exited(tmp_path: Path, capsys: pytest.CaptureFi
         group.stop()
     err = capsys.readouterr().err
     assert "demo: fusion exited early" in err and "config key 'dims': must be 2 or 3" in err
+
+
+def test_a_robot_needs_no_extra() -> None:
+    """The agents, the fusion and the router import with every optional dependency made unimportable."""
+    code = ("import sys\n"
+            "for name in ('pyroomacoustics', 'matplotlib', 'mcap', 'rosbags', 'xxhash'):\n"
+            "    sys.modules[name] = None\n"
+            "import doanet.services.doa_agent.service, doanet.services.pose_agent.service\n"
+            "import doanet.services.fusion.service, doanet.services.router.service, doanet.services.clients.watch\n"
+            "from doanet.services.cli import main\n"
+            "sys.exit(main(['doa-agent', '--source', 'sim', '--scene', 'deploy/scenes/default.toml',\n"
+            "               '--sensor-id', 'kinect-sw']))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2, out.stderr  # only the simulated source asks for its extra, at start-up
+    assert out.stderr.strip().endswith("pip install 'doanet[sim]'") and len(out.stderr.splitlines()) == 1
