@@ -80,7 +80,19 @@ def _parse_doa(raw: dict[str, Any]) -> DoaFrame:
         detections=tuple(_parse_detection(d) for d in dets),
         sigma_rad=sigma,
         ambiguity=ambiguity,
+        mirror_normal=_mirror_normal(raw, ambiguity),
     )
+
+
+def _mirror_normal(raw: dict[str, Any], ambiguity: str) -> tuple[float, float, float] | None:
+    """The unit normal of a "mirror" frame's array plane (sensor frame); required there, ignored elsewhere."""
+    if ambiguity != "mirror":
+        return None
+    normal = _floats(raw, "mirror_normal", 3)
+    norm = math.sqrt(sum(c * c for c in normal))
+    if not 0.5 < norm < 1.5:
+        raise DecodeError("out_of_range", f"mirror_normal must be a unit vector, norm {norm:.3g}")
+    return (normal[0] / norm, normal[1] / norm, normal[2] / norm)
 
 
 def _parse_detection(raw: Any) -> Detection:
@@ -143,7 +155,16 @@ def _parse_source(raw: Any) -> SourceEstimate:
         n_sensors=_int(raw, "n_sensors"),
         residual_rms_rad=_float(raw, "residual_rms_rad"),
         score=_float(raw, "score"),
+        coasting=_optional_bool(raw, "coasting"),
     )
+
+
+def _optional_bool(raw: dict[str, Any], name: str) -> bool:
+    """An optional flag, False when absent (writers older than the field)."""
+    value = raw.get(name, False)
+    if not isinstance(value, bool):
+        raise DecodeError("bad_type", f"{name} must be a bool, got {type(value).__name__}")
+    return value
 
 
 _PARSERS: dict[type, Any] = {DoaFrame: _parse_doa, SensorPose: _parse_pose, SourceEstimates: _parse_estimates}

@@ -13,9 +13,9 @@ from typing import Literal
 
 SCHEMA_VERSION = 1
 
-Ambiguity = Literal["none", "front_back"]
+Ambiguity = Literal["none", "front_back", "mirror"]
 PoseSource = Literal["checkerboard", "slam", "static", "sim"]
-AMBIGUITIES: tuple[str, ...] = ("none", "front_back")
+AMBIGUITIES: tuple[str, ...] = ("none", "front_back", "mirror")
 POSE_SOURCES: tuple[str, ...] = ("checkerboard", "slam", "static", "sim")
 
 
@@ -35,7 +35,12 @@ class Detection:
 
 @dataclass(frozen=True)
 class DoaFrame:
-    """What one microphone array heard in one analysed block (0..n detections)."""
+    """What one microphone array heard in one analysed block (0..n detections).
+
+    ``ambiguity``: "front_back" (a linear array along the sensor's y axis: azimuth ``a`` and ``pi - a``
+    equally likely) or "mirror" (a planar array: the direction and its reflection in the array's plane,
+    whose unit normal in the sensor frame is ``mirror_normal``, equally likely; required with "mirror").
+    """
 
     sensor_id: str
     seq: int
@@ -43,6 +48,7 @@ class DoaFrame:
     detections: tuple[Detection, ...]
     sigma_rad: float
     ambiguity: Ambiguity = "none"
+    mirror_normal: tuple[float, float, float] | None = None
     v: int = SCHEMA_VERSION
 
 
@@ -63,7 +69,11 @@ class SensorPose:
 
 @dataclass(frozen=True)
 class SourceEstimate:
-    """One localized source. ``covariance_m2`` is the row-major 3x3 covariance."""
+    """One localized source. ``covariance_m2`` is the row-major 3x3 covariance.
+
+    ``coasting``: the track claimed no bearing at ``t_ns``; its position is the prediction and its
+    covariance has grown accordingly (it is published until it is deleted, so ids do not flicker).
+    """
 
     track_id: int
     position_m: tuple[float, float, float]
@@ -72,6 +82,7 @@ class SourceEstimate:
     n_sensors: int
     residual_rms_rad: float
     score: float
+    coasting: bool = False
 
 
 @dataclass(frozen=True)

@@ -21,7 +21,10 @@ from doanet.services.fusion.observations import Bearings, FloatArray
 
 @dataclass(frozen=True)
 class AssociationSettings:
-    """How sources are found in one group; ``options`` go to ``localize`` (range_m, precision_m, ...)."""
+    """How sources are found in one group; ``options`` go to ``localize`` (range_m, precision_m, ...).
+
+    ``false_alarm``: see ``locate_sources`` (None: every candidate with ``min_sensors`` is a source).
+    """
 
     dims: int = 2
     method: Method = "ml"
@@ -29,6 +32,7 @@ class AssociationSettings:
     gate_sigma: float = 3.0
     max_sources: int = 8
     anchors: int = 8
+    false_alarm: float | None = None
     options: dict[str, Any] = field(default_factory=dict)
 
 
@@ -61,7 +65,7 @@ def associate(bearings: Bearings, settings: AssociationSettings,
         np.array([o.position_m[:d] for o in obs]), per_sensor(bearings.azimuth_rad),
         [o.sigma_rad for o in obs], elevation_rad=None if el is None else per_sensor(el),
         position_sigma_m=[o.position_sigma_m for o in obs], min_sensors=settings.min_sensors,
-        gate_sigma=settings.gate_sigma, false_alarm=None, max_anchor_sensors=settings.anchors,
+        gate_sigma=settings.gate_sigma, false_alarm=settings.false_alarm, max_anchor_sensors=settings.anchors,
         priors_m=np.array([p[:d] for p in priors or []], dtype=float).reshape(-1, d),
         exclusive_groups=per_sensor(bearings.det) if twins else None)
     found = []

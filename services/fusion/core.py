@@ -19,9 +19,9 @@ from doanet.common.localization import Method
 from doanet.common.messages import DoaFrame, SensorPose, SourceEstimate, SourceEstimates
 from doanet.services.fusion.association import AssociationSettings, Located, associate
 from doanet.services.fusion.grouping import Group, Grouper
-from doanet.services.fusion.observations import Observation, has_elevation, observe_all
+from doanet.services.fusion.observations import Bearings, Observation, has_elevation, observe_all
 from doanet.services.fusion.poses import PoseAt, PoseHistory
-from doanet.services.fusion.tracking import Measurement, Tracker, TrackerSettings
+from doanet.services.fusion.tracking import Tracker, TrackerSettings
 
 log = logging.getLogger("doanet.fusion")
 
@@ -64,10 +64,11 @@ class Fusion:
         self.poses = PoseHistory(settings.pose_tolerance_ns)
         self.grouper = Grouper(settings.window_ns, settings.latency_ns, settings.timeout_ns,
                                settings.sensor_timeout_ns, self.poses.settled, settings.min_sensors)
-        self.tracker = Tracker(TrackerSettings(**{**settings.tracker.__dict__, "dims": settings.dims}))
         self.association = AssociationSettings(settings.dims, settings.method, settings.min_sensors,
                                                settings.gate_sigma, settings.max_sources,
                                                options=dict(settings.localize_options))
+        self.tracker = Tracker(TrackerSettings(**{**settings.tracker.__dict__, "dims": settings.dims}),
+                               self.association)
         self._seq = 0
 
     def on_pose(self, msg: SensorPose) -> None:
@@ -117,20 +118,7 @@ class Fusion:
     def _fuse(self, group: Group) -> SourceEstimates | None:
         bearings = observe_all([p for p in (self._posed(f) for f in group.frames) if p is not None],
                                self.settings.dims)
-        priors = self.tracker.predicted(group.t0_ns) if self.settings.track else []
-        located = associate(bearings, self.association, priors)
-        if not located:
-            self.counters.inc("groups_without_source")
-        observations = bearings.observations
-        if self.settings.track:
-            need = min(self.tracker.settings.birth_min_sensors, max(2, len(self.grouper.live_sensors())))
-            updates = self.tracker.step(group.t0_ns, [_measurement(loc) for loc in located], need)
-            sources = [self._source(located[m], observations, track.track_id, track.position_m, track.covariance_m2)
-                       for m, track in updates]
-        else:
-            sources = [self._source(loc, observations, 0, loc.estimate.position_m, loc.estimate.covariance_m2)
-                       for loc in located]
-        self.counters.inc("used", sum(len(loc.members) for loc in located))
+        sources = self._tracked(group.t0_ns, bearings) if self.settings.track else self._located(bearings)
         if not sources:
             return None
         self.counters.inc("estimates")
@@ -139,22 +127,49 @@ class Fusion:
         return SourceEstimates(self.settings.site, self._seq, group.t0_ns, self.settings.dims,
                                self.settings.method, tuple(sources))
 
-    def _source(self, loc: Located, observations: tuple[Observation, ...], track_id: int, position_m: np.ndarray,
-                covariance_m2: np.ndarray) -> SourceEstimate:
-        d = self.settings.dims
+    def _tracked(self, t_ns: int, bearings: Bearings) -> list[SourceEstimate]:
+        """Tracks claim the bearings, births come from the rest; every confirmed track, coasting or not."""
+        need = min(self.tracker.settings.birth_min_sensors, max(2, len(self.grouper.live_sensors())))
+        tracks = self.tracker.step(t_ns, bearings, need)
+        self.counters.inc("used", sum(len(tr.rows) for tr in tracks))
+        self.counters.inc("coasting", sum(tr.coasting for tr in tracks))
+        n_obs = max(1, len(bearings.observations))
+        out = []
+        for tr in tracks:
+            ids = tuple(bearings.observations[int(bearings.obs[r])].sensor_id for r in tr.rows)
+            pos = _padded(tr.position_m, tr.height_m)
+            out.append(SourceEstimate(tr.track_id, pos, _cov9(tr.covariance_m2), ids, len(ids),
+                                      tr.residual_rms_rad if ids else 0.0, len(ids) / n_obs, tr.coasting))
+        return out
+
+    def _located(self, bearings: Bearings) -> list[SourceEstimate]:
+        """Untracked: every group's sources as the multi-source localizer finds them (track_id 0)."""
+        located = associate(bearings, self.association)
+        if not located:
+            self.counters.inc("groups_without_source")
+        self.counters.inc("used", sum(len(loc.members) for loc in located))
+        return [self._source(loc, bearings.observations) for loc in located]
+
+    def _source(self, loc: Located, observations: tuple[Observation, ...]) -> SourceEstimate:
         members = [observations[o] for o, _ in loc.members]
-        cov = np.zeros((3, 3))
-        cov[:d, :d] = covariance_m2[:d, :d]
-        pos = [float(v) for v in position_m[:d]]
-        if d == 2:
-            pos.append(float(np.mean([o.position_m[2] for o in members])))
+        height = float(np.mean([o.position_m[2] for o in members]))
         return SourceEstimate(
-            track_id=track_id, position_m=(pos[0], pos[1], pos[2]), covariance_m2=tuple(float(c) for c in cov.ravel()),
+            track_id=0, position_m=_padded(np.asarray(loc.estimate.position_m), height),
+            covariance_m2=_cov9(np.asarray(loc.estimate.covariance_m2)),
             sensor_ids=tuple(o.sensor_id for o in members), n_sensors=len(members),
             residual_rms_rad=float(loc.estimate.residual_rms_rad), score=len(members) / max(1, len(observations)),
         )
 
 
-def _measurement(loc: Located) -> Measurement:
-    return Measurement(np.asarray(loc.estimate.position_m, dtype=float),
-                       np.asarray(loc.estimate.covariance_m2, dtype=float), len(loc.members))
+def _padded(position_m: np.ndarray, height_m: float) -> tuple[float, float, float]:
+    """A 2-D position with the height of the sensors that saw it (3-D positions as they are)."""
+    p = [float(v) for v in position_m]
+    return (p[0], p[1], p[2] if len(p) > 2 else height_m)
+
+
+def _cov9(covariance_m2: np.ndarray) -> tuple[float, ...]:
+    """(d, d) covariance as the row-major 3x3 of the message (zeros where 2-D has nothing to say)."""
+    d = covariance_m2.shape[0]
+    cov = np.zeros((3, 3))
+    cov[:d, :d] = covariance_m2
+    return tuple(float(c) for c in cov.ravel())

@@ -2,7 +2,8 @@
 
 A ``front_back`` detection (a linear array, DESIGN.md "Frames") is a mirror pair: azimuth ``a`` and
 ``pi - a`` in the sensor frame are equally likely, so it becomes two hypotheses of the same detection;
-the association keeps at most one of them. The whole group is converted in one vectorised step.
+a ``mirror`` detection (a planar array) likewise, its reflection in the plane of normal ``mirror_normal``.
+The association keeps at most one hypothesis of a detection. The whole group is converted in one vectorised step.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from doanet.common.geometry import wrap_angle
 from doanet.common.messages import DoaFrame
 from doanet.services.fusion.poses import PoseAt
 
@@ -59,18 +61,40 @@ def rotation_matrices(xyzw: FloatArray) -> FloatArray:
     ], axis=1)
 
 
-def _rows(frames: list[DoaFrame]) -> tuple[IntArray, IntArray, FloatArray, FloatArray, NDArray[np.bool_]]:
-    """Per detection: observation, detection index, sensor-frame azimuth and elevation, front_back flag."""
-    obs, det, az, el, amb = [], [], [], [], []
+_FRONT_BACK_NORMAL = (1.0, 0.0, 0.0)  # a linear array along y: a -> pi - a reflects the x component
+_NO_NORMAL = (0.0, 0.0, 0.0)
+
+
+def _rows(frames: list[DoaFrame]) -> tuple[IntArray, IntArray, FloatArray, FloatArray]:
+    """Per detection: observation, detection index, sensor-frame unit direction (K, 3), mirror normal (K, 3)."""
+    obs, det, az, el, normals = [], [], [], [], []
     for o, frame in enumerate(frames):
+        normal = (_FRONT_BACK_NORMAL if frame.ambiguity == "front_back" else
+                  frame.mirror_normal or _NO_NORMAL if frame.ambiguity == "mirror" else _NO_NORMAL)
         for d, detection in enumerate(frame.detections):
             obs.append(o)
             det.append(d)
             az.append(detection.azimuth_rad)
             el.append(detection.elevation_rad or 0.0)
-            amb.append(frame.ambiguity == "front_back")
-    return (np.array(obs, dtype=np.intp), np.array(det, dtype=np.intp), np.array(az, dtype=float),
-            np.array(el, dtype=float), np.array(amb, dtype=bool))
+            normals.append(normal)
+    a, e = np.array(az, dtype=float), np.array(el, dtype=float)
+    local = np.stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)], axis=-1).reshape(-1, 3)
+    return (np.array(obs, dtype=np.intp), np.array(det, dtype=np.intp), local,
+            np.array(normals, dtype=float).reshape(-1, 3))
+
+
+def _twins(local: FloatArray, normals: FloatArray, dims: int) -> tuple[NDArray[np.bool_], FloatArray]:
+    """Which detections have a distinct mirror hypothesis, and the mirrored directions (reflection in the plane).
+
+    A direction in the plane is its own mirror; in 2-D so is a reflection that only changes the elevation.
+    """
+    along = np.einsum("ki,ki->k", local, normals)
+    mirrored = local - 2.0 * along[:, None] * normals
+    distinct = np.abs(along) > 1e-9
+    if dims == 2:
+        distinct &= np.abs(wrap_angle(np.arctan2(mirrored[:, 1], mirrored[:, 0])
+                                      - np.arctan2(local[:, 1], local[:, 0]))) > 1e-9
+    return distinct, mirrored
 
 
 def observe_all(items: list[tuple[DoaFrame, PoseAt]], dims: int) -> Bearings:
@@ -79,14 +103,13 @@ def observe_all(items: list[tuple[DoaFrame, PoseAt]], dims: int) -> Bearings:
     In 3-D every detection must carry an elevation (the caller checks ``has_elevation``).
     """
     frames = [f for f, _ in items]
-    obs, det, az, el, amb = _rows(frames)
-    mirror = amb & (np.abs(np.abs(az) - math.pi / 2) > 1e-9)  # a bearing on the array's axis is its own mirror
-    obs, det = np.concatenate([obs, obs[mirror]]), np.concatenate([det, det[mirror]])
-    az, el = np.concatenate([az, math.pi - az[mirror]]), np.concatenate([el, el[mirror]])
+    obs, det, local, normals = _rows(frames)
+    twin, mirrored = _twins(local, normals, dims)
+    obs, det = np.concatenate([obs, obs[twin]]), np.concatenate([det, det[twin]])
+    local = np.concatenate([local, mirrored[twin]])
     order = np.lexsort((np.arange(len(obs)), det, obs))  # by sensor, then detection: mirror after original
-    obs, det, az, el = obs[order], det[order], az[order], el[order]
+    obs, det, local = obs[order], det[order], local[order]
     quats = np.array([p.pose.orientation_xyzw for _, p in items], dtype=float).reshape(-1, 4)
-    local = np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], axis=-1)
     world = np.einsum("hij,hj->hi", rotation_matrices(quats)[obs], local) if len(obs) else local
     observations = tuple(
         Observation(f.sensor_id, f.t_ns, np.asarray(p.pose.position_m, dtype=float),

@@ -47,9 +47,10 @@ class FusionConfig(ServiceConfig):
     confirm_hits: int = setting(3, "updates before a track is confirmed and published")
     delete_after_s: float = setting(2.0, "a confirmed track not updated this long is deleted")
     birth_min_sensors: int = setting(3, "sensors an estimate needs to start a track (fewer if fewer are live)")
-    accel_sigma_m_s2: float = setting(0.2, "tracker process noise: source acceleration sigma")
-    measurement_floor_m: float = setting(0.1, "added in quadrature to every estimate's CRB sigma")
-    birth_exclusion_m: float = setting(0.5, "no new track this close to a confirmed one (its outliers)")
+    accel_sigma_m_s2: float = setting(0.5, "tracker process noise: source acceleration sigma")
+    measurement_floor_m: float = setting(0.1, "added in quadrature to a new track's CRB sigma")
+    detection_probability: float = setting(0.9, "tracker: chance a sensor hears a source in one scan")
+    clutter_per_rad: float = setting(0.08, "tracker: false bearings per sensor and scan, per radian of azimuth")
     batch: int = setting(2000, "most inputs handled between two looks at the groups")
 
     def validate(self) -> None:
@@ -67,13 +68,16 @@ class FusionConfig(ServiceConfig):
         require(self.max_subset_size >= 0, "max_subset_size", "must be >= 0")
         require(self.confirm_hits >= 1 and self.delete_after_s > 0, "confirm_hits/delete_after_s", "must be >= 1, > 0")
         require(self.birth_min_sensors >= 2, "birth_min_sensors", "must be >= 2")
-        require(min(self.accel_sigma_m_s2, self.measurement_floor_m, self.birth_exclusion_m) >= 0,
-                "accel_sigma_m_s2/measurement_floor_m/birth_exclusion_m", "must be >= 0")
+        require(min(self.accel_sigma_m_s2, self.measurement_floor_m) >= 0,
+                "accel_sigma_m_s2/measurement_floor_m", "must be >= 0")
+        require(0 < self.detection_probability < 1, "detection_probability", "must be in (0, 1)")
+        require(self.clutter_per_rad > 0, "clutter_per_rad", "must be > 0")
         require(self.batch >= 1, "batch", "must be >= 1")
 
     def settings(self) -> FusionSettings:
         tracker = TrackerSettings(self.dims, self.accel_sigma_m_s2, measurement_floor_m=self.measurement_floor_m,
-                                  birth_exclusion_m=self.birth_exclusion_m, birth_min_sensors=self.birth_min_sensors,
+                                  pd=self.detection_probability, clutter_per_rad=self.clutter_per_rad,
+                                  birth_min_sensors=self.birth_min_sensors,
                                   confirm_hits=self.confirm_hits,
                                   delete_after_ns=int(self.delete_after_s * S))
         options: dict[str, Any] = {"range_m": self.range_m}

@@ -1,71 +1,85 @@
-"""Tracking source positions over time: a constant-velocity Kalman filter per source, in the world frame.
+"""Track-oriented fusion: predicted tracks claim bearings, are updated from them, and births fill the rest.
 
-Driven by pushing data in: ``step(t_ns, measurements)`` predicts every track to ``t_ns``, assigns the
-measurements (positions with their Cramér–Rao covariance) to tracks by gated Mahalanobis distance
-(optimal assignment), updates the assigned tracks, starts a tentative track for every measurement left
-over (birth), gives a tentative track its ``track_id`` after ``confirm_hits`` hits (confirmation), and
-drops tracks not updated for a while (deletion). Ids count up from 1 in confirmation order, so the same
-measurements give the same ids.
+Driven by pushing data in: ``step(t_ns, bearings, need)`` takes one group's world bearings and
+
+1. predicts every track to ``t_ns`` (constant velocity, white acceleration);
+2. lets the tracks claim bearings (``claims``: per-sensor assignment with missed-detection and clutter
+   costs; confirmed tracks first, then tentative ones);
+3. updates each track from its bearings (``bearing_filter``: iterated EKF in bearing space);
+4. locates births from the bearings nobody claimed (``births``), kept apart from live tracks in bearing space;
+5. confirms a tentative track when ``confirm_hits`` of its last ``confirm_window`` scans saw it with at least
+   ``need`` sensors, deletes a tentative track that can no longer make it, merges confirmed duplicates that
+   stay statistically one for ``merge_scans`` scans, and deletes a confirmed track unseen (fewer than
+   ``min_hit_sensors`` bearings) for ``delete_after_ns`` or grown wider than ``max_sigma_m``.
+
+Every confirmed track is reported every scan, ``coasting`` when it was not seen, so ids never flicker. Ids
+count up from 1 in confirmation order; the same input gives the same ids.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 from scipy.stats import chi2
 
-from doanet.services.fusion.observations import FloatArray
-
-NOT_ASSIGNED = 1e12
+from doanet.services.fusion.association import AssociationSettings
+from doanet.services.fusion.bearing_filter import iterated_update, transition
+from doanet.services.fusion.births import Birth, find_births
+from doanet.services.fusion.claims import ClaimModel, claim, measured_angles, sensor_arrays
+from doanet.services.fusion.observations import Bearings, FloatArray
 
 
 @dataclass(frozen=True)
 class TrackerSettings:
-    """Filter and life-cycle parameters (times in ns).
+    """Filter, detection model and life-cycle parameters (times in ns).
 
-    accel_sigma_m_s2 : white-noise acceleration of a source (how fast it may change velocity), m/s^2.
+    accel_sigma_m_s2 : white-noise acceleration of a source, m/s^2.
     speed_sigma_m_s : velocity uncertainty of a newborn track, m/s.
-    measurement_floor_m : added in quadrature to each measurement's CRB sigma (what the bound does not model).
-    gate_probability : chi-square gate on the innovation; a measurement outside it starts a new track...
-    birth_exclusion_m : ...unless it lies this close to a confirmed track, whose outlier it then is (two
-        sources closer than this share one track).
-    birth_min_sensors : sensors a measurement needs to start a track; two rays always cross somewhere, so
-        with several sources a two-sensor estimate may be a ghost (thesis Figure 4.7); it can still update.
+    measurement_floor_m : added in quadrature to a birth's CRB sigma.
+    gate_probability : chi-square gate on a bearing's innovation.
+    pd, clutter_per_rad : detection probability of a source per sensor and scan; false bearings per sensor
+        per radian of azimuth (0.08: one every two scans over the full circle).
+    birth_min_sensors : sensors a birth needs (fewer if fewer are live): two rays always cross somewhere.
+    confirm_hits, confirm_window : M-of-N confirmation over scans.
+    min_hit_sensors : bearings a confirmed track needs in a scan to count as seen (not coasting).
     """
 
     dims: int = 2
-    accel_sigma_m_s2: float = 0.2
+    accel_sigma_m_s2: float = 0.5
     speed_sigma_m_s: float = 1.0
     measurement_floor_m: float = 0.1
     gate_probability: float = 0.999
-    birth_exclusion_m: float = 0.5
+    pd: float = 0.9
+    clutter_per_rad: float = 0.08
     birth_min_sensors: int = 3
     confirm_hits: int = 3
-    tentative_timeout_ns: int = 500_000_000
+    confirm_window: int = 4
+    min_hit_sensors: int = 2
     delete_after_ns: int = 2_000_000_000
+    max_sigma_m: float = 2.0
+    merge_scans: int = 5
+    iterations: int = 3
 
-
-@dataclass(frozen=True)
-class Measurement:
-    """A located source: world position (d,) in m, its covariance (d, d) in m^2, how many sensors saw it."""
-
-    position_m: FloatArray
-    covariance_m2: FloatArray
-    n_sensors: int = 3
+    @property
+    def model(self) -> ClaimModel:
+        return ClaimModel(self.dims, self.pd, self.clutter_per_rad, self.gate_probability)
 
 
 @dataclass
 class Track:
-    """State ``x`` = (position (d,), velocity (d,)) in m and m/s with covariance ``p``; ``track_id`` 0 if tentative."""
+    """State ``x`` = (position (d,), velocity (d,)) in m and m/s, covariance ``p``; ``track_id`` 0 if tentative."""
 
     x: FloatArray
     p: FloatArray
     t_ns: int
-    last_hit_ns: int
-    hits: int = 1
+    last_seen_ns: int
+    height_m: float = 0.0
     track_id: int = 0
+    seen: list[bool] = field(default_factory=list)
+    rows: list[int] = field(default_factory=list)
+    residual_rms_rad: float = 0.0
+    twin_scans: int = 0
 
     @property
     def dims(self) -> int:
@@ -79,117 +93,118 @@ class Track:
     def covariance_m2(self) -> FloatArray:
         return self.p[: self.dims, : self.dims]
 
+    @property
+    def coasting(self) -> bool:
+        return not (self.seen and self.seen[-1])
+
 
 class Tracker:
     """All tracks of one site."""
 
-    def __init__(self, settings: TrackerSettings) -> None:
+    def __init__(self, settings: TrackerSettings, association: AssociationSettings | None = None) -> None:
         self.settings = settings
+        self.association = association or AssociationSettings(settings.dims)
         self.tracks: list[Track] = []
         self.confirmed = 0
         self.deleted = 0
-        self._gate = float(chi2.ppf(settings.gate_probability, settings.dims))
+        self.merged = 0
+        self._merge_gate = float(chi2.ppf(0.99, 2 * settings.dims))
 
-    def predicted(self, t_ns: int) -> list[FloatArray]:
-        """Where every live track is expected at ``t_ns`` (no state change): priors for the association."""
-        return [self._transition(t_ns - tr.t_ns)[0] @ tr.x for tr in self.tracks if not self._stale(tr, t_ns)]
-
-    def step(self, t_ns: int, measurements: list[Measurement], birth_min_sensors: int | None = None,
-             ) -> list[tuple[int, Track]]:
-        """Process the measurements of one instant; (measurement index, track) of every confirmed update.
-
-        ``birth_min_sensors`` overrides the setting (e.g. when fewer sensors than that are live at all).
-        """
-        need = self.settings.birth_min_sensors if birth_min_sensors is None else birth_min_sensors
-        before = len(self.tracks)
-        self.tracks = [tr for tr in self.tracks if not self._stale(tr, t_ns)]
-        self.deleted += before - len(self.tracks)
+    def step(self, t_ns: int, bearings: Bearings, need: int | None = None) -> list[Track]:
+        """Process one group's bearings; every confirmed track afterwards, by id (``rows``: what it claimed)."""
+        need = self.settings.birth_min_sensors if need is None else need
         for tr in self.tracks:
             self._predict(tr, t_ns)
-        pairs = self._assign(measurements)
-        for m, k in pairs:
-            self._update(self.tracks[k], measurements[m], t_ns)
-        taken = {m for m, _ in pairs}
-        born = [(m, self._birth(measurements[m], t_ns)) for m in range(len(measurements)) if m not in taken
-                and measurements[m].n_sensors >= need and not self._near_confirmed(measurements[m])]
-        self.tracks.extend(tr for _, tr in born)
-        out = []
-        for m, tr in [(m, self.tracks[k]) for m, k in pairs] + born:
-            if not tr.track_id and tr.hits >= self.settings.confirm_hits:
-                self.confirmed += 1
-                tr.track_id = self.confirmed
-            if tr.track_id:
-                out.append((m, tr))
-        return sorted(out, key=lambda pair: pair[1].track_id)
-
-    def _near_confirmed(self, meas: Measurement) -> bool:
-        d = self.settings.dims
-        return any(float(np.linalg.norm(meas.position_m[:d] - tr.position_m)) < self.settings.birth_exclusion_m
-                   for tr in self.tracks if tr.track_id)
-
-    def _stale(self, tr: Track, t_ns: int) -> bool:
-        limit = self.settings.delete_after_ns if tr.track_id else self.settings.tentative_timeout_ns
-        return t_ns - tr.last_hit_ns > limit
-
-    def _transition(self, dt_ns: int) -> tuple[FloatArray, FloatArray]:
-        """Constant-velocity transition F and white-acceleration process noise Q over ``dt_ns``."""
-        d = self.settings.dims
-        dt = max(0, dt_ns) / 1e9
-        f = np.eye(2 * d)
-        f[:d, d:] = dt * np.eye(d)
-        q1 = self.settings.accel_sigma_m_s2**2 * np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]])
-        return f, np.asarray(np.kron(q1, np.eye(d)), dtype=float)
+        claimed = self._claim(bearings)
+        for tr, rows in zip(self.tracks, claimed, strict=True):
+            self._update(tr, bearings, rows, t_ns, need)
+        self._births(bearings, [r for rows in claimed for r in rows], t_ns, need)
+        self._prune(t_ns)
+        return sorted((tr for tr in self.tracks if tr.track_id), key=lambda tr: tr.track_id)
 
     def _predict(self, tr: Track, t_ns: int) -> None:
-        f, q = self._transition(t_ns - tr.t_ns)
+        f, q = transition(self.settings.dims, (t_ns - tr.t_ns) / 1e9, self.settings.accel_sigma_m_s2)
         tr.x = f @ tr.x
         tr.p = f @ tr.p @ f.T + q
         tr.t_ns = max(tr.t_ns, t_ns)
 
-    def _noise(self, meas: Measurement) -> FloatArray:
-        d = self.settings.dims
-        return np.asarray(meas.covariance_m2[:d, :d] + self.settings.measurement_floor_m**2 * np.eye(d), dtype=float)
-
-    def _assign(self, measurements: list[Measurement]) -> list[tuple[int, int]]:
-        """Confirmed tracks choose first, so a tentative duplicate cannot steal a source's measurements."""
-        confirmed = [k for k, tr in enumerate(self.tracks) if tr.track_id]
-        pairs = self._assign_to(measurements, list(range(len(measurements))), confirmed)
-        taken = {m for m, _ in pairs}
-        tentative = [k for k, tr in enumerate(self.tracks) if not tr.track_id]
-        free = [m for m in range(len(measurements)) if m not in taken]
-        return sorted(pairs + self._assign_to(measurements, free, tentative))
-
-    def _assign_to(self, measurements: list[Measurement], rows: list[int], tracks: list[int]) -> list[tuple[int, int]]:
-        """Optimal gated assignment of measurements ``rows`` to tracks ``tracks`` (indices into the lists)."""
-        if not rows or not tracks:
+    def _claim(self, bearings: Bearings) -> list[list[int]]:
+        if not self.tracks:
             return []
-        d = self.settings.dims
-        cost = np.full((len(rows), len(tracks)), NOT_ASSIGNED)
-        for i, m in enumerate(rows):
-            r = self._noise(measurements[m])
-            for j, k in enumerate(tracks):
-                tr = self.tracks[k]
-                nu = measurements[m].position_m[:d] - tr.position_m
-                d2 = float(nu @ np.linalg.solve(tr.covariance_m2 + r, nu))
-                if d2 <= self._gate:
-                    cost[i, j] = d2
-        picked = linear_sum_assignment(cost)
-        return [(rows[i], tracks[j]) for i, j in zip(*picked, strict=True) if cost[i, j] < NOT_ASSIGNED]
+        positions = np.array([tr.position_m for tr in self.tracks])
+        covs = np.array([tr.covariance_m2 for tr in self.tracks])
+        confirmed = [k for k, tr in enumerate(self.tracks) if tr.track_id]
+        tentative = [k for k, tr in enumerate(self.tracks) if not tr.track_id]
+        return claim(bearings, positions, covs, self.settings.model, [confirmed, tentative])
 
-    def _update(self, tr: Track, meas: Measurement, t_ns: int) -> None:
-        d = self.settings.dims
-        h = np.hstack([np.eye(d), np.zeros((d, d))])
-        s = h @ tr.p @ h.T + self._noise(meas)
-        gain = np.linalg.solve(s, h @ tr.p).T
-        tr.x = tr.x + gain @ (meas.position_m[:d] - h @ tr.x)
-        joseph = np.eye(2 * d) - gain @ h
-        tr.p = joseph @ tr.p @ joseph.T + gain @ self._noise(meas) @ gain.T
-        tr.hits += 1
-        tr.last_hit_ns = t_ns
+    def _update(self, tr: Track, bearings: Bearings, rows: list[int], t_ns: int, need: int) -> None:
+        tr.rows = sorted(rows)
+        if rows:
+            sensors, sigma, pos_sigma = sensor_arrays(bearings)
+            obs = bearings.obs[tr.rows]
+            tr.x, tr.p, res = iterated_update(tr.x, tr.p, measured_angles(bearings, tr.dims)[tr.rows], sensors[obs],
+                                              sigma[obs], pos_sigma[obs], self.settings.iterations)
+            tr.residual_rms_rad = float(np.sqrt(np.mean(res**2)))
+            tr.height_m = float(np.mean(sensors[obs, 2]))
+        enough = need if not tr.track_id else min(need, self.settings.min_hit_sensors)
+        tr.seen.append(len(rows) >= enough)
+        tr.seen = tr.seen[-self.settings.confirm_window:]
+        if tr.seen[-1]:
+            tr.last_seen_ns = t_ns
+        if not tr.track_id and sum(tr.seen) >= self.settings.confirm_hits:
+            self.confirmed += 1
+            tr.track_id = self.confirmed
 
-    def _birth(self, meas: Measurement, t_ns: int) -> Track:
+    def _births(self, bearings: Bearings, claimed_rows: list[int], t_ns: int, need: int) -> None:
+        assoc = AssociationSettings(self.settings.dims, "ml", need, self.association.gate_sigma,
+                                    self.association.max_sources, self.association.anchors, false_alarm=None,
+                                    options=self.association.options)
+        live = self.tracks
+        births = find_births(bearings, claimed_rows, assoc, self.settings.model,
+                             np.array([tr.position_m for tr in live]).reshape(-1, self.settings.dims),
+                             np.array([tr.covariance_m2 for tr in live]).reshape(-1, *(2 * [self.settings.dims])))
+        self.tracks.extend(self._born(b, bearings, t_ns) for b in births)
+
+    def _born(self, birth: Birth, bearings: Bearings, t_ns: int) -> Track:
         d = self.settings.dims
         p = np.zeros((2 * d, 2 * d))
-        p[:d, :d] = self._noise(meas)
+        p[:d, :d] = birth.covariance_m2[:d, :d] + self.settings.measurement_floor_m**2 * np.eye(d)
         p[d:, d:] = self.settings.speed_sigma_m_s**2 * np.eye(d)
-        return Track(np.concatenate([meas.position_m[:d], np.zeros(d)]), p, t_ns, t_ns)
+        heights = [bearings.observations[int(bearings.obs[r])].position_m[2] for r in birth.rows]
+        return Track(np.concatenate([birth.position_m[:d], np.zeros(d)]), p, t_ns, t_ns, float(np.mean(heights)),
+                     seen=[True], rows=list(birth.rows))
+
+    def _prune(self, t_ns: int) -> None:
+        s = self.settings
+        keep = []
+        for tr in self.tracks:
+            wide = float(np.sqrt(np.max(np.linalg.eigvalsh(tr.covariance_m2)))) > s.max_sigma_m
+            if tr.track_id:
+                dead = wide or t_ns - tr.last_seen_ns > s.delete_after_ns
+            else:
+                missing = s.confirm_window - len(tr.seen)
+                dead = wide or sum(tr.seen) + missing < s.confirm_hits
+            if dead:
+                self.deleted += 1
+            else:
+                keep.append(tr)
+        self.tracks = self._merge(keep)
+
+    def _merge(self, tracks: list[Track]) -> list[Track]:
+        """Drop the younger of two confirmed tracks that have been one state (position and velocity) too long.
+
+        Crossing sources are one position for a scan or two but not one velocity, so they are kept apart.
+        """
+        confirmed = [tr for tr in tracks if tr.track_id]
+        young = {id(b if b.track_id > a.track_id else a)
+                 for i, a in enumerate(confirmed) for b in confirmed[i + 1:] if self._twins(a, b)}
+        for tr in confirmed:
+            tr.twin_scans = tr.twin_scans + 1 if id(tr) in young else 0
+        drop = {id(tr) for tr in confirmed if tr.twin_scans >= self.settings.merge_scans}
+        self.merged += len(drop)
+        self.deleted += len(drop)
+        return [tr for tr in tracks if id(tr) not in drop]
+
+    def _twins(self, a: Track, b: Track) -> bool:
+        dx = a.x - b.x
+        return float(dx @ np.linalg.solve(a.p + b.p, dx)) <= self._merge_gate

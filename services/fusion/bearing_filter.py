@@ -1,0 +1,57 @@
+"""Constant-velocity filter updated from bearings: prediction, and an iterated EKF update in bearing space.
+
+The state is (position (d,), velocity (d,)) in m and m/s. The bearings a track claimed in one scan (one per
+sensor, any number of sensors) are stacked into one measurement vector and the update is iterated
+(Gauss-Newton on the prior and the bearings) because the bearing function bends strongly near a sensor.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from doanet.services.fusion.bearing_model import bearing_noise, predict_bearings, residual
+from doanet.services.fusion.observations import FloatArray
+
+
+def transition(dims: int, dt_s: float, accel_sigma_m_s2: float) -> tuple[FloatArray, FloatArray]:
+    """Constant-velocity transition F (2d, 2d) and white-acceleration process noise Q over ``dt_s``."""
+    dt = max(0.0, dt_s)
+    f = np.eye(2 * dims)
+    f[:dims, dims:] = dt * np.eye(dims)
+    q1 = accel_sigma_m_s2**2 * np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]])
+    return f, np.asarray(np.kron(q1, np.eye(dims)), dtype=float)
+
+
+def iterated_update(x: FloatArray, p: FloatArray, measured_rad: FloatArray, sensors_m: FloatArray,
+                    sigma_rad: FloatArray, position_sigma_m: FloatArray,
+                    iterations: int = 3) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Iterated EKF update of state ``x`` (2d,), covariance ``p`` from K bearings.
+
+    Parameters
+    ----------
+    measured_rad : (K, m) world azimuth (and elevation in 3-D) of each claimed bearing.
+    sensors_m : (K, 3) the sensors' positions; sigma_rad, position_sigma_m : (K,).
+
+    Returns
+    -------
+    x, p : the posterior state and covariance.
+    residual_rad : (K, m) measured minus predicted bearings at the posterior.
+    """
+    d = x.shape[0] // 2
+    k, m = measured_rad.shape
+    xi = x.copy()
+    h = np.zeros((k * m, 2 * d))
+    r = np.eye(k * m)
+    gain = np.zeros((2 * d, k * m))
+    for _ in range(max(1, iterations)):
+        z_hat, jac, rng = predict_bearings(xi[None, :d], sensors_m)
+        h[:, :d] = jac[0].reshape(k * m, d)
+        r = np.diag(np.repeat(bearing_noise(sigma_rad, position_sigma_m, rng)[0], m))
+        s = h @ p @ h.T + r
+        gain = np.linalg.solve(s, h @ p).T
+        innovation = residual(measured_rad, z_hat[0]).reshape(-1) - h @ (x - xi)
+        xi = x + gain @ innovation
+    joseph = np.eye(2 * d) - gain @ h
+    p_post = joseph @ p @ joseph.T + gain @ r @ gain.T
+    z_post, _, _ = predict_bearings(xi[None, :d], sensors_m)
+    return xi, 0.5 * (p_post + p_post.T), residual(measured_rad, z_post[0])
