@@ -7,7 +7,8 @@ detection ``j`` costs the negative log-likelihood ratio against "``t`` missed, `
     c = 0.5 nu' S^-1 nu + 0.5 log det(2 pi S) + log(lambda (1 - Pd) / Pd)
 
 (``lambda`` the clutter density per radian, per steradian in 3-D), so only pairs with ``c < 0`` are worth
-making, and a wide (coasting) track pays for its width through the log-determinant. Every sensor's
+making, and a wide (coasting) track pays for its width through the log-determinant. The same costs give a
+track's log-likelihood ratio for one scan (``scan_llr``): is it a source, or are its bearings clutter? Every sensor's
 detections go to tracks by an optimal assignment, one detection per track and per sensor at most; the
 hypotheses of one detection (a ``front_back`` or ``mirror`` pair) compete for one column, so at most one of
 them is used. Sensors are assigned independently: a source's bearings at different sensors are independent
@@ -20,6 +21,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy.optimize import linear_sum_assignment
 from scipy.stats import chi2
 
@@ -85,15 +87,16 @@ def pair_costs(bearings: Bearings, positions_m: FloatArray, covariances_m2: Floa
 
 
 def claim(bearings: Bearings, positions_m: FloatArray, covariances_m2: FloatArray, model: ClaimModel,
-          priority: list[list[int]]) -> list[list[int]]:
+          priority: list[list[int]]) -> tuple[list[list[int]], FloatArray]:
     """Rows of ``bearings`` each track claims (one per sensor at most), by sensor and priority class.
 
     ``priority`` lists track indices class by class (e.g. confirmed, then tentative): a class chooses among
-    the detections the classes before it left. Returns, per track (index into ``positions_m``), its rows.
+    the detections the classes before it left. Returns, per track (index into ``positions_m``), its rows, and
+    the (T, H) costs (0 where a pair is outside the gate or not worth making).
     """
     claimed: list[list[int]] = [[] for _ in range(len(positions_m))]
     if not len(bearings) or not len(positions_m):
-        return claimed
+        return claimed, np.zeros((len(positions_m), len(bearings)))
     cost, d2 = pair_costs(bearings, positions_m, covariances_m2, model)
     worth = np.where((d2 <= model.gate) & (cost < 0), cost, 0.0)
     taken = np.zeros(len(bearings), dtype=bool)
@@ -101,10 +104,10 @@ def claim(bearings: Bearings, positions_m: FloatArray, covariances_m2: FloatArra
         rows = np.flatnonzero(bearings.obs == o)
         if len(rows):
             _claim_sensor(rows, bearings.det[rows], worth, taken, priority, claimed)
-    return claimed
+    return claimed, worth
 
 
-def _claim_sensor(rows: IntArray, dets: IntArray, worth: FloatArray, taken: FloatArray,
+def _claim_sensor(rows: IntArray, dets: IntArray, worth: FloatArray, taken: NDArray[np.bool_],
                   priority: list[list[int]], claimed: list[list[int]]) -> None:
     """One sensor: each priority class in turn takes the detections that pay best (both hypotheses' best)."""
     columns = np.unique(dets)
@@ -127,3 +130,12 @@ def _claim_sensor(rows: IntArray, dets: IntArray, worth: FloatArray, taken: Floa
                 row = int(best_row[i, j])
                 claimed[tracks[i]].append(row)
                 taken[rows[dets == free[j]]] = True
+
+
+def scan_llr(costs: FloatArray, n_sensors: int, model: ClaimModel) -> float:
+    """Log-likelihood ratio "a source is here" vs "nothing is" of one track's scan.
+
+    ``costs`` (K,) are the track's claimed pairs' costs; each of the ``n_sensors`` sensors either heard the
+    source (a claimed bearing: ``log(Pd g / lambda)`` = ``-c + log(1 - Pd)``) or missed it (``log(1 - Pd)``).
+    """
+    return float(-np.sum(costs) + n_sensors * math.log(1 - model.pd))

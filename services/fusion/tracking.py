@@ -26,7 +26,7 @@ from scipy.stats import chi2
 from doanet.services.fusion.association import AssociationSettings
 from doanet.services.fusion.bearing_filter import iterated_update, transition
 from doanet.services.fusion.births import Birth, find_births
-from doanet.services.fusion.claims import ClaimModel, claim, measured_angles, sensor_arrays
+from doanet.services.fusion.claims import ClaimModel, claim, measured_angles, scan_llr, sensor_arrays
 from doanet.services.fusion.observations import Bearings, FloatArray
 
 
@@ -42,7 +42,8 @@ class TrackerSettings:
         per radian of azimuth (0.08: one every two scans over the full circle).
     birth_min_sensors : sensors a birth needs (fewer if fewer are live): two rays always cross somewhere.
     confirm_hits, confirm_window : M-of-N confirmation over scans.
-    min_hit_sensors : bearings a confirmed track needs in a scan to count as seen (not coasting).
+    min_hit_sensors : bearings a confirmed track needs in a scan to count as seen (not coasting); a scan
+        counts as seen only if its log-likelihood ratio (``claims.scan_llr``) favours a source too.
     """
 
     dims: int = 2
@@ -115,9 +116,10 @@ class Tracker:
         need = self.settings.birth_min_sensors if need is None else need
         for tr in self.tracks:
             self._predict(tr, t_ns)
-        claimed = self._claim(bearings)
-        for tr, rows in zip(self.tracks, claimed, strict=True):
-            self._update(tr, bearings, rows, t_ns, need)
+        claimed, costs = self._claim(bearings)
+        for k, (tr, rows) in enumerate(zip(self.tracks, claimed, strict=True)):
+            llr = scan_llr(costs[k, rows], len(bearings.observations), self.settings.model)
+            self._update(tr, bearings, rows, t_ns, need, llr)
         self._births(bearings, [r for rows in claimed for r in rows], t_ns, need)
         self._prune(t_ns)
         return sorted((tr for tr in self.tracks if tr.track_id), key=lambda tr: tr.track_id)
@@ -128,16 +130,16 @@ class Tracker:
         tr.p = f @ tr.p @ f.T + q
         tr.t_ns = max(tr.t_ns, t_ns)
 
-    def _claim(self, bearings: Bearings) -> list[list[int]]:
+    def _claim(self, bearings: Bearings) -> tuple[list[list[int]], FloatArray]:
         if not self.tracks:
-            return []
+            return [], np.zeros((0, len(bearings)))
         positions = np.array([tr.position_m for tr in self.tracks])
         covs = np.array([tr.covariance_m2 for tr in self.tracks])
         confirmed = [k for k, tr in enumerate(self.tracks) if tr.track_id]
         tentative = [k for k, tr in enumerate(self.tracks) if not tr.track_id]
-        return claim(bearings, positions, covs, self.settings.model, [confirmed, tentative])
+        return claim(bearings, positions, covs, self.settings.model, [confirmed + tentative])
 
-    def _update(self, tr: Track, bearings: Bearings, rows: list[int], t_ns: int, need: int) -> None:
+    def _update(self, tr: Track, bearings: Bearings, rows: list[int], t_ns: int, need: int, llr: float) -> None:
         tr.rows = sorted(rows)
         if rows:
             sensors, sigma, pos_sigma = sensor_arrays(bearings)
@@ -147,7 +149,7 @@ class Tracker:
             tr.residual_rms_rad = float(np.sqrt(np.mean(res**2)))
             tr.height_m = float(np.mean(sensors[obs, 2]))
         enough = need if not tr.track_id else min(need, self.settings.min_hit_sensors)
-        tr.seen.append(len(rows) >= enough)
+        tr.seen.append(len(rows) >= enough and llr > 0)
         tr.seen = tr.seen[-self.settings.confirm_window:]
         if tr.seen[-1]:
             tr.last_seen_ns = t_ns
