@@ -23,14 +23,17 @@ def transition(dims: int, dt_s: float, accel_sigma_m_s2: float) -> tuple[FloatAr
 
 
 def iterated_update(x: FloatArray, p: FloatArray, measured_rad: FloatArray, sensors_m: FloatArray,
-                    sigma_rad: FloatArray, position_sigma_m: FloatArray,
-                    iterations: int = 3) -> tuple[FloatArray, FloatArray, FloatArray]:
+                    sigma_rad: FloatArray, position_sigma_m: FloatArray, iterations: int = 3,
+                    weight: FloatArray | None = None,
+                    extra_var_rad2: FloatArray | None = None) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Iterated EKF update of state ``x`` (2d,), covariance ``p`` from K bearings.
 
     Parameters
     ----------
     measured_rad : (K, m) world azimuth (and elevation in 3-D) of each claimed bearing.
     sensors_m : (K, 3) the sensors' positions; sigma_rad, position_sigma_m : (K,).
+    weight : (K,) probability that each bearing is the track's (JPDA, ``weights``): the noise is divided by
+        it, so a doubtful bearing counts for less. extra_var_rad2 : (K, m) spread of the bearings it combines.
 
     Returns
     -------
@@ -39,6 +42,8 @@ def iterated_update(x: FloatArray, p: FloatArray, measured_rad: FloatArray, sens
     """
     d = x.shape[0] // 2
     k, m = measured_rad.shape
+    scale = np.ones(k * m) if weight is None else np.repeat(np.maximum(weight, 1e-6), m)
+    extra = np.zeros(k * m) if extra_var_rad2 is None else extra_var_rad2.reshape(-1)
     xi = x.copy()
     h = np.zeros((k * m, 2 * d))
     r = np.eye(k * m)
@@ -46,7 +51,7 @@ def iterated_update(x: FloatArray, p: FloatArray, measured_rad: FloatArray, sens
     for _ in range(max(1, iterations)):
         z_hat, jac, rng = predict_bearings(xi[None, :d], sensors_m)
         h[:, :d] = jac[0].reshape(k * m, d)
-        r = np.diag(np.repeat(bearing_noise(sigma_rad, position_sigma_m, rng)[0], m))
+        r = np.diag((np.repeat(bearing_noise(sigma_rad, position_sigma_m, rng)[0], m) + extra) / scale)
         s = h @ p @ h.T + r
         gain = np.linalg.solve(s, h @ p).T
         innovation = residual(measured_rad, z_hat[0]).reshape(-1) - h @ (x - xi)

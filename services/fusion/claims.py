@@ -86,25 +86,37 @@ def pair_costs(bearings: Bearings, positions_m: FloatArray, covariances_m2: Floa
     return np.asarray(cost, dtype=float), np.asarray(d2, dtype=float)
 
 
+@dataclass(frozen=True)
+class Claims:
+    """What the tracks claimed: rows per track, and per (track, row) the cost, whether gated, and ``worth``
+    (the cost where the pair is worth making, else 0), all (T, H)."""
+
+    rows: list[list[int]]
+    worth: FloatArray
+    cost: FloatArray
+    gated: NDArray[np.bool_]
+
+
 def claim(bearings: Bearings, positions_m: FloatArray, covariances_m2: FloatArray, model: ClaimModel,
-          priority: list[list[int]]) -> tuple[list[list[int]], FloatArray]:
+          priority: list[list[int]]) -> Claims:
     """Rows of ``bearings`` each track claims (one per sensor at most), by sensor and priority class.
 
     ``priority`` lists track indices class by class (e.g. confirmed, then tentative): a class chooses among
-    the detections the classes before it left. Returns, per track (index into ``positions_m``), its rows, and
-    the (T, H) costs (0 where a pair is outside the gate or not worth making).
+    the detections the classes before it left. ``Claims.rows``: per track (index into ``positions_m``).
     """
     claimed: list[list[int]] = [[] for _ in range(len(positions_m))]
     if not len(bearings) or not len(positions_m):
-        return claimed, np.zeros((len(positions_m), len(bearings)))
+        empty = np.zeros((len(positions_m), len(bearings)))
+        return Claims(claimed, empty, empty, empty > 0)
     cost, d2 = pair_costs(bearings, positions_m, covariances_m2, model)
-    worth = np.where((d2 <= model.gate) & (cost < 0), cost, 0.0)
+    gated = d2 <= model.gate
+    worth = np.where(gated & (cost < 0), cost, 0.0)
     taken = np.zeros(len(bearings), dtype=bool)
     for o in range(len(bearings.observations)):
         rows = np.flatnonzero(bearings.obs == o)
         if len(rows):
             _claim_sensor(rows, bearings.det[rows], worth, taken, priority, claimed)
-    return claimed, worth
+    return Claims(claimed, worth, cost, gated)
 
 
 def _claim_sensor(rows: IntArray, dets: IntArray, worth: FloatArray, taken: NDArray[np.bool_],

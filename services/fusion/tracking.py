@@ -25,9 +25,11 @@ from scipy.stats import chi2
 
 from doanet.services.fusion.association import AssociationSettings
 from doanet.services.fusion.bearing_filter import iterated_update, transition
+from doanet.services.fusion.bearing_model import predict_bearings
 from doanet.services.fusion.births import Birth, find_births
-from doanet.services.fusion.claims import ClaimModel, claim, measured_angles, scan_llr, sensor_arrays
+from doanet.services.fusion.claims import ClaimModel, Claims, claim, measured_angles, scan_llr, sensor_arrays
 from doanet.services.fusion.observations import Bearings, FloatArray
+from doanet.services.fusion.weights import combined, marginals
 
 
 @dataclass(frozen=True)
@@ -116,11 +118,13 @@ class Tracker:
         need = self.settings.birth_min_sensors if need is None else need
         for tr in self.tracks:
             self._predict(tr, t_ns)
-        claimed, costs = self._claim(bearings)
-        for k, (tr, rows) in enumerate(zip(self.tracks, claimed, strict=True)):
-            llr = scan_llr(costs[k, rows], len(bearings.observations), self.settings.model)
-            self._update(tr, bearings, rows, t_ns, need, llr)
-        self._births(bearings, [r for rows in claimed for r in rows], t_ns, need)
+        claims = self._claim(bearings)
+        beta = marginals(bearings, claims.cost, claims.gated) if self.tracks else None
+        for k, (tr, rows) in enumerate(zip(self.tracks, claims.rows, strict=True)):
+            llr = scan_llr(claims.worth[k, rows], len(bearings.observations), self.settings.model)
+            self._update(tr, bearings, rows, beta if beta is None else beta[k])
+            self._life(tr, len(rows), t_ns, need, llr)
+        self._births(bearings, [r for rows in claims.rows for r in rows], t_ns, need)
         self._prune(t_ns)
         return sorted((tr for tr in self.tracks if tr.track_id), key=lambda tr: tr.track_id)
 
@@ -130,26 +134,34 @@ class Tracker:
         tr.p = f @ tr.p @ f.T + q
         tr.t_ns = max(tr.t_ns, t_ns)
 
-    def _claim(self, bearings: Bearings) -> tuple[list[list[int]], FloatArray]:
-        if not self.tracks:
-            return [], np.zeros((0, len(bearings)))
-        positions = np.array([tr.position_m for tr in self.tracks])
-        covs = np.array([tr.covariance_m2 for tr in self.tracks])
+    def _claim(self, bearings: Bearings) -> Claims:
+        d = self.settings.dims
+        positions = np.array([tr.position_m for tr in self.tracks]).reshape(-1, d)
+        covs = np.array([tr.covariance_m2 for tr in self.tracks]).reshape(-1, d, d)
         confirmed = [k for k, tr in enumerate(self.tracks) if tr.track_id]
         tentative = [k for k, tr in enumerate(self.tracks) if not tr.track_id]
         return claim(bearings, positions, covs, self.settings.model, [confirmed + tentative])
 
-    def _update(self, tr: Track, bearings: Bearings, rows: list[int], t_ns: int, need: int, llr: float) -> None:
+    def _update(self, tr: Track, bearings: Bearings, rows: list[int], beta: FloatArray | None) -> None:
+        """From the track's bearings weighed by their association probabilities (or the claimed ones)."""
         tr.rows = sorted(rows)
-        if rows:
-            sensors, sigma, pos_sigma = sensor_arrays(bearings)
-            obs = bearings.obs[tr.rows]
-            tr.x, tr.p, res = iterated_update(tr.x, tr.p, measured_angles(bearings, tr.dims)[tr.rows], sensors[obs],
-                                              sigma[obs], pos_sigma[obs], self.settings.iterations)
+        sensors, sigma, pos_sigma = sensor_arrays(bearings)
+        measured = measured_angles(bearings, tr.dims)
+        if beta is None:
+            obs, z, weight, spread = bearings.obs[tr.rows], measured[tr.rows], None, None
+        else:
+            predicted, _, _ = predict_bearings(tr.position_m[None, :], sensors)
+            obs, z, weight, spread = combined(beta, bearings, measured, predicted[0])
+        if len(obs):
+            tr.x, tr.p, res = iterated_update(tr.x, tr.p, z, sensors[obs], sigma[obs], pos_sigma[obs],
+                                              self.settings.iterations, weight, spread)
             tr.residual_rms_rad = float(np.sqrt(np.mean(res**2)))
             tr.height_m = float(np.mean(sensors[obs, 2]))
+
+    def _life(self, tr: Track, n_claimed: int, t_ns: int, need: int, llr: float) -> None:
+        """Seen or not this scan; confirmation after ``confirm_hits`` of the last ``confirm_window`` scans."""
         enough = need if not tr.track_id else min(need, self.settings.min_hit_sensors)
-        tr.seen.append(len(rows) >= enough and llr > 0)
+        tr.seen.append(n_claimed >= enough and llr > 0)
         tr.seen = tr.seen[-self.settings.confirm_window:]
         if tr.seen[-1]:
             tr.last_seen_ns = t_ns

@@ -1,0 +1,98 @@
+"""Joint association probabilities per sensor (JPDA), for tracks that contest the same bearings.
+
+Where two tracks come close, a hard assignment gives one of them the other's bearing now and then, and its
+velocity is spoilt by it: the ids swap after the encounter. Per sensor, every joint event (each track takes
+one of its gated detections or none, a detection goes to one track at most) is weighed by the product of its
+pairs' likelihood ratios ``exp(-c)`` (``claims``); the marginal ``beta[t, j]`` of each pair is what the
+update uses. Events are enumerated exactly; a sensor with too many is left to the hard assignment.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from doanet.services.fusion.observations import Bearings, FloatArray, IntArray
+
+MAX_EVENTS = 4096
+
+
+def marginals(bearings: Bearings, cost: FloatArray, gated: np.ndarray) -> FloatArray | None:
+    """``beta`` (T, H): probability that track t's bearing at a sensor is hypothesis row h.
+
+    cost, gated : (T, H) pair costs and whether each pair is inside the gate. Each detection offers its
+    best hypothesis for a track. None where a sensor's events exceed ``MAX_EVENTS`` (caller falls back).
+    """
+    beta = np.zeros_like(cost)
+    ratio = np.where(gated, np.exp(-np.clip(cost, -50.0, 50.0)), 0.0)
+    for o in range(len(bearings.observations)):
+        rows = np.flatnonzero(bearings.obs == o)
+        if not len(rows):
+            continue
+        if not _sensor(rows, bearings.det[rows], ratio, beta):
+            return None
+    return beta
+
+
+def _sensor(rows: IntArray, dets: IntArray, ratio: FloatArray, beta: FloatArray) -> bool:
+    columns = np.unique(dets)
+    best = np.zeros((ratio.shape[0], len(columns)), dtype=np.intp)
+    lik = np.zeros((ratio.shape[0], len(columns)))
+    for j, c in enumerate(columns):
+        hyp = rows[dets == c]
+        k = np.argmax(ratio[:, hyp], axis=1)
+        best[:, j] = hyp[k]
+        lik[:, j] = ratio[:, hyp].max(axis=1)
+    tracks = [t for t in range(lik.shape[0]) if np.any(lik[t] > 0)]
+    if not tracks:
+        return True
+    options = [np.flatnonzero(lik[t] > 0) for t in tracks]
+    if np.prod([len(o) + 1 for o in options], dtype=float) > MAX_EVENTS:
+        return False
+    acc = np.zeros((len(tracks), len(columns)))
+    total = _enumerate(tracks, options, lik, 0, 1.0, set(), [], acc)
+    for i, t in enumerate(tracks):
+        for j in range(len(columns)):
+            if acc[i, j] > 0:
+                beta[t, best[t, j]] = acc[i, j] / total
+    return True
+
+
+def _enumerate(tracks: list[int], options: list[IntArray], lik: FloatArray, i: int, weight: float, used: set[int],
+               picks: list[int], acc: FloatArray) -> float:
+    """Sum of the weights of every joint event from track ``i`` on; adds each event's weight to its pairs."""
+    if i == len(tracks):
+        for k, j in enumerate(picks):
+            if j >= 0:
+                acc[k, j] += weight
+        return weight
+    total = _enumerate(tracks, options, lik, i + 1, weight, used, [*picks, -1], acc)
+    for j in options[i]:
+        if int(j) not in used:
+            used.add(int(j))
+            total += _enumerate(tracks, options, lik, i + 1, weight * lik[tracks[i], j], used, [*picks, int(j)], acc)
+            used.discard(int(j))
+    return total
+
+
+def combined(beta_t: FloatArray, bearings: Bearings, measured_rad: FloatArray, predicted_rad: FloatArray,
+             ) -> tuple[IntArray, FloatArray, FloatArray, FloatArray]:
+    """One track's bearings, one per sensor, combined by their probabilities (the PDA measurement).
+
+    beta_t : (H,) the track's marginals; measured_rad : (H, m); predicted_rad : (N, m) the track's predicted
+    bearings from every sensor. Returns the sensors used (K,), the combined bearings (K, m), their total
+    probability (K,) and the spread of the combined bearings about their mean (K, m), rad^2.
+    """
+    obs, z, w, spread = [], [], [], []
+    for o in np.unique(bearings.obs[beta_t > 1e-4]):
+        rows = np.flatnonzero((bearings.obs == o) & (beta_t > 1e-4))
+        b = beta_t[rows]
+        nu = measured_rad[rows] - predicted_rad[o]
+        nu[:, 0] = np.angle(np.exp(1j * nu[:, 0]))
+        mean = (b[:, None] * nu).sum(axis=0) / b.sum()
+        obs.append(int(o))
+        z.append(predicted_rad[o] + mean)
+        w.append(float(min(1.0, b.sum())))
+        spread.append((b[:, None] * (nu - mean) ** 2).sum(axis=0) / b.sum())
+    m = measured_rad.shape[1]
+    return (np.array(obs, dtype=np.intp), np.array(z, dtype=float).reshape(-1, m), np.array(w, dtype=float),
+            np.array(spread, dtype=float).reshape(-1, m))
