@@ -61,7 +61,7 @@ class TrackerSettings:
     min_hit_sensors: int = 2
     delete_after_ns: int = 2_000_000_000
     max_sigma_m: float = 2.0
-    merge_scans: int = 5
+    merge_scans: int = 20
     iterations: int = 3
 
     @property
