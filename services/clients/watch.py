@@ -1,8 +1,9 @@
 """``doanet watch``: prints a site's source estimates as a live table.
 
 With ``--scene`` it also shows the true position of the nearest sounding
-source and the error, and ends with a summary (count, mean/median error,
-latency), which is what ``make demo`` shows.
+source and the error, and ends with a summary (count, mean/median/max error,
+latency, the track ids seen on each source, ghost estimates), which is what
+``make demo`` shows.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from doanet.services.command import Command
 from doanet.services.runtime import Inbox, Presence, serve
 
 log = logging.getLogger("doanet.watch")
+GHOST_M = 1.0  # an estimate farther than this from every sounding source is a ghost (summary)
 
 
 @dataclass(frozen=True)
@@ -50,8 +52,19 @@ class Tally:
     latencies_ms: list[float] = field(default_factory=list)
     count: int = 0
     sensors: set[str] = field(default_factory=set)
+    tracks: dict[str, set[int]] = field(default_factory=dict)
+    ghosts: int = 0
+    coasting: int = 0
 
-    def summary(self) -> dict[str, float | int | None]:
+    def add_truth(self, source_id: str, track_id: int, error_m: float) -> None:
+        """One estimate against its nearest sounding source; farther than ``GHOST_M`` it is a ghost."""
+        self.errors_m.append(error_m)
+        if error_m > GHOST_M:
+            self.ghosts += 1
+        else:
+            self.tracks.setdefault(source_id, set()).add(track_id)
+
+    def summary(self) -> dict[str, float | int | dict[str, list[int]] | None]:
         def stat(values: list[float], fn: str) -> float | None:
             return round(float(getattr(np, fn)(values)), 4) if values else None
 
@@ -60,6 +73,8 @@ class Tally:
             "mean_error_m": stat(self.errors_m, "mean"), "median_error_m": stat(self.errors_m, "median"),
             "latency_p50_ms": stat(self.latencies_ms, "median"),
             "latency_p95_ms": round(float(np.percentile(self.latencies_ms, 95)), 2) if self.latencies_ms else None,
+            "max_error_m": stat(self.errors_m, "max"), "coasting": self.coasting,
+            "tracks_per_source": {k: sorted(v) for k, v in sorted(self.tracks.items())}, "ghost_estimates": self.ghosts,
         }
 
 
@@ -97,17 +112,18 @@ class Table:
             self.tally.count += 1
             self.tally.latencies_ms.append(latency_ms)
             self.tally.sensors.update(src.sensor_ids)
+            self.tally.coasting += src.coasting
             if truths:
-                _, truth = min(truths, key=lambda t: float(np.linalg.norm(t[1][:dims] - p[:dims])))
+                source_id, truth = min(truths, key=lambda t: float(np.linalg.norm(t[1][:dims] - p[:dims])))
                 err = float(np.linalg.norm(truth[:dims] - p[:dims]))
-                self.tally.errors_m.append(err)
+                self.tally.add_truth(source_id, src.track_id, err)
                 true_z = f" {truth[2]:6.2f}" if dims == 3 else ""
                 row += f" {truth[0]:6.2f} {truth[1]:6.2f}{true_z} {err:6.2f}"
             else:
                 row += f" {'-':>6}" * (4 if dims == 3 else 3)  # no truth: true_x, true_y[, true_z], err_m
             print(f"{row} {latency_ms:6.1f}", file=self.out, flush=True)
 
-    def print_summary(self) -> dict[str, float | int | None]:
+    def print_summary(self) -> dict[str, float | int | dict[str, list[int]] | None]:
         s = self.tally.summary()
         print("\nsummary: " + ", ".join(f"{k}={v}" for k, v in s.items()), file=self.out, flush=True)
         return s

@@ -65,6 +65,11 @@ class TrackerSettings:
     iterations: int = 3
 
     @property
+    def window(self) -> int:
+        """Scans of the M-of-N confirmation (never fewer than ``confirm_hits``)."""
+        return max(self.confirm_window, self.confirm_hits)
+
+    @property
     def model(self) -> ClaimModel:
         return ClaimModel(self.dims, self.pd, self.clutter_per_rad, self.gate_probability)
 
@@ -162,7 +167,7 @@ class Tracker:
         """Seen or not this scan; confirmation after ``confirm_hits`` of the last ``confirm_window`` scans."""
         enough = need if not tr.track_id else min(need, self.settings.min_hit_sensors)
         tr.seen.append(n_claimed >= enough and llr > 0)
-        tr.seen = tr.seen[-self.settings.confirm_window:]
+        tr.seen = tr.seen[-self.settings.window:]
         if tr.seen[-1]:
             tr.last_seen_ns = t_ns
         if not tr.track_id and sum(tr.seen) >= self.settings.confirm_hits:
@@ -196,7 +201,7 @@ class Tracker:
             if tr.track_id:
                 dead = wide or t_ns - tr.last_seen_ns > s.delete_after_ns
             else:
-                missing = s.confirm_window - len(tr.seen)
+                missing = s.window - len(tr.seen)
                 dead = wide or sum(tr.seen) + missing < s.confirm_hits
             if dead:
                 self.deleted += 1
