@@ -24,6 +24,7 @@ FULL: list[list[str]] = [
     ["pose_speed"],
     ["pipeline"],
     ["tracking"],
+    ["cli_startup"],
 ]
 QUICK: dict[str, list[str]] = {
     "localization_accuracy": ["--trials", "50"],
@@ -34,6 +35,7 @@ QUICK: dict[str, list[str]] = {
     "pose_speed": ["--frames", "30"],
     "pipeline": ["--sensors", "50", "--duration", "5"],
     "tracking": ["--quick"],
+    "cli_startup": ["--rounds", "2"],
 }
 
 

@@ -1,30 +1,25 @@
-"""``doanet status``: asks every service of a site for its health and counters."""
+"""``doanet status``: asks every service of a site for its health and counters.
+
+With ``--expect ROLE/ID`` it is a health check: exit 0 only if that service's liveliness token is there.
+"""
 
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
 
 from doanet.common import keys
-from doanet.common.config import ServiceConfig, setting
 from doanet.common.zenoh_session import open_session
-from doanet.services.command import Command
-
-
-@dataclass(frozen=True)
-class StatusConfig(ServiceConfig):
-    timeout_s: float = setting(2.0, "how long to wait for answers")
+from doanet.services.clients.config import StatusConfig
 
 
 def main(cfg: StatusConfig) -> int:
+    role, _, service_id = cfg.expect.partition("/")
+    selector = keys.alive(cfg.site, role, service_id or "*") if cfg.expect else keys.alive(cfg.site, "**")
     with open_session(cfg) as session:
-        alive = [str(r.ok.key_expr) for r in session.liveliness().get(keys.alive(cfg.site, "**"),
-                 timeout=cfg.timeout_s) if r.ok is not None]
+        alive = [str(r.ok.key_expr) for r in session.liveliness().get(selector, timeout=cfg.timeout_s)
+                 if r.ok is not None]
         replies = [json.loads(r.ok.payload.to_bytes()) for r in session.get(keys.status(cfg.site, "**"),
                    timeout=cfg.timeout_s) if r.ok is not None]
     print(json.dumps({"alive": sorted(alive), "status": sorted(replies, key=lambda r: (r["role"], r["id"]))},
                      indent=2))
     return 0 if alive else 1
-
-
-COMMAND = Command("status", "show the liveliness and counters of a site's services", StatusConfig, main)

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from doanet.common.geometry import wrap_angle
+from doanet.common.geometry import direction_from_angles, rotation_matrices, wrap_angle
 from doanet.common.messages import DoaFrame
 from doanet.services.fusion.poses import PoseAt
 
@@ -51,16 +51,6 @@ class Bearings:
         return int(self.obs.shape[0])
 
 
-def rotation_matrices(xyzw: FloatArray) -> FloatArray:
-    """(N, 3, 3) rotation matrices of N unit quaternions (x, y, z, w); no scipy object per pose."""
-    x, y, z, w = xyzw.T
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], axis=-1),
-        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], axis=-1),
-        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], axis=-1),
-    ], axis=1)
-
-
 _FRONT_BACK_NORMAL = (1.0, 0.0, 0.0)  # a linear array along y: a -> pi - a reflects the x component
 _NO_NORMAL = (0.0, 0.0, 0.0)
 
@@ -77,8 +67,7 @@ def _rows(frames: list[DoaFrame]) -> tuple[IntArray, IntArray, FloatArray, Float
             az.append(detection.azimuth_rad)
             el.append(detection.elevation_rad or 0.0)
             normals.append(normal)
-    a, e = np.array(az, dtype=float), np.array(el, dtype=float)
-    local = np.stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)], axis=-1).reshape(-1, 3)
+    local = direction_from_angles(np.array(az, dtype=float), np.array(el, dtype=float)).reshape(-1, 3)
     return (np.array(obs, dtype=np.intp), np.array(det, dtype=np.intp), local,
             np.array(normals, dtype=float).reshape(-1, 3))
 
