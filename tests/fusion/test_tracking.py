@@ -1,81 +1,89 @@
-"""Constant-velocity Kalman tracking: filtering, birth, confirmation, deletion and stable ids."""
+"""Track-oriented fusion on simulated bearings: ghosts, crossings, coasting, 2-D and 3-D, mirror hypotheses.
+
+Each test drives ``Fusion`` with ``tests.fusion.scenario`` (noise, misses, clutter) exactly as the service does.
+"""
 
 import numpy as np
 
-from doanet.services.fusion.tracking import Measurement, Tracker, TrackerSettings
+from doanet.services.fusion.tracking import TrackerSettings
+from tests.fusion.scenario import Scenario, facing, ring, run, summarize
 
-MS = 1_000_000
-
-
-def _m(x: float, y: float, sd: float = 0.1, n_sensors: int = 3) -> Measurement:
-    return Measurement(np.array([x, y]), sd**2 * np.eye(2), n_sensors)
-
-
-def test_filtered_track_beats_raw_measurements_and_learns_the_velocity() -> None:
-    rng = np.random.default_rng(0)
-    tracker = Tracker(TrackerSettings(measurement_floor_m=0.0))
-    raw, filtered = [], []
-    for k in range(100):
-        t = k * 100 * MS
-        truth = np.array([1.0 + 0.5 * k * 0.1, 2.0])  # 0.5 m/s along x
-        meas = _m(*(truth + rng.normal(0, 0.2, 2)), sd=0.2)
-        out = tracker.step(t, [meas])
-        if k >= 20 and out:
-            [(_, track)] = out
-            raw.append(np.linalg.norm(meas.position_m - truth))
-            filtered.append(np.linalg.norm(track.position_m - truth))
-    assert len(filtered) == 80
-    assert np.mean(filtered) < 0.6 * np.mean(raw)
-    [track] = tracker.tracks
-    assert abs(track.x[2] - 0.5) < 0.15 and abs(track.x[3]) < 0.15
-    assert np.all(np.linalg.eigvalsh(track.covariance_m2) < 0.2**2)
+A, B, GHOST = (2.0, 5.0), (6.0, 5.0), (4.0, 2.0)
+# s0 and s2 see A and the ghost point on one line, s1 sees B and the ghost on one line: three bearings of
+# two sources cross at GHOST, consistent at three of four sensors; only s3 sees it is not a source.
+GHOST_SENSORS = facing([(5.6, -0.4), (2.4, -0.4), (0.4, 7.4), (4.0, 8.5)], (4.0, 4.0))
 
 
-def test_birth_confirmation_and_ids_in_confirmation_order() -> None:
-    tracker = Tracker(TrackerSettings(confirm_hits=3))
-    assert tracker.step(0, [_m(0, 0)]) == []
-    assert tracker.step(100 * MS, [_m(0, 0), _m(5, 5)]) == []
-    [(m, first)] = tracker.step(200 * MS, [_m(5, 5), _m(0, 0)])
-    assert m == 1 and first.track_id == 1  # the source seen since t=0 is confirmed first
-    out = tracker.step(300 * MS, [_m(5, 5), _m(0, 0)])
-    assert [(i, tr.track_id) for i, tr in out] == [(1, 1), (0, 2)]
+def _errors(out, truths, dims=2):  # type: ignore[no-untyped-def]
+    """Per published source: (track id, index of the nearest truth, distance to it)."""
+    rows = []
+    for msg, truth in zip(out, truths, strict=True):
+        for s in msg.sources:
+            err = np.linalg.norm(truth[:, :dims] - np.asarray(s.position_m[:dims]), axis=1)
+            rows.append((s.track_id, int(np.argmin(err)), float(err.min())))
+    return rows
 
 
-def test_deletion_after_silence_and_a_new_id_for_what_comes_back() -> None:
-    tracker = Tracker(TrackerSettings(confirm_hits=2, delete_after_ns=500 * MS))
-    tracker.step(0, [_m(1, 1)])
-    [(_, track)] = tracker.step(100 * MS, [_m(1, 1)])
-    assert track.track_id == 1
-    assert tracker.step(500 * MS, []) == [] and len(tracker.tracks) == 1  # coasting, not yet deleted
-    tracker.step(700 * MS, [])
-    assert tracker.tracks == [] and tracker.deleted == 1
-    tracker.step(800 * MS, [_m(1, 1)])
-    [(_, again)] = tracker.step(900 * MS, [_m(1, 1)])
-    assert again.track_id == 2
+def test_ghost_scene_keeps_two_tracks_and_never_publishes_the_crossing() -> None:
+    sc = Scenario(GHOST_SENSORS, [[*A, 1.0], [*B, 1.0]], [[0, 0, 0], [0, 0, 0]], sigma_deg=2.0,
+                  clutter_per_scan=0.3, duration_s=4.0)
+    for seed in (1, 2):
+        out, truths, fusion = run(sc, seed)
+        rows = _errors(out, truths)
+        tracks = {tid: {src for t, src, _ in rows if t == tid} for tid, _, _ in rows}
+        assert sorted(tracks) == [1, 2] and sorted(tracks.values(), key=min) == [{0}, {1}]
+        assert max(err for _, _, err in rows) < 0.6, "every published position is a true source"
+        ghost = [s for m in out for s in m.sources if np.hypot(s.position_m[0] - 4, s.position_m[1] - 2) < 1]
+        assert ghost == [] and fusion.tracker.confirmed == 2
 
 
-def test_a_one_off_false_estimate_never_gets_an_id() -> None:
-    tracker = Tracker(TrackerSettings(confirm_hits=3, tentative_timeout_ns=300 * MS))
-    tracker.step(0, [_m(1, 1), _m(9, -4)])
-    for k in range(1, 6):
-        tracker.step(k * 100 * MS, [_m(1, 1)])
-    assert sorted(tr.track_id for tr in tracker.tracks) == [1] and tracker.confirmed == 1
+def test_crossing_sources_keep_their_ids() -> None:
+    # 1 m/s on crossing paths; they pass 0.5 m apart (people do not walk through each other)
+    sc = Scenario(ring(5), [[1.5, 1.5, 1.0], [2.3, 7.0, 1.0]], [[0.9, 0.6, 0], [0.9, -0.6, 0]], duration_s=9.0)
+    for seed in (1, 2):
+        out, truths, _ = run(sc, seed)
+        summary = summarize(out, truths, 2)
+        assert summary.track_ids == 2 and summary.id_switches == 0 and summary.false_estimates == 0
+        assert summary.ospa < 0.3
+        rows = _errors(out, truths)
+        assert {tid: {s for t, s, _ in rows if t == tid} for tid, _, _ in rows} in ({1: {0}, 2: {1}}, {1: {1}, 2: {0}})
 
 
-def test_a_measurement_outside_the_gate_starts_its_own_track() -> None:
-    tracker = Tracker(TrackerSettings(confirm_hits=1))
-    [(_, a)] = tracker.step(0, [_m(0, 0)])
-    out = tracker.step(100 * MS, [_m(3, 0)])  # 3 m in 0.1 s: not the same source
-    assert [tr.track_id for _, tr in out] == [2] and a.track_id == 1
-    assert len(tracker.predicted(200 * MS)) == 2
+def test_a_silent_source_is_published_as_coasting_until_deleted_with_the_same_id() -> None:
+    sc = Scenario(ring(4), [[5.0, 4.0, 1.0]], [[0.0, 0.0, 0.0]], clutter_per_scan=0.0, duration_s=5.0,
+                  silent_s=(2.0, 2.8), settings={"tracker": TrackerSettings(delete_after_ns=2_000_000_000)})
+    out, _, fusion = run(sc, 3)
+    flags = [(m.t_ns, s.track_id, s.coasting, s.covariance_m2[0]) for m in out for s in m.sources]
+    coasting = [f for f in flags if f[2]]
+    assert {f[1] for f in flags} == {1}, "one id all along: the silence does not end the track"
+    assert 6 <= len(coasting) <= 9, "published every scan of the 0.8 s silence, flagged"
+    variances = [f[3] for f in coasting]
+    assert variances == sorted(variances) and variances[-1] > 2 * variances[0], "covariance grows while coasting"
+    assert not flags[-1][2] and fusion.tracker.deleted == 0
+    gone = Scenario(ring(4), [[5.0, 4.0, 1.0]], [[0.0, 0.0, 0.0]], clutter_per_scan=0.0, duration_s=6.0,
+                    silent_s=(2.0, 6.0))
+    out, _, fusion = run(gone, 3)
+    last = max(m.t_ns for m in out)
+    assert fusion.tracker.deleted == 1 and fusion.tracker.tracks == []
+    assert (last - out[0].t_ns) / 1e9 < 2.0 + 2.3, "deleted about delete_after_s into the silence"
 
 
-def test_two_sensor_estimates_update_tracks_but_never_start_one() -> None:
-    tracker = Tracker(TrackerSettings(confirm_hits=2, birth_min_sensors=3))
-    for k in range(5):
-        assert tracker.step(k * 100 * MS, [_m(7, 7, n_sensors=2)]) == []  # two rays: maybe a ghost
-    assert tracker.tracks == []
-    tracker.step(600 * MS, [_m(1, 1)])
-    [(_, track)] = tracker.step(700 * MS, [_m(1, 1, n_sensors=2)])
-    assert track.track_id == 1 and track.hits == 2
-    assert tracker.step(800 * MS, [_m(7, 7, n_sensors=2)], birth_min_sensors=2) == [] and len(tracker.tracks) == 2
+def test_three_dimensional_tracks_from_azimuth_and_elevation() -> None:
+    sc = Scenario(ring(5, heights_m=(0.5, 2.2)), [[3.0, 3.0, 1.6], [7.0, 5.0, 1.1]],
+                  [[0.5, 0.2, 0.0], [-0.4, 0.1, 0.0]], dims=3, duration_s=6.0)
+    out, truths, _ = run(sc, 4)
+    summary = summarize(out, truths, 3)
+    assert summary.track_ids == 2 and summary.id_switches == 0 and summary.false_estimates == 0
+    errors = [e for _, _, e in _errors(out, truths, 3)]
+    assert np.mean(errors) < 0.3 and max(errors) < 1.0
+
+
+def test_mirror_ambiguity_is_resolved_by_the_other_sensors() -> None:
+    # horizontal planar arrays: each reports +el or -el at random; the mirror pair is one detection
+    sc = Scenario(ring(5, heights_m=(0.5, 2.2)), [[4.0, 4.0, 1.7]], [[0.3, 0.2, 0.0]], dims=3, duration_s=5.0,
+                  ambiguity="mirror", clutter_per_scan=0.2)
+    out, truths, _ = run(sc, 5)
+    summary = summarize(out, truths, 3)
+    assert summary.track_ids == 1 and summary.false_estimates == 0
+    errors = [e for _, _, e in _errors(out, truths, 3)]
+    assert np.median(errors) < 0.3
