@@ -54,6 +54,11 @@ def decode(payload: bytes, kind: type[M]) -> M:
         raw = msgpack.unpackb(payload, raw=False, strict_map_key=True)
     except Exception as exc:  # msgpack raises several unrelated types
         raise DecodeError("bad_msgpack", str(exc) or type(exc).__name__) from None
+    return decode_map(raw, kind)
+
+
+def decode_map(raw: object, kind: type[M]) -> M:
+    """Validate an already parsed map (a JSON object of a recording, say) as a message of type ``kind``."""
     if not isinstance(raw, dict):
         raise DecodeError("not_a_map", f"expected a map, got {type(raw).__name__}")
     version = _int(raw, "v")

@@ -9,7 +9,7 @@ from collections.abc import Sequence
 from doanet.common.config import ConfigError, add_arguments, load_config
 from doanet.common.zenoh_session import ZenohUnavailable
 from doanet.services.calibrate import sigma as calibrate_sigma
-from doanet.services.clients import record, replay, status, view, watch
+from doanet.services.clients import foxglove_live, record, replay, status, view, watch
 from doanet.services.command import Command
 from doanet.services.doa_agent import analyze as doa_analyze
 from doanet.services.doa_agent import service as doa_agent
@@ -22,7 +22,7 @@ from doanet.services.sim import demo
 COMMANDS: tuple[Command, ...] = (
     router.COMMAND, pose_agent.COMMAND, doa_agent.COMMAND, fusion.COMMAND, watch.COMMAND, view.COMMAND,
     status.COMMAND, demo.COMMAND, doa_analyze.COMMAND, record.COMMAND, replay.COMMAND,
-    pose_analyze.COMMAND, calibrate_sigma.COMMAND,
+    pose_analyze.COMMAND, calibrate_sigma.COMMAND, foxglove_live.COMMAND,
 )
 
 

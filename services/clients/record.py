@@ -1,34 +1,32 @@
-"""``doanet record FILE``: writes a site's DOA and pose streams (and its estimates) to an MCAP file.
+"""``doanet record FILE``: writes a site's DOA and pose streams (and its estimates) to an MCAP file
+that Foxglove decodes and draws.
 
-MCAP is the robotics log format Foxglove Studio and the ROS 2 tools read. Every zenoh key is one MCAP
-channel (topic = the key expression); each message is the sample's payload exactly as it arrived
-(``msgpack`` encoding), stamped with the time the recorder received it (``log_time``, UNIX ns). Nothing
-is decoded, so ``doanet replay`` puts back the very bytes the fusion saw.
+The file holds the channels ``doanet foxglove`` serves live (foxglove-sdk writes it): every doanet key is a
+``json`` channel (topic = the key expression, schema = the message's full JSON Schema), plus the 3-D scene
+(``/doanet/scene``, ``foxglove.SceneUpdate``) and the sensor frames (``/tf``, ``foxglove.FrameTransforms``),
+both protobuf with the SDK's schemas. Each message is stamped with the time the recorder received it
+(``log_time``, UNIX ns). ``doanet replay`` reads the JSON channels back into the same messages, and still
+plays files of the older format (raw ``msgpack`` payloads, written before doanet 0.2). Payloads that do not
+decode are counted and dropped, as in every other service.
 """
 
 from __future__ import annotations
 
-import json
 import logging
-import math
+import sys
 import threading
-import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO
 
 import zenoh
-from mcap.writer import CompressionType, Writer
 
-from doanet.common import keys
 from doanet.common.config import ServiceConfig, require, setting
-from doanet.common.counters import Counters
+from doanet.common.scene import load_scene
+from doanet.services.clients.foxglove_schema import viz_missing
 from doanet.services.command import Command
-from doanet.services.runtime import Inbox, Presence, serve
+from doanet.services.runtime import serve
 
 log = logging.getLogger("doanet.record")
-MESSAGE_ENCODING = "msgpack"
-SCHEMAS = {"doa": "doanet.DoaFrame", "pose": "doanet.SensorPose", "sources": "doanet.SourceEstimates"}
 
 
 @dataclass(frozen=True)
@@ -36,6 +34,8 @@ class RecordConfig(ServiceConfig):
     file: str = setting("", "MCAP file to write", positional=True)
     duration_s: float = setting(0.0, "stop after this many seconds (0: until Ctrl-C)")
     sources: bool = setting(True, "also record the fusion's estimates (doanet/{site}/sources)")
+    scene: str = setting("", "scene file: also record the true sources and robots in the 3-D scene")
+    scene_epoch_ns: int = setting(0, "wall time (ns) at which scene time is 0")
 
     def validate(self) -> None:
         super().validate()
@@ -50,73 +50,32 @@ def stream_of(key: str) -> str:
     return parts[2] if len(parts) > 2 else ""
 
 
-class Recorder:
-    """Writes samples to an MCAP stream, one channel per key; no zenoh in here."""
-
-    def __init__(self, stream: IO[bytes]) -> None:
-        self._writer = Writer(stream, compression=CompressionType.NONE)
-        self._writer.start(profile="", library="doanet")
-        self._schemas: dict[str, int] = {}
-        self._channels: dict[str, int] = {}
-        self._seq: dict[str, int] = {}
-        self.count = 0
-
-    def write(self, key: str, payload: bytes, log_time_ns: int) -> None:
-        channel = self._channels.get(key)
-        if channel is None:
-            channel = self._writer.register_channel(key, MESSAGE_ENCODING, self._schema(stream_of(key)))
-            self._channels[key] = channel
-        seq = self._seq.get(key, 0) + 1
-        self._seq[key] = seq
-        self._writer.add_message(channel, log_time=log_time_ns, data=payload, publish_time=log_time_ns, sequence=seq)
-        self.count += 1
-
-    def close(self) -> None:
-        self._writer.finish()
-
-    def _schema(self, stream: str) -> int:
-        name = SCHEMAS.get(stream, "doanet.Unknown")
-        if name not in self._schemas:
-            body = json.dumps({"title": name, "type": "object", "description": "doanet message (DESIGN.md)"})
-            self._schemas[name] = self._writer.register_schema(name, "jsonschema", body.encode())
-        return self._schemas[name]
-
-
 def run(session: zenoh.Session, cfg: RecordConfig, stop: threading.Event, ready: threading.Event | None = None) -> int:
-    """Record until ``stop`` (or ``duration_s``); returns the number of messages written."""
-    counters = Counters(log)
-    inbox = Inbox(counters)
-    presence = Presence(session, cfg, "record", inbox)
-    inbox.subscribe(session, keys.doa(cfg.site), "doa")
-    inbox.subscribe(session, keys.pose(cfg.site), "pose")
-    if cfg.sources:
-        inbox.subscribe(session, keys.sources(cfg.site), "sources")
-    deadline = time.monotonic() + cfg.duration_s if cfg.duration_s else math.inf
-    with open(cfg.file, "wb") as fh:
-        recorder = Recorder(fh)
-        if ready is not None:
-            ready.set()
-        try:
-            while not stop.is_set() and time.monotonic() < deadline:
-                envelope = inbox.get(0.05)
-                if envelope is None:
-                    continue
-                if envelope.query is not None:
-                    presence.reply(envelope, lambda: {**counters.snapshot(), "written": recorder.count})
-                    continue
-                recorder.write(envelope.key, envelope.payload, envelope.t_recv_ns)
-        finally:
-            presence.close()
-            inbox.close()
-            while (envelope := inbox.get(0.0)) is not None:  # what arrived before the subscribers closed
-                if envelope.query is None:
-                    recorder.write(envelope.key, envelope.payload, envelope.t_recv_ns)
-            recorder.close()
-    log.info("wrote %d messages to %s", recorder.count, cfg.file)
-    return recorder.count
+    """Record until ``stop`` (or ``duration_s``); returns the number of doanet messages written."""
+    import foxglove
+
+    from doanet.services.clients.foxglove_channels import FoxgloveChannels
+    from doanet.services.clients.foxglove_live import forward
+
+    scene = load_scene(cfg.scene, cfg.scene_epoch_ns) if cfg.scene else None
+    context = foxglove.Context()
+    writer = foxglove.open_mcap(cfg.file, allow_overwrite=True, context=context)
+    channels = FoxgloveChannels(context, scene)
+    if ready is not None:
+        ready.set()
+    try:
+        count = forward(session, cfg, stop, channels, "record", cfg.duration_s, cfg.sources)
+    finally:
+        channels.close()
+        writer.close()
+    log.info("wrote %d messages to %s", count, cfg.file)
+    return count
 
 
 def main(cfg: RecordConfig) -> int:
+    if missing := viz_missing():
+        print(f"doanet record {missing}", file=sys.stderr)
+        return 4
     serve(cfg, run)
     return 0
 

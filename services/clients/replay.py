@@ -1,15 +1,18 @@
 """``doanet replay FILE``: plays a recording back onto zenoh, at the recorded pace or faster.
 
-The payloads go out byte for byte in the order they were recorded; only the site of their keys may
-change (``--site``). Message time stamps are the recorded ones, and the fusion groups and tracks by
-message time, so a fresh fusion fed a replay gives the estimates the live one gave. That holds while
-the reordering the network adds (a few ms between different keys) times ``speed`` stays well inside the
-fusion's ``latency_s``: recorded pace or a few times faster reproduces a run exactly; ``speed 0`` (as
-fast as possible) is for a quick look.
+It reads both kinds of ``doanet record`` files: the current one (each message a JSON object on a ``json``
+channel, beside the Foxglove scene channels, which replay skips) and the older one (raw ``msgpack``
+payloads). The messages go out msgpack-encoded, as the producers sent them, in the order they were
+recorded; only the site of their keys may change (``--site``). Message time stamps are the recorded
+ones, and the fusion groups and tracks by message time, so a fresh fusion fed a replay gives the
+estimates the live one gave. That holds while the reordering the network adds (a few ms between
+different keys) times ``speed`` stays well inside the fusion's ``latency_s``: recorded pace or a few
+times faster reproduces a run exactly; ``speed 0`` (as fast as possible) is for a quick look.
 """
 
 from __future__ import annotations
 
+import json
 import logging
 import threading
 import time
@@ -21,7 +24,9 @@ import zenoh
 from mcap.reader import make_reader
 
 from doanet.common import keys
+from doanet.common.codec import DecodeError, decode_map, encode
 from doanet.common.config import ServiceConfig, require, setting
+from doanet.services.clients.foxglove_schema import KINDS
 from doanet.services.clients.record import stream_of
 from doanet.services.command import Command
 from doanet.services.runtime import serve
@@ -56,12 +61,25 @@ class Recorded:
 
 
 def read(path: str | Path, streams: tuple[str, ...] = ("doa", "pose")) -> Iterator[Recorded]:
-    """The samples of ``streams`` in a recording, in the order they were written (arrival order)."""
+    """The samples of ``streams`` in a recording, in the order they were written (arrival order).
+
+    ``payload`` is the msgpack payload in either file format: as recorded (``msgpack`` channels) or encoded
+    from the recorded JSON object (``json`` channels). A JSON message that is not a valid doanet message is
+    logged and skipped.
+    """
     with open(path, "rb") as fh:
         for _, channel, message in make_reader(fh).iter_messages(log_time_order=False):
             stream = stream_of(channel.topic)
-            if stream in streams:
-                yield Recorded(stream, keys.last_chunk(channel.topic), bytes(message.data), message.log_time)
+            if stream not in streams or channel.message_encoding not in ("msgpack", "json"):
+                continue
+            payload = bytes(message.data)
+            if channel.message_encoding == "json":
+                try:
+                    payload = encode(decode_map(json.loads(payload), KINDS[stream]))
+                except (ValueError, DecodeError) as exc:  # json.JSONDecodeError is a ValueError
+                    log.warning("skipped a bad %s message on %s: %s", stream, channel.topic, exc)
+                    continue
+            yield Recorded(stream, keys.last_chunk(channel.topic), payload, message.log_time)
 
 
 def pace(samples: Iterator[Recorded], speed: float, stop: threading.Event) -> Iterator[Recorded]:
