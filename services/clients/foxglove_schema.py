@@ -92,8 +92,17 @@ def stream_of_message(message: Message) -> str:
 
 
 def as_json(message: Message) -> dict[str, Any]:
-    """The message as a JSON object (tuples become arrays); valid against ``SCHEMAS[stream]``."""
-    return asdict(message)
+    """The message as a JSON object (tuples become lists); valid against ``SCHEMAS[stream]``."""
+    plain: dict[str, Any] = _lists(asdict(message))
+    return plain
+
+
+def _lists(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _lists(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_lists(v) for v in value]
+    return value
 
 
 #: The message type of each stream, for ``codec.decode``.
