@@ -66,6 +66,9 @@ def main(cfg: DemoConfig) -> int:
         group.start_router(port, env={"DOANET_SITE": cfg.site})
         epoch_ns = time.time_ns() + int(STARTUP_S * 1e9)  # the scene starts once the services are up
         print(f"  as a picture: doanet view --connect {endpoint} --scene {cfg.scene} --scene-epoch-ns {epoch_ns}")
+        print(f"  live in Foxglove: doanet foxglove --connect {endpoint} --site {cfg.site} --scene {cfg.scene} "
+              f"--scene-epoch-ns {epoch_ns}, then open ws://127.0.0.1:8765 in Foxglove (Open connection > Foxglove "
+              "WebSocket) with the layout deploy/foxglove/doanet.json (needs the viz extra)")
         extra = {"fusion": {"DOANET_DIMS": str(cfg.dims)}, "doa-agent": {"DOANET_ELEVATION": str(cfg.dims == 3)}}
         for spec in scene_graph(scene, cfg.scene, cfg.site, endpoint, epoch_ns, extra, doa_source=cfg.doa_source):
             group.start(spec)

@@ -1,5 +1,6 @@
 """The pure halves of the Foxglove output: the scene built from doanet messages, and the JSON Schemas."""
 
+import json
 import math
 
 import jsonschema
@@ -7,12 +8,14 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from doanet.common import keys
 from doanet.common.codec import DecodeError, decode_map
 from doanet.common.geometry import Pose
 from doanet.common.messages import Detection, DoaFrame, SensorPose, SourceEstimate, SourceEstimates
 from doanet.common.resources import data_path
 from doanet.common.scene import load_scene
-from doanet.services.clients.foxglove_scene import SceneBuilder, covariance_ellipsoid
+from doanet.services.clients.foxglove_channels import SCENE_TOPIC
+from doanet.services.clients.foxglove_scene import WORLD_FRAME, SceneBuilder, covariance_ellipsoid
 from doanet.services.clients.foxglove_schema import SCHEMAS, as_json, stream_of_message
 
 POSE = Pose.from_xy_yaw(1.0, 1.0, math.pi / 2, 1.0)  # faces +y (north)
@@ -107,3 +110,18 @@ def test_the_schemas_reject_what_the_codec_rejects(stream: str, field: str, bad:
         jsonschema.validate(broken, SCHEMAS[stream])
     with pytest.raises((DecodeError, TypeError)):
         decode_map(broken, type(message))
+
+
+def test_the_layout_opens_on_the_channels_doanet_serves() -> None:
+    layout = json.loads(data_path("foxglove/doanet.json").read_text())
+    panels = layout["configById"]
+    three_d = panels["3D!doanet"]
+    assert three_d["followTf"] == WORLD_FRAME and three_d["topics"][SCENE_TOPIC]["visible"]
+    assert panels["RawMessages!sources"]["topicPath"] == keys.sources("lab")
+    assert all(p["value"].startswith(keys.sources("lab") + ".sources[:].position_m")
+               for p in panels["Plot!positions"]["paths"])
+
+    def _leaves(node: object) -> list[str]:
+        return [node] if isinstance(node, str) else _leaves(node["first"]) + _leaves(node["second"])  # type: ignore[index]
+
+    assert sorted(_leaves(layout["layout"])) == sorted(panels)
