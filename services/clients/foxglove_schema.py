@@ -8,7 +8,6 @@ dataclass as a map, so ``doanet.common.codec.decode_map`` reads it back. Pure: n
 
 from __future__ import annotations
 
-import importlib.util
 import math
 from dataclasses import asdict
 from typing import Any
@@ -113,4 +112,8 @@ VIZ_MISSING = "needs foxglove-sdk, which comes with the viz extra: pip install '
 
 def viz_missing() -> str | None:
     """None when foxglove-sdk can be imported, else the one line that says how to get it."""
-    return None if importlib.util.find_spec("foxglove") is not None else VIZ_MISSING
+    try:
+        import foxglove  # noqa: F401
+    except ImportError:
+        return VIZ_MISSING
+    return None

@@ -2,6 +2,8 @@
 in the file only); ``doanet replay`` plays those files and the msgpack files recorded before them."""
 
 import json
+import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
@@ -19,6 +21,7 @@ from doanet.common.geometry import Pose
 from doanet.common.messages import Detection, DoaFrame, Message, SensorPose, SourceEstimate, SourceEstimates
 from doanet.common.resources import data_path
 from doanet.services.clients import record, replay
+from doanet.services.clients.foxglove_schema import VIZ_MISSING
 from tests.conftest import Collector, zenoh_config
 from tests.services.foxglove_decode import protobuf_class
 
@@ -148,3 +151,13 @@ def test_replay_plays_recordings_of_the_older_msgpack_format(
         assert replay.run(session, cfg, threading.Event()) == 6
     assert collector.wait_for(lambda items: len(items) >= 5, 20) == poses
     collector.close()
+
+
+def test_without_the_viz_extra_record_and_foxglove_say_how_to_get_it(tmp_path: Path) -> None:
+    file = tmp_path / "x.mcap"
+    script = ("import sys; sys.modules['foxglove'] = None; from doanet.services.cli import main; "
+              f"print(main(['record', {str(file)!r}]), main(['foxglove']))")
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=90)
+    assert proc.stdout.split() == ["4", "4"], proc.stderr
+    assert proc.stderr.strip().splitlines() == [f"doanet record {VIZ_MISSING}", f"doanet foxglove {VIZ_MISSING}"]
+    assert not file.exists()
