@@ -73,7 +73,7 @@ class MapCanvas:
             elif kind == "ellipse":
                 cv2.ellipse(img, (left + 10, v), (10, 5), 0, 0, 360, colour, 1, cv2.LINE_AA)
             else:
-                cv2.line(img, (left, v), (left + 20, v), colour, 2 if kind == "arrow" else 1, cv2.LINE_AA)
+                cv2.line(img, (left, v), (left + 20, v), colour, 2 if kind == "arrow" else 1, cv2.LINE_8)
             _text(img, label, (left + 28, v + 4), ROOM)
         v, bar = top + 22 * len(LEGEND) + 16, int(round(self.scale))
         cv2.line(img, (left, v), (left + bar, v), ROOM, 2)
