@@ -3,6 +3,8 @@
 It subscribes to the site's poses, DOAs and estimates, like any other client,
 and redraws ``--out`` (atomically) at most ``--fps`` times a second: open the
 file in an image viewer that reloads, or serve it. ``--scene`` adds the truth.
+The picture has axes in metres, a 1 m scale bar and a legend (``map_render``). For a 3-D,
+zoomable view of the same data use ``doanet foxglove``.
 """
 
 from __future__ import annotations
