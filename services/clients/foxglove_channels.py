@@ -34,7 +34,7 @@ from foxglove.messages import (
 from doanet.common.messages import Message
 from doanet.common.scene import Scene
 from doanet.services.clients.foxglove_scene import Entity, Lines, Quat, Rgba, SceneBuilder, SceneDelta, Shape, Vec3
-from doanet.services.clients.foxglove_schema import SCHEMAS, as_json, stream_of_message
+from doanet.services.clients.foxglove_schema import SCHEMAS, as_json
 
 SCENE_TOPIC = "/doanet/scene"
 TF_TOPIC = "/tf"
@@ -50,15 +50,16 @@ class FoxgloveChannels:
         self._tf = FrameTransformsChannel(TF_TOPIC, context=context)
         self._json: dict[str, foxglove.Channel] = {}
 
-    def log(self, key: str, message: Message, log_time_ns: int) -> None:
-        """Log ``message`` (which arrived on doanet key ``key`` at ``log_time_ns``) on every channel it feeds."""
+    def log(self, key: str, stream: str, message: Message, log_time_ns: int) -> None:
+        """Log ``message`` (which arrived on doanet key ``key`` of ``stream`` at ``log_time_ns``) on every channel
+        it feeds."""
         channel = self._json.get(key)
         if channel is None:
             # a dict schema is a JSON Schema: json encoding, its title is the schema name
-            channel = foxglove.Channel(key, schema=SCHEMAS[stream_of_message(message)], context=self.context)
+            channel = foxglove.Channel(key, schema=SCHEMAS[stream], context=self.context)
             self._json[key] = channel
         channel.log(as_json(message), log_time=log_time_ns)
-        delta = self.builder.push(message)
+        delta = self.builder.push(message, stream)
         if delta.entities or delta.deleted:
             self._scene.log(scene_update(delta), log_time=log_time_ns)
         if delta.transforms:

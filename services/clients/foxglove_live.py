@@ -63,6 +63,7 @@ def forward(session: zenoh.Session, cfg: ServiceConfig, stop: threading.Event, c
     presence = Presence(session, cfg, role, inbox)
     inbox.subscribe(session, keys.doa(cfg.site), "doa")
     inbox.subscribe(session, keys.pose(cfg.site), "pose")
+    inbox.subscribe(session, keys.slam(cfg.site), "slam")  # robots' own poses, when a SLAM system gives them
     if sources:
         inbox.subscribe(session, keys.sources(cfg.site), "sources")
     logged = 0
@@ -77,7 +78,8 @@ def forward(session: zenoh.Session, cfg: ServiceConfig, stop: threading.Event, c
             presence.reply(envelope, lambda: {**counters.snapshot(), "logged": logged})
             return True
         try:
-            channels.log(envelope.key, decode(envelope.payload, KINDS[envelope.tag]), envelope.t_recv_ns)
+            message = decode(envelope.payload, KINDS[envelope.tag])
+            channels.log(envelope.key, envelope.tag, message, envelope.t_recv_ns)
             logged += 1
         except DecodeError as exc:
             counters.reject(exc.reason, envelope.key, exc.detail)

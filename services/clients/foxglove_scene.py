@@ -6,7 +6,8 @@ drawn in one fixed world frame (``map``, REP 105), so a 3D panel that follows ``
 fusion sees it; each sensor frame also gets a transform ``map -> sensor_id`` (REP 103 axes) for the TF tree.
 
 Entities (ids): ``array/{sensor}`` a box with its heading arrow and name; ``rays/{sensor}`` its latest
-bearings; ``track/{id}`` an estimate with its 2-sigma ellipsoid, label and trail; with a scene, the truth:
+bearings; ``robot/{id}`` a robot body and heading from its SLAM pose (``doanet/{site}/slam/{id}``);
+``track/{id}`` an estimate with its 2-sigma ellipsoid, label and trail; with a scene, the truth:
 ``truth/source/{id}`` and ``truth/robot/{id}``.
 """
 
@@ -30,6 +31,7 @@ Rgba = tuple[float, float, float, float]
 WORLD_FRAME = "map"
 ARRAY, RAY, TRUTH, ROBOT = (0.08, 0.35, 0.78, 1.0), (0.47, 0.67, 0.92, 0.8), (0.16, 0.59, 0.16, 1.0), \
     (0.16, 0.59, 0.16, 0.35)
+ROBOT_BODY = (0.35, 0.35, 0.35, 0.8)
 TRACK_COLOURS: tuple[Rgba, ...] = ((0.82, 0.12, 0.12, 1.0), (0.63, 0.16, 0.63, 1.0), (0.78, 0.55, 0.0, 1.0),
                                    (0.0, 0.31, 0.47, 1.0), (0.24, 0.24, 0.24, 1.0))
 IDENTITY: Quat = (0.0, 0.0, 0.0, 1.0)
@@ -134,9 +136,10 @@ class SceneBuilder:
         self.frame_id = frame_id
         self._truth_ids: set[str] = set()
 
-    def push(self, message: Message) -> SceneDelta:
+    def push(self, message: Message, stream: str = "") -> SceneDelta:
+        """The scene change one message makes; ``stream`` ``slam`` marks a robot's pose (else a sensor's)."""
         if isinstance(message, SensorPose):
-            return self._pose(message)
+            return self._robot(message) if stream == "slam" else self._pose(message)
         if isinstance(message, DoaFrame):
             return self._doa(message)
         return self._estimates(message)
@@ -148,6 +151,13 @@ class SceneBuilder:
         heading = Shape("arrow", pose.position_m, pose.orientation_xyzw, (0.35, 0.02, 0.06), ARRAY)
         label = Label(_offset(pose.position_m, 0.0, 0.0, 0.15), msg.sensor_id, ARRAY)
         entity = Entity(f"array/{msg.sensor_id}", msg.t_ns, (body, heading), (), (label,), self.frame_id)
+        tf = Transform(msg.t_ns, self.frame_id, msg.sensor_id, pose.position_m, pose.orientation_xyzw)
+        return SceneDelta(msg.t_ns, (entity,), (), (tf,))
+
+    def _robot(self, msg: SensorPose) -> SceneDelta:
+        pose = Pose(msg.position_m, msg.orientation_xyzw)
+        entity = Entity(f"robot/{msg.sensor_id}", msg.t_ns, _robot_shapes(pose, ROBOT_BODY), (),
+                        (Label(_offset(pose.position_m, 0.0, 0.0, 0.35), msg.sensor_id, ROBOT_BODY),), self.frame_id)
         tf = Transform(msg.t_ns, self.frame_id, msg.sensor_id, pose.position_m, pose.orientation_xyzw)
         return SceneDelta(msg.t_ns, (entity,), (), (tf,))
 
@@ -199,13 +209,16 @@ class SceneBuilder:
         t_s = self.scene.scene_time(t_ns)
         for robot in self.scene.robots:
             pose = robot.pose_at(t_s)
-            body = Shape("cube", _offset(pose.position_m, 0.0, 0.0, 0.1), pose.orientation_xyzw, (0.45, 0.35, 0.2),
-                         ROBOT)
-            heading = Shape("arrow", pose.position_m, pose.orientation_xyzw, (0.5, 0.03, 0.08), ROBOT)
-            out.append(Entity(f"truth/robot/{robot.robot_id}", t_ns, (body, heading), (),
+            out.append(Entity(f"truth/robot/{robot.robot_id}", t_ns, _robot_shapes(pose, ROBOT), (),
                               (Label(_offset(pose.position_m, 0.0, 0.0, 0.35), robot.robot_id, TRUTH),),
                               self.frame_id))
         return out
+
+
+def _robot_shapes(pose: Pose, colour: Rgba) -> tuple[Shape, ...]:
+    """A robot base: a box standing on its position and an arrow along its heading (+x)."""
+    body = Shape("cube", _offset(pose.position_m, 0.0, 0.0, 0.1), pose.orientation_xyzw, (0.45, 0.35, 0.2), colour)
+    return body, Shape("arrow", pose.position_m, pose.orientation_xyzw, (0.5, 0.03, 0.08), colour)
 
 
 def _offset(p: ArrayLike, dx: float, dy: float, dz: float) -> Vec3:

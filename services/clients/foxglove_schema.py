@@ -79,8 +79,9 @@ SOURCE_ESTIMATES = {"$schema": DIALECT, **_obj("doanet.SourceEstimates", "what a
     "algorithm": {"type": "string"}, "sources": {"type": "array", "items": SOURCE_ESTIMATE}, "v": _V,
 }, ["site", "seq", "t_ns", "dims", "algorithm", "sources", "v"])}
 
-#: JSON Schema per stream (the third chunk of a doanet key).
-SCHEMAS: dict[str, JsonSchema] = {"doa": DOA_FRAME, "pose": SENSOR_POSE, "sources": SOURCE_ESTIMATES}
+#: JSON Schema per stream (the third chunk of a doanet key); a SLAM robot pose is a ``SensorPose`` too.
+SCHEMAS: dict[str, JsonSchema] = {"doa": DOA_FRAME, "pose": SENSOR_POSE, "slam": SENSOR_POSE,
+                                  "sources": SOURCE_ESTIMATES}
 
 
 def stream_of_message(message: Message) -> str:
@@ -106,7 +107,7 @@ def _lists(value: Any) -> Any:
 
 #: The message type of each stream, for ``codec.decode``.
 KINDS: dict[str, Any] = {  # Any: codec.decode's type variable takes one message class at a time
-    "doa": DoaFrame, "pose": SensorPose, "sources": SourceEstimates}
+    "doa": DoaFrame, "pose": SensorPose, "slam": SensorPose, "sources": SourceEstimates}
 VIZ_MISSING = "needs foxglove-sdk, which comes with the viz extra: pip install 'doanet[viz]' (or -e '.[viz]')"
 
 

@@ -32,14 +32,14 @@ from doanet.services.command import Command
 from doanet.services.runtime import serve
 
 log = logging.getLogger("doanet.replay")
-KEYS = {"doa": keys.doa, "pose": keys.pose}
+KEYS = {"doa": keys.doa, "pose": keys.pose, "slam": keys.slam}
 
 
 @dataclass(frozen=True)
 class ReplayConfig(ServiceConfig):
     file: str = setting("", "MCAP file written by doanet record", positional=True)
     speed: float = setting(1.0, "playback speed: 1 as recorded, 10 ten times faster, 0 as fast as possible")
-    streams: tuple[str, ...] = setting(("doa", "pose"), "which recorded streams to publish: doa, pose")
+    streams: tuple[str, ...] = setting(("doa", "pose"), "which recorded streams to publish: doa, pose, slam")
     wait_s: float = setting(0.5, "pause after declaring publishers, so that routes to subscribers exist")
 
     def validate(self) -> None:

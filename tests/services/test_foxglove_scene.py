@@ -125,3 +125,14 @@ def test_the_layout_opens_on_the_channels_doanet_serves() -> None:
         return [node] if isinstance(node, str) else _leaves(node["first"]) + _leaves(node["second"])  # type: ignore[index]
 
     assert sorted(_leaves(layout["layout"])) == sorted(panels)
+
+
+def test_a_slam_pose_draws_the_robot_and_its_frame() -> None:
+    robot = SensorPose("rover", 3, 30, (2.0, 3.0, 0.0), Pose.from_xy_yaw(2.0, 3.0, math.pi, 0.0).orientation_xyzw)
+    delta = SceneBuilder().push(robot, "slam")
+    (entity,) = delta.entities
+    assert entity.id == "robot/rover" and entity.labels[0].text == "rover"
+    arrow = next(s for s in entity.shapes if s.kind == "arrow")
+    assert Rotation.from_quat(arrow.orientation_xyzw).apply([1.0, 0.0, 0.0]) == pytest.approx([-1.0, 0.0, 0.0])
+    assert [(t.parent, t.child) for t in delta.transforms] == [("map", "rover")]
+    assert SceneBuilder().push(robot).entities[0].id == "array/rover"  # on pose/*, the same message is an array
