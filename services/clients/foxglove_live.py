@@ -12,43 +12,24 @@ from __future__ import annotations
 
 import logging
 import math
-import sys
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
+import foxglove  # the viz extra (common.extras names it when missing)
 import zenoh
 
 from doanet.common import keys
 from doanet.common.codec import DecodeError, decode
-from doanet.common.config import ServiceConfig, require, setting
+from doanet.common.config import ServiceConfig
 from doanet.common.counters import Counters
 from doanet.common.scene import Scene, load_scene
-from doanet.services.clients.foxglove_schema import KINDS, viz_missing
-from doanet.services.command import Command
+from doanet.services.clients.config import FoxgloveConfig
+from doanet.services.clients.foxglove_channels import FoxgloveChannels
+from doanet.services.clients.foxglove_schema import KINDS
 from doanet.services.runtime import Inbox, Presence, serve
 
-if TYPE_CHECKING:
-    from doanet.services.clients.foxglove_channels import FoxgloveChannels
-
 log = logging.getLogger("doanet.foxglove")
-
-
-@dataclass(frozen=True)
-class FoxgloveConfig(ServiceConfig):
-    port: int = setting(8765, "WebSocket port of the Foxglove server (0: a free one)")
-    host: str = setting("127.0.0.1", "address the server binds (0.0.0.0 exposes it to the network)")
-    scene: str = setting("", "scene file: also show the true sources and robots")
-    scene_epoch_ns: int = setting(0, "wall time (ns) at which scene time is 0")
-    duration_s: float = setting(0.0, "stop after this many seconds (0: until Ctrl-C)")
-
-    def validate(self) -> None:
-        super().validate()
-        require(0 <= self.port < 65536, "port", "must be a TCP port (0: a free one)")
-        require(bool(self.host), "host", "give the address to bind, e.g. 127.0.0.1")
-        require(self.duration_s >= 0, "duration_s", "must be >= 0")
 
 
 def forward(session: zenoh.Session, cfg: ServiceConfig, stop: threading.Event, channels: FoxgloveChannels,
@@ -99,10 +80,6 @@ def forward(session: zenoh.Session, cfg: ServiceConfig, stop: threading.Event, c
 def run(session: zenoh.Session, cfg: FoxgloveConfig, stop: threading.Event,
         on_start: Callable[[int], None] | None = None) -> int:
     """Serve the site until ``stop``; ``on_start`` gets the bound port. Returns the messages logged."""
-    import foxglove
-
-    from doanet.services.clients.foxglove_channels import FoxgloveChannels
-
     scene: Scene | None = load_scene(cfg.scene, cfg.scene_epoch_ns) if cfg.scene else None
     context = foxglove.Context()
     server = foxglove.start_server(name=f"doanet {cfg.site}", host=cfg.host, port=cfg.port, context=context)
@@ -120,12 +97,5 @@ def run(session: zenoh.Session, cfg: FoxgloveConfig, stop: threading.Event,
 
 
 def main(cfg: FoxgloveConfig) -> int:
-    if missing := viz_missing():
-        print(f"doanet foxglove {missing}", file=sys.stderr)
-        return 4
     serve(cfg, run)
     return 0
-
-
-COMMAND = Command("foxglove", "serve a site live to Foxglove (WebSocket, 3-D scene and raw messages)",
-                  FoxgloveConfig, main)

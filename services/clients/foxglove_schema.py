@@ -108,13 +108,4 @@ def _lists(value: Any) -> Any:
 #: The message type of each stream, for ``codec.decode``.
 KINDS: dict[str, Any] = {  # Any: codec.decode's type variable takes one message class at a time
     "doa": DoaFrame, "pose": SensorPose, "slam": SensorPose, "sources": SourceEstimates}
-VIZ_MISSING = "needs foxglove-sdk, which comes with the viz extra: pip install 'doanet[viz]' (or -e '.[viz]')"
 
-
-def viz_missing() -> str | None:
-    """None when foxglove-sdk can be imported, else the one line that says how to get it."""
-    try:
-        import foxglove  # noqa: F401
-    except ImportError:
-        return VIZ_MISSING
-    return None

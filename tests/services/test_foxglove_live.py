@@ -24,6 +24,7 @@ from doanet.common.config import load_config
 from doanet.common.geometry import Pose
 from doanet.common.messages import SensorPose, SourceEstimate, SourceEstimates
 from doanet.services.clients import foxglove_live
+from doanet.services.clients.config import FoxgloveConfig
 from doanet.services.clients.foxglove_channels import SCENE_TOPIC
 from tests.conftest import zenoh_config
 from tests.services.foxglove_decode import protobuf_class
@@ -105,7 +106,7 @@ def _decode_until_estimate(fox: FoxgloveClient, client: zenoh.Session, timeout_s
 
 def test_a_foxglove_client_subscribes_to_the_scene_and_decodes_an_estimate(
         router_endpoint: str, client: zenoh.Session) -> None:
-    cfg = load_config(foxglove_live.FoxgloveConfig, env={
+    cfg = load_config(FoxgloveConfig, env={
         "DOANET_CONNECT": router_endpoint, "DOANET_PORT": "0", "DOANET_DURATION_S": "90"})
     assert cfg.host == "127.0.0.1"  # never the network unless asked
     stop, ports = threading.Event(), queue.Queue[int]()

@@ -21,7 +21,6 @@ from doanet.common.geometry import Pose
 from doanet.common.messages import Detection, DoaFrame, Message, SensorPose, SourceEstimate, SourceEstimates
 from doanet.common.resources import data_path
 from doanet.services.clients import record, replay
-from doanet.services.clients.foxglove_schema import VIZ_MISSING
 from tests.conftest import Collector, zenoh_config
 from tests.services.foxglove_decode import protobuf_class
 
@@ -44,7 +43,7 @@ def write_old_format(path: Path, samples: list[tuple[str, bytes, int]]) -> None:
         schemas: dict[str, int] = {}
         channels: dict[str, int] = {}
         for seq, (key, payload, log_time_ns) in enumerate(samples, 1):
-            name = names[record.stream_of(key)]
+            name = names[replay.stream_of(key)]
             if name not in schemas:
                 body = json.dumps({"title": name, "type": "object", "description": "doanet message (DESIGN.md)"})
                 schemas[name] = writer.register_schema(name, "jsonschema", body.encode())
@@ -153,11 +152,15 @@ def test_replay_plays_recordings_of_the_older_msgpack_format(
     collector.close()
 
 
-def test_without_the_viz_extra_record_and_foxglove_say_how_to_get_it(tmp_path: Path) -> None:
+def test_without_foxglove_sdk_record_and_foxglove_name_the_extra_to_install(tmp_path: Path) -> None:
     file = tmp_path / "x.mcap"
     script = ("import sys; sys.modules['foxglove'] = None; from doanet.services.cli import main; "
               f"print(main(['record', {str(file)!r}]), main(['foxglove']))")
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=90)
-    assert proc.stdout.split() == ["4", "4"], proc.stderr
-    assert proc.stderr.strip().splitlines() == [f"doanet record {VIZ_MISSING}", f"doanet foxglove {VIZ_MISSING}"]
+    assert proc.stdout.split() == ["2", "2"], proc.stderr
+    assert proc.stderr.strip().splitlines() == [
+        "doanet record: this needs foxglove-sdk, which is not installed; it comes with the 'record' extra: "
+        "pip install 'doanet[record]'",
+        "doanet foxglove: this needs foxglove, which is not installed; it comes with the 'viz' extra: "
+        "pip install 'doanet[viz]'"]
     assert not file.exists()
