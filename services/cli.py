@@ -43,6 +43,8 @@ COMMANDS: tuple[Command, ...] = (
             _S + "pose_agent.config:PoseAnalyzeConfig", _S + "pose_agent.analyze:main"),
     Command("calibrate sigma", "measure a DOA sensor's sigma with a checkerboard and a speaker (thesis 6.2)",
             _S + "calibrate.config:SigmaConfig", _S + "calibrate.sigma:main"),
+    Command("ros2", "bridge doanet and ROS 2 (rmw_zenoh): estimates, markers and tf out, a robot pose in",
+            _S + "ros2.config:Ros2Config", _S + "ros2.service:main"),
     Command("foxglove", "serve a site live to Foxglove (WebSocket, 3-D scene and raw messages)",
             _S + "clients.config:FoxgloveConfig", _S + "clients.foxglove_live:main"),
 )
@@ -57,7 +59,8 @@ class _Version(argparse.Action):
     def __call__(self, parser: argparse.ArgumentParser, *args: Any) -> None:
         import doanet
 
-        parser.exit(message=f"doanet {doanet.__version__}\n")
+        print(f"doanet {doanet.__version__}")
+        parser.exit()
 
 
 def chosen(argv: Sequence[str]) -> Command | None:
