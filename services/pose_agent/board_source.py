@@ -13,7 +13,7 @@ from doanet.common.geometry import Pose
 from doanet.services.pose_agent.board import Board
 from doanet.services.pose_agent.camera import CameraModel
 from doanet.services.pose_agent.chain import board_chain
-from doanet.services.pose_agent.checkerboard import BoardNotFound, detect_board
+from doanet.services.pose_agent.checkerboard import BoardNotFound, BoardTracker
 from doanet.services.pose_agent.frames import FrameError, FrameSource
 from doanet.services.pose_agent.sources import MeasuredPose
 
@@ -32,8 +32,7 @@ class CheckerboardSource:
     def __init__(self, frames: FrameSource, board: Board, camera: CameraModel, T_world_board: Pose,
                  extrinsics: dict[str, Pose], counters: Counters | None = None) -> None:
         self._frames = frames
-        self._board = board
-        self._camera = camera
+        self._tracker = BoardTracker(board, camera)  # searches last frame's board region first
         self._T_world_board = T_world_board
         self._extrinsics = extrinsics
         self._counters = counters or Counters(log)
@@ -52,7 +51,7 @@ class CheckerboardSource:
             return []
         self._counters.inc("frames")
         try:
-            detection = detect_board(frame.image, self._board, self._camera)
+            detection = self._tracker.detect(frame.image)
         except BoardNotFound as exc:
             self._lose(exc.reason)
             return []

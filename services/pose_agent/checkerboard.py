@@ -1,7 +1,11 @@
 """Camera pose from one image of a checkerboard: find corners, refine them, solve the PnP problem.
 
-``findChessboardCorners`` (with ``CALIB_CB_FAST_CHECK``, so a frame without a board is rejected in about a
-millisecond) -> ``cornerSubPix`` -> the reference-corner check of
+Corners are searched, cheapest first: in the region of the previous frame's board when tracking
+(:class:`BoardTracker`); on the whole frame with ``findChessboardCorners`` and ``CALIB_CB_FAST_CHECK`` (a large
+board in about 10 ms, a frame without one rejected in a few); then in the clusters of X-junctions of
+:func:`~services.pose_agent.board_region.board_candidates`, each cropped and enlarged so squares are ~16 px
+wide, with the classic detector and then the sector-based ``findChessboardCornersSB`` (which finds small,
+tilted and blurred boards the classic one misses). Then ``cornerSubPix`` -> the reference-corner check of
 ``services.pose_agent.board`` -> ``solvePnP`` (IPPE for the planar start, then Levenberg-Marquardt).
 The covariance of the pose comes from the reprojection residual: with r the 2N residuals and J their
 Jacobian with respect to (rvec, tvec), ``cov = s² (JᵀJ)⁻¹`` with ``s² = |r|² / (2N - 6)``.
@@ -9,6 +13,7 @@ Jacobian with respect to (rvec, tvec), ``cov = s² (JᵀJ)⁻¹`` with ``s² = |
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import cv2
@@ -17,11 +22,18 @@ from numpy.typing import NDArray
 
 from doanet.common.geometry import Pose
 from doanet.services.pose_agent.board import Board
+from doanet.services.pose_agent.board_region import Region, board_candidates, region_around
 from doanet.services.pose_agent.camera import CameraModel
 
 FloatArray = NDArray[np.float64]
 FIND_FLAGS = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_FAST_CHECK
+CROP_FLAGS = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+SB_FLAGS = cv2.CALIB_CB_NORMALIZE_IMAGE
 SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.005)
+#: Boards with a smaller corner spacing (px) give no pose: sub-pixel refinement has nothing left to work on.
+MIN_SPACING_PX = 2.0
+#: Second enlargement of a crop, relative to its first (see :func:`_find_in_region`).
+RETRY_SCALE = 1.5
 
 
 class BoardNotFound(Exception):
@@ -59,8 +71,9 @@ def to_gray(image: NDArray[np.uint8]) -> NDArray[np.uint8]:
     raise BoardNotFound(f"image of shape {image.shape} is neither grey nor BGR")
 
 
-def detect_board(image: NDArray[np.uint8], board: Board, camera: CameraModel) -> BoardPose:
-    """The board's pose in one image.
+def detect_board(image: NDArray[np.uint8], board: Board, camera: CameraModel,
+                 hint: Region | None = None) -> BoardPose:
+    """The board's pose in one image; ``hint`` is where it was in the previous frame, if known.
 
     Raises
     ------
@@ -71,7 +84,7 @@ def detect_board(image: NDArray[np.uint8], board: Board, camera: CameraModel) ->
     if (gray.shape[1], gray.shape[0]) != camera.size_px:
         raise BoardNotFound(f"image is {gray.shape[1]}x{gray.shape[0]} px but the camera intrinsics are for "
                             f"{camera.size_px[0]}x{camera.size_px[1]} px")
-    corners = find_corners(gray, board)
+    corners = find_corners(gray, board, hint)
     obj = board.object_points()
     ok, rvec0, tvec0 = cv2.solvePnP(obj, corners, camera.matrix, camera.distortion, flags=cv2.SOLVEPNP_IPPE)
     if not ok:
@@ -89,20 +102,105 @@ def detect_board(image: NDArray[np.uint8], board: Board, camera: CameraModel) ->
     return BoardPose(Pose.from_matrix(m), rvec, tvec, covariance, points, rms)
 
 
-def find_corners(gray: NDArray[np.uint8], board: Board) -> NDArray[np.float32]:
+class BoardTracker:
+    """:func:`detect_board` over a stream of frames, searching first where the board was in the last frame.
+
+    The region is forgotten as soon as the board is not found in it, so a lost board is searched for on the
+    whole frame in the same call.
+    """
+
+    def __init__(self, board: Board, camera: CameraModel) -> None:
+        self.board = board
+        self.camera = camera
+        self.region: Region | None = None
+
+    def detect(self, image: NDArray[np.uint8]) -> BoardPose:
+        """The board's pose in ``image``; raises :class:`BoardNotFound` (and forgets the region) if absent."""
+        try:
+            pose = detect_board(image, self.board, self.camera, self.region)
+        except BoardNotFound:
+            self.region = None
+            raise
+        self.region = board_region(pose.corners_px.astype(np.float32), self.board, self.camera.size_px)
+        return pose
+
+
+def find_corners(gray: NDArray[np.uint8], board: Board, hint: Region | None = None) -> NDArray[np.float32]:
     """Refined inner corners (N, 1, 2) in OpenCV's row order, starting at the reference corner."""
-    found, coarse = cv2.findChessboardCorners(gray, board.pattern_size, flags=FIND_FLAGS)
-    if not found or coarse is None:
+    corners = _find_in_region(gray, hint, board) if hint is not None else None
+    if corners is None:
+        found, coarse = cv2.findChessboardCorners(gray, board.pattern_size, flags=FIND_FLAGS)
+        if found and coarse is not None:
+            corners = _refine(gray, np.asarray(coarse, dtype=np.float32), board)
+    for region in [] if corners is not None else board_candidates(gray, board.cols * board.rows):
+        corners = _find_in_region(gray, region, board)
+        if corners is not None:
+            break
+    if corners is None:
         raise BoardNotFound(f"no {board.cols}x{board.rows} checkerboard (inner corners) in view")
-    corners = np.asarray(coarse, dtype=np.float32)
     spacing = _min_spacing_px(corners, board)
-    if spacing < 4.0:
-        raise BoardNotFound(f"board too small in the image (corner spacing {spacing:.1f} px < 4 px)")
-    half = int(np.clip(spacing / 3.0, 2, 11))
-    corners = np.asarray(cv2.cornerSubPix(gray, corners, (half, half), (-1, -1), SUBPIX_CRITERIA), dtype=np.float32)
+    if spacing < MIN_SPACING_PX:
+        raise BoardNotFound(f"board too small in the image (corner spacing {spacing:.1f} px < {MIN_SPACING_PX} px)")
     if _first_square_is_white(gray, corners, board):
         corners = np.ascontiguousarray(corners[::-1])  # OpenCV began at the opposite corner: restore the reference
     return corners
+
+
+def board_region(corners: NDArray[np.float32], board: Board, size_px: tuple[int, int]) -> Region:
+    """The region to search next frame for a board whose corners were ``corners`` (N, 1, 2)."""
+    grid = corners.reshape(board.rows, board.cols, 2).astype(float)
+    along = float(np.median(np.linalg.norm(np.diff(grid, axis=1), axis=2)))
+    across = float(np.median(np.linalg.norm(np.diff(grid, axis=0), axis=2)))
+    # the geometric mean: a tilted board's short spacing alone would enlarge the crop more than it needs
+    return region_around(grid.reshape(-1, 2), math.sqrt(along * across), size_px, 2.5)
+
+
+def _refine(gray: NDArray[np.uint8], corners: NDArray[np.float32], board: Board) -> NDArray[np.float32]:
+    half = int(np.clip(_min_spacing_px(corners, board) / 3.0, 2, 11))
+    return np.asarray(cv2.cornerSubPix(gray, corners, (half, half), (-1, -1), SUBPIX_CRITERIA), dtype=np.float32)
+
+
+def _find_in_region(gray: NDArray[np.uint8], region: Region, board: Board) -> NDArray[np.float32] | None:
+    """Corners (N, 1, 2) in full-image pixels found in ``region`` enlarged by its scale, or None.
+
+    A strongly tilted board has its two corner spacings up to 2:1 apart, and the region's scale follows the
+    smaller one; the detectors then sometimes merge the longer squares' blobs, so a second, larger scale is
+    tried before giving up (for enlarged crops only: large boards are found at full resolution). Enlarged
+    (small) boards go to the sector-based detector first, for its accuracy; full-resolution crops to the
+    classic one first, for its speed (its ``cornerSubPix`` corners are fine on large squares).
+    """
+    crop = gray[region.y0:region.y1, region.x0:region.x1]
+    if min(crop.shape) < 8:
+        return None
+    scales = (region.scale(), RETRY_SCALE * region.scale()) if region.scale() > 1 else (1.0,)
+    for scale in scales:
+        big: NDArray[np.uint8] = np.asarray(
+            cv2.resize(crop, None, fx=scale, fy=scale, interpolation=cv2.INTER_LINEAR) if scale > 1 else crop,
+            dtype=np.uint8)
+        fine = _sector_corners(big, board) if scale > 1 else None
+        if fine is None:
+            fine = _classic_corners(big, board)
+        if fine is None and scale == 1:
+            fine = _sector_corners(big, board)
+        if fine is not None:
+            # pixel centres sit at integer coordinates at both scales: u = (u_big + 0.5) / scale - 0.5
+            out = (fine + 0.5) / scale - 0.5 + np.array([region.x0, region.y0], dtype=np.float32)
+            return np.ascontiguousarray(out, dtype=np.float32)
+    return None
+
+
+def _sector_corners(image: NDArray[np.uint8], board: Board) -> NDArray[np.float32] | None:
+    """``findChessboardCornersSB``'s corners, already sub-pixel (on small enlarged boards they are 2-4 times
+    more accurate than ``cornerSubPix`` on the classic detector's, measured in benchmarks/pose_detect.py)."""
+    found, corners = cv2.findChessboardCornersSB(image, board.pattern_size, flags=SB_FLAGS)
+    return np.asarray(corners, dtype=np.float32) if found and corners is not None else None
+
+
+def _classic_corners(image: NDArray[np.uint8], board: Board) -> NDArray[np.float32] | None:
+    found, corners = cv2.findChessboardCorners(image, board.pattern_size, flags=CROP_FLAGS)
+    if not found or corners is None:
+        return None
+    return _refine(image, np.asarray(corners, dtype=np.float32), board)
 
 
 def _min_spacing_px(corners: NDArray[np.float32], board: Board) -> float:

@@ -3,8 +3,9 @@
 The board's squares are projected with ``cv2.projectPoints`` from the camera's true pose and intrinsics
 (distortion included: square edges are subdivided so they bend as a real lens bends them), filled at
 ``SUPERSAMPLE`` times the resolution and area-averaged down (anti-aliasing without a bias towards either
-colour), blurred by a Gaussian of ``blur_px`` and corrupted by Gaussian pixel noise of ``noise_gray``
-grey levels. The detector then reads these images with exactly the code it uses on a real camera.
+colour), lit unevenly (a brightness ramp of +-``light_gradient`` across the image in a random direction, as a
+lamp to one side gives), blurred by a Gaussian of ``blur_px`` and corrupted by Gaussian pixel noise of
+``noise_gray`` grey levels. The detector then reads these images with exactly the code it uses on a real camera.
 """
 
 from __future__ import annotations
@@ -26,10 +27,12 @@ BACKGROUND, WHITE, BLACK = 110.0, 225.0, 30.0
 
 @dataclass(frozen=True)
 class RenderNoise:
-    """Image degradations: Gaussian blur sigma (px) and additive pixel noise sigma (grey levels, 0..255)."""
+    """Image degradations: Gaussian blur sigma (px), additive pixel noise sigma (grey levels, 0..255) and the
+    relative amplitude of an uneven-light brightness ramp (0: even light; 0.5: from 0.5x to 1.5x)."""
 
     blur_px: float = 0.8
     noise_gray: float = 2.0
+    light_gradient: float = 0.0
 
 
 def render_board(board: Board, camera: CameraModel, T_cam_board: Pose, noise: RenderNoise,
@@ -51,11 +54,21 @@ def render_board(board: Board, camera: CameraModel, T_cam_board: Pose, noise: Re
                 x0, y0 = (a - 1) * s, (b - 1) * s
                 _fill(canvas, camera, T_cam_board, [(x0, y0), (x0 + s, y0), (x0 + s, y0 + s), (x0, y0 + s)], BLACK)
     image = np.asarray(cv2.resize(canvas, (width, height), interpolation=cv2.INTER_AREA), dtype=np.float32)
+    if noise.light_gradient > 0:
+        image *= _light_ramp(width, height, noise.light_gradient, rng)
     if noise.blur_px > 0:
         image = np.asarray(cv2.GaussianBlur(image, (0, 0), noise.blur_px), dtype=np.float32)
     if noise.noise_gray > 0:
         image += rng.normal(0.0, noise.noise_gray, image.shape).astype(np.float32)
     return np.clip(np.rint(image), 0, 255).astype(np.uint8)
+
+
+def _light_ramp(width: int, height: int, amplitude: float, rng: np.random.Generator) -> NDArray[np.float32]:
+    """Gain (height, width) from 1 - amplitude to 1 + amplitude along a random image direction."""
+    angle = rng.uniform(-np.pi, np.pi)
+    u, v = np.meshgrid(np.linspace(-1, 1, width), np.linspace(-1, 1, height) * height / width)
+    ramp = u * np.cos(angle) + v * np.sin(angle)
+    return (1.0 + amplitude * ramp / np.abs(ramp).max()).astype(np.float32)
 
 
 def _fill(canvas: NDArray[np.uint8], camera: CameraModel, T_cam_board: Pose,

@@ -101,3 +101,70 @@ def test_the_reference_corner_check_tells_the_two_ends_of_the_board_apart() -> N
     corners = find_corners(image, BOARD)
     assert not _first_square_is_white(image, corners, BOARD)
     assert _first_square_is_white(image, np.ascontiguousarray(corners[::-1]), BOARD)
+
+
+def _hard_case(square_m: float, dist_m: float, tilt_deg: float, seed: int) -> tuple[Board, Pose, np.ndarray]:
+    """A small board far away, turned ``tilt_deg`` from the camera, blurred and unevenly lit."""
+    from scipy.spatial.transform import Rotation
+
+    board = Board(9, 6, square_m)
+    rot = Rotation.from_euler("yx", [tilt_deg, 5.0], degrees=True).as_matrix()
+    m = np.eye(4)
+    m[:3, :3] = rot
+    m[:3, 3] = np.array([0.05, -0.03, 1.0]) * dist_m - rot @ (np.array([4.0, 2.5, 0.0]) * square_m)
+    truth = Pose.from_matrix(m)
+    noise = RenderNoise(blur_px=1.5, noise_gray=3.0, light_gradient=0.35)
+    return board, truth, render_board(board, CAMERA, truth, noise, np.random.default_rng(seed))
+
+
+@pytest.mark.parametrize(("square_m", "dist_m", "tilt_deg"), [(0.05, 2.5, 25.0), (0.05, 3.0, 50.0), (0.025, 2.0, 30.0)])
+def test_small_tilted_blurred_boards_the_fast_classic_check_misses_are_found(
+        square_m: float, dist_m: float, tilt_deg: float) -> None:
+    import cv2
+
+    from doanet.services.pose_agent.checkerboard import FIND_FLAGS
+
+    board, truth, image = _hard_case(square_m, dist_m, tilt_deg, seed=5)
+    assert not cv2.findChessboardCorners(image, board.pattern_size, flags=FIND_FLAGS)[0]  # the old path misses it
+    det = detect_board(image, board, CAMERA)
+    centre_err = np.linalg.norm(det.T_cam_board.inverse().position_m - np.asarray(truth.inverse().position_m))
+    assert centre_err < 0.03 * dist_m
+    assert (det.T_cam_board.rotation.inv() * truth.rotation).magnitude() < math.radians(1.0)
+
+
+def test_the_tracker_searches_last_frames_region_and_forgets_it_when_the_board_is_gone() -> None:
+    from doanet.services.pose_agent.checkerboard import BoardTracker
+
+    board, truth, image = _hard_case(0.05, 2.0, 30.0, seed=1)
+    tracker = BoardTracker(board, CAMERA)
+    first = tracker.detect(image)
+    assert np.linalg.norm(first.tvec - truth.position_m) < 0.03
+    region = tracker.region
+    assert region is not None
+    u, v = first.corners_px[:, 0], first.corners_px[:, 1]
+    assert region.x0 < u.min() and u.max() < region.x1 and region.y0 < v.min() and v.max() < region.y1
+    assert (region.x1 - region.x0) * (region.y1 - region.y0) < 0.25 * CAMERA.size_px[0] * CAMERA.size_px[1]
+    again = tracker.detect(image)
+    assert np.linalg.norm(again.tvec - truth.position_m) < 0.03  # found in the region, as well as cold
+    with pytest.raises(BoardNotFound):
+        tracker.detect(np.full((480, 640), 128, np.uint8))
+    assert tracker.region is None
+    assert np.linalg.norm(tracker.detect(image).tvec - truth.position_m) < 0.03  # found again from cold
+
+
+def test_x_junction_clusters_point_at_the_board_and_not_at_a_plain_frame() -> None:
+    from doanet.services.pose_agent.board_region import board_candidates
+
+    board, _, image = _hard_case(0.025, 3.0, 20.0, seed=2)
+    [region, *_] = board_candidates(image, board.cols * board.rows)
+    assert region.x0 < 320 < region.x1 and region.y0 < 240 < region.y1
+    assert region.x1 - region.x0 < 200 and 2.0 < region.spacing_px < 8.0
+    assert board_candidates(np.full((480, 640), 128, np.uint8), 54) == []
+
+
+def test_uneven_light_ramps_the_brightness_across_the_image() -> None:
+    board, truth, _ = _hard_case(0.05, 6.0, 0.0, seed=0)
+    lit = render_board(board, CAMERA, truth, RenderNoise(0.0, 0.0, light_gradient=0.4), np.random.default_rng(0))
+    even = render_board(board, CAMERA, truth, RenderNoise(0.0, 0.0), np.random.default_rng(0))
+    gain = lit.astype(float) / even
+    assert 0.55 < gain.min() < 0.75 and 1.25 < gain.max() < 1.45  # +-40 % at the far ends of the ramp

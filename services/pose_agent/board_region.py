@@ -1,0 +1,124 @@
+"""Where a checkerboard may be in an image, and corner finding inside that region at a workable scale.
+
+OpenCV's classic detector (``findChessboardCorners``) is fast but misses boards whose squares are only a few
+pixels wide (its quad filter and ``CALIB_CB_FAST_CHECK`` reject them), and the sector-based
+``findChessboardCornersSB`` finds them but costs hundreds of milliseconds on a whole 640x480 frame. Both work
+well and fast on a small crop around the board, enlarged so that squares are about :data:`TARGET_SPACING_PX`
+wide. This module finds such crops: from the corners of the previous frame (tracking), or, without one, from
+the densest cluster of X-junctions (saddle points of the grey level: the Hessian determinant is strongly
+negative where two dark and two light squares meet, and near zero on straight edges and flat areas).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+#: Corner spacing (px) the crop is enlarged to before detection; the detectors are reliable from ~10 px up.
+TARGET_SPACING_PX = 16.0
+#: Largest enlargement of a crop (a 4 px grid becomes 16 px).
+MAX_SCALE = 4.0
+#: Saddle points weaker than this share of the strongest one are ignored.
+SADDLE_RELATIVE = 0.15
+#: At most this many saddle points are clustered (the strongest ones).
+MAX_SADDLES = 600
+#: Saddle points closer than this many typical nearest-neighbour distances are one cluster; a board tilted
+#: 60 degrees has corner spacings 2:1 in its two directions.
+LINK_FACTOR = 2.6
+#: A cluster needs this share of the board's inner corners (the rim's L-corners add more saddles than it misses).
+MIN_SHARE = 0.9
+#: Clusters with a saddle point this close to the image edge (px) are a board cut by the edge.
+EDGE_PX = 3.0
+
+
+@dataclass(frozen=True)
+class Region:
+    """An axis-aligned image region ``[x0, x1) x [y0, y1)`` (px) and the board's corner spacing in it (px)."""
+
+    x0: int
+    y0: int
+    x1: int
+    y1: int
+    spacing_px: float
+
+    def scale(self) -> float:
+        """Enlargement that brings the spacing to :data:`TARGET_SPACING_PX` (never a reduction)."""
+        return float(np.clip(TARGET_SPACING_PX / max(self.spacing_px, 1e-3), 1.0, MAX_SCALE))
+
+
+def region_around(points_px: FloatArray, spacing_px: float, size_px: tuple[int, int], pad: float) -> Region:
+    """The bounding box of ``points_px`` (N, 2) grown by ``pad`` corner spacings, clipped to the image."""
+    w, h = size_px
+    lo = points_px.min(axis=0) - pad * spacing_px
+    hi = points_px.max(axis=0) + pad * spacing_px
+    x0, y0 = int(max(0, np.floor(lo[0]))), int(max(0, np.floor(lo[1])))
+    x1, y1 = int(min(w, np.ceil(hi[0]) + 1)), int(min(h, np.ceil(hi[1]) + 1))
+    return Region(x0, y0, x1, y1, spacing_px)
+
+
+def saddle_points(gray: NDArray[np.uint8]) -> tuple[FloatArray, FloatArray]:
+    """X-junction candidates: positions (N, 2) px and strengths (N,), strongest first.
+
+    The strength is ``-det(H)`` of the lightly smoothed image (local maxima only, 3x3).
+    """
+    img = cv2.GaussianBlur(gray.astype(np.float32), (0, 0), 1.0)
+    ixx = cv2.Sobel(img, cv2.CV_32F, 2, 0, ksize=3)
+    iyy = cv2.Sobel(img, cv2.CV_32F, 0, 2, ksize=3)
+    ixy = cv2.Sobel(img, cv2.CV_32F, 1, 1, ksize=3)
+    saddle = np.maximum(ixy * ixy - ixx * iyy, 0.0)
+    peak = saddle.max()
+    if peak <= 0:
+        return np.zeros((0, 2)), np.zeros(0)
+    local_max = (saddle >= cv2.dilate(saddle, np.ones((3, 3), np.uint8))) & (saddle > SADDLE_RELATIVE * peak)
+    ys, xs = np.nonzero(local_max)
+    strength = saddle[ys, xs].astype(float)
+    order = np.argsort(-strength)[:MAX_SADDLES]
+    return np.column_stack([xs[order], ys[order]]).astype(float), strength[order]
+
+
+def board_candidates(gray: NDArray[np.uint8], n_corners: int, max_regions: int = 1) -> list[Region]:
+    """Regions (largest cluster first) holding a board's worth of X-junctions, none at the image's edge.
+
+    A board cut by the image edge cannot be detected whole, and the sector-based detector takes longest to
+    say so: such clusters, and clusters with fewer than :data:`MIN_SHARE` of the board's corners, are skipped.
+
+    Saddle points are linked when closer than LINK_FACTOR times their typical nearest-neighbour distance (the corner
+    spacing of a board); each linked cluster with enough points gives the region around it.
+    """
+    pts, _ = saddle_points(gray)
+    if len(pts) < MIN_SHARE * n_corners:
+        return []
+    d = np.linalg.norm(pts[:, None, :] - pts[None, :, :], axis=2)
+    np.fill_diagonal(d, np.inf)
+    nearest = d.min(axis=1)
+    labels = _clusters(d <= LINK_FACTOR * np.median(nearest))
+    out = []
+    h, w = gray.shape
+    for label in np.unique(labels):
+        members = labels == label
+        lo, hi = pts[members].min(axis=0), pts[members].max(axis=0)
+        inside = lo.min() > EDGE_PX and hi[0] < w - EDGE_PX and hi[1] < h - EDGE_PX
+        if members.sum() >= MIN_SHARE * n_corners and inside:
+            spacing = float(np.median(nearest[members]))
+            out.append((int(members.sum()), region_around(pts[members], spacing, (w, h), 2.5)))
+    return [r for _, r in sorted(out, key=lambda item: -item[0])[:max_regions]]
+
+
+def _clusters(linked: NDArray[np.bool_]) -> NDArray[np.int64]:
+    """Connected components of a symmetric adjacency matrix (labels (N,))."""
+    n = linked.shape[0]
+    labels = np.full(n, -1, dtype=np.int64)
+    for seed in range(n):
+        if labels[seed] >= 0:
+            continue
+        labels[seed] = seed
+        frontier = [seed]
+        while frontier:
+            nxt = np.nonzero(linked[frontier].any(axis=0) & (labels < 0))[0]
+            labels[nxt] = seed
+            frontier = nxt.tolist()
+    return labels
