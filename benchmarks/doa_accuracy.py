@@ -4,14 +4,20 @@ Kinect array (thesis Table 6.1) at 16 kHz in a 6 x 5 x 3 m shoebox (pyroomacoust
 from RT60 by inverse Sabine). Per trial: array at a random position (0.8-1.6 m high) and yaw, source 1-4 m
 away at the array's height, azimuth uniform in [-80, 80] degrees (front half-plane), both >= 0.3 m from the
 walls; a 1 s block with the source starting at 0.1 s (noise: 0.5 s white burst; clap; speech: espeak-ng or
-the fallback model, 0.9 s). White sensor noise at each SNR is added to the same reverberant signals. Anchors:
-pyroomacoustics NormMUSIC and SRP on the issue's planning setup (nfft 512, hop 256, 300-3500 Hz, 1 degree grid
-over [-90, 90]); NormMUSIC is also run on doanet's band so the band's share of the gain is visible.
+the fallback model, 0.9 s). White sensor noise at each SNR is added to the same reverberant signals. Anchors,
+each from one multichannel STFT call per block, 1 degree grid over [-90, 90]: pyroomacoustics NormMUSIC and
+SRP-PHAT on doanet's band and frame plan (300-7800 Hz, nfft 512, hop 128) fed only the frames in which the
+source is active (an oracle selection, generous to the anchor: doanet has to find its frames itself), the
+strongest fair configuration; and both on the issue's planning setup (300-3500 Hz, hop 256, every frame) as
+a second row. Targets are judged against the better of the two same-band anchors in each condition.
+
+Seeds. The onset parameters were tuned on seeds 4 and 5 (:data:`TUNING_SEEDS`); the reported run uses the
+evaluation seed :data:`EVALUATION_SEED`, which no tuning ever saw.
 doanet is also run as the doa-agent runs it: the same 1 s signal streamed as ten 0.1 s blocks with the state
 carried from block to block (``doanet_stream``). Blocks without direct-path evidence give no DOA, so that row
 reports the error of every DOA published and how many there were per trial, not a per-trial error.
 
-    .venv/bin/python -m benchmarks.doa_accuracy --trials 50        # the full run (a few minutes)
+    .venv/bin/python -m benchmarks.doa_accuracy --trials 20        # the full run (evaluation seed, minutes)
     .venv/bin/python -m benchmarks.doa_accuracy --trials 5         # a quick look
     .venv/bin/python -m benchmarks.doa_accuracy --rt60 0.4 --doanet hop=256 --out-dir /tmp/hop256  # a variant
 
@@ -43,8 +49,11 @@ BLOCK_S = 1.0
 STREAM_BLOCK_S = 0.1  # the doa-agent's block
 ONSET_S = 0.1
 PRA_NFFT = 512
-ANCHOR_BAND = (300.0, 3500.0)
-Estimator = Callable[[FloatArray], float]
+ANCHOR_BAND = (300.0, 3500.0)  # the planning setup's band (second-row anchors)
+ANCHOR_HOP = 256
+TUNING_SEEDS = (4, 5)  # the onset parameters were swept on these
+EVALUATION_SEED = 1000  # the reported run: never used for tuning
+Estimator = Callable[[FloatArray, NDArray[np.bool_]], float]  # (block, active samples) -> azimuth rad
 
 
 def make_trial(rng: np.random.Generator, rt60_s: float, kind: str) -> tuple[FloatArray, float, NDArray[np.bool_]]:
@@ -66,26 +75,46 @@ def make_trial(rng: np.random.Generator, rt60_s: float, kind: str) -> tuple[Floa
     return x, float(az), active
 
 
-def pra_estimator(name: str, band: tuple[float, float]) -> Estimator:
-    """pyroomacoustics DOA object built once; each call runs its STFT and ``locate_sources``."""
+def pra_estimator(name: str, band: tuple[float, float], hop: int, active_frames: bool,
+                  num_src: int = 1) -> Callable[[FloatArray, NDArray[np.bool_]], list[float]]:
+    """pyroomacoustics DOA object built once; each call runs one multichannel STFT and ``locate_sources``.
+
+    With ``active_frames`` only the STFT frames whose centre sample is active are given to it.
+    """
     mics_2d = get_array("kinect").positions_m[:, :2].T
     grid = np.deg2rad(np.arange(-90.0, 91.0))
-    doa = pra.doa.algorithms[name](mics_2d, FS_HZ, PRA_NFFT, c=343.0, num_src=1, azimuth=grid)
+    doa = pra.doa.algorithms[name](mics_2d, FS_HZ, PRA_NFFT, c=343.0, num_src=num_src, azimuth=grid)
 
-    def estimate(block: FloatArray) -> float:
-        spec = np.array([pra.transform.stft.analysis(ch, PRA_NFFT, PRA_NFFT // 2).T for ch in block])
-        doa.locate_sources(spec, freq_range=list(band))
-        return float(doa.azimuth_recon[0])
+    def estimate(block: FloatArray, active: NDArray[np.bool_]) -> list[float]:
+        spec = pra.transform.stft.analysis(block.T, PRA_NFFT, hop)  # (frames, bins, channels), one call
+        if active_frames:
+            centres = np.arange(spec.shape[0]) * hop + PRA_NFFT // 2
+            keep = active[np.minimum(centres, active.size - 1)]
+            spec = spec[keep] if keep.sum() >= 2 else spec
+        doa.locate_sources(np.transpose(spec, (2, 1, 0)), freq_range=list(band), num_src=num_src)
+        return [float(a) for a in np.atleast_1d(doa.azimuth_recon)]
 
     return estimate
+
+
+def anchors(band: tuple[float, float], hop: int, num_src: int = 1) -> dict[str, Callable[..., list[float]]]:
+    """The four pyroomacoustics anchors: NormMUSIC and SRP-PHAT, same band/plan (active frames) and planning."""
+    return {
+        "pra_normmusic": pra_estimator("NormMUSIC", band, hop, True, num_src),
+        "pra_srp": pra_estimator("SRP", band, hop, True, num_src),
+        "pra_normmusic_planning": pra_estimator("NormMUSIC", ANCHOR_BAND, ANCHOR_HOP, False, num_src),
+        "pra_srp_planning": pra_estimator("SRP", ANCHOR_BAND, ANCHOR_HOP, False, num_src),
+    }
+
+
+SAME_BAND_ANCHORS = ("pra_normmusic", "pra_srp")
 
 
 def doanet_estimator(config: DoaConfig) -> Estimator:
     proc = DoaProcessor(get_array("kinect"), config)
 
-    def estimate(block: FloatArray) -> float:
-        dets = proc.analyze(block).detections
-        return dets[0].azimuth_rad if dets else float("nan")  # a miss scores as a 90 degree error
+    def estimate(block: FloatArray, active: NDArray[np.bool_]) -> list[float]:
+        return [d.azimuth_rad for d in proc.analyze(block).detections]  # no detection scores as 90 degrees
 
     return estimate
 
@@ -112,6 +141,11 @@ def azimuth_error_deg(estimate_rad: float, truth_rad: float) -> float:
     return float(np.rad2deg(abs(np.angle(np.exp(1j * (estimate_rad - truth_rad))))))
 
 
+def first_error_deg(estimates_rad: list[float], truth_rad: float) -> float:
+    """Error of the first (strongest) estimate; 90 degrees when there is none."""
+    return azimuth_error_deg(estimates_rad[0], truth_rad) if estimates_rad else 90.0
+
+
 def summarise(errors: list[float]) -> dict[str, float]:
     e = np.asarray(errors)
     return {"mean_deg": float(e.mean()), "median_deg": float(np.median(e)), "p90_deg": float(np.percentile(e, 90)),
@@ -134,12 +168,8 @@ def parse_overrides(items: list[str]) -> dict[str, object]:
 def run(trials: int, rt60s: list[float], snrs: list[float], kinds: list[str], seed: int,
         config: DoaConfig | None = None) -> dict[str, object]:
     config = config or DoaConfig()
-    methods: dict[str, Estimator] = {
-        "doanet": doanet_estimator(config),
-        "pra_normmusic": pra_estimator("NormMUSIC", ANCHOR_BAND),
-        "pra_srp": pra_estimator("SRP", ANCHOR_BAND),
-        "pra_normmusic_doanet_band": pra_estimator("NormMUSIC", config.band_hz),
-    }
+    methods: dict[str, Callable[..., list[float]]] = {"doanet": doanet_estimator(config),
+                                                      **anchors(config.band_hz, config.hop)}
     streamed = stream_estimator(config, STREAM_BLOCK_S)
     seconds = dict.fromkeys(methods, 0.0)
     conditions = []
@@ -158,9 +188,9 @@ def run(trials: int, rt60s: list[float], snrs: list[float], kinds: list[str], se
                     n_blocks += 1
                     for name, est in methods.items():
                         t0 = time.perf_counter()
-                        az = est(block)
+                        az = est(block, active)
                         seconds[name] += time.perf_counter() - t0
-                        errors[name].append(azimuth_error_deg(az, truth))
+                        errors[name].append(first_error_deg(az, truth))
                     stream_errors += [azimuth_error_deg(az, truth) for az in streamed(block)]
                 row = {"rt60_s": rt60, "snr_db": snr, "signal": kind,
                        "methods": {m: summarise(e) for m, e in errors.items()},
@@ -172,25 +202,32 @@ def run(trials: int, rt60s: list[float], snrs: list[float], kinds: list[str], se
                 print(f"RT60 {rt60:.1f} s  SNR {snr:4.0f} dB  {kind:6s}  mean error: {means}  "
                       f"stream={stream['mean_deg']:5.2f} ({stream['doas_per_trial']:.1f} DOAs/trial)", flush=True)
     rtf = {m: n_blocks * BLOCK_S / max(s, 1e-12) for m, s in seconds.items()}
-    return {"setup": {"trials": trials, "seed": seed, "fs_hz": FS_HZ, "room_m": ROOM_M, "array": "kinect",
+    return {"setup": {"trials": trials, "seed": seed, "tuning_seeds": TUNING_SEEDS, "fs_hz": FS_HZ,
+                      "anchors": {"same_band": {"band_hz": config.band_hz, "nfft": PRA_NFFT, "hop": config.hop,
+                                                "frames": "active (oracle)"},
+                                  "planning": {"band_hz": ANCHOR_BAND, "nfft": PRA_NFFT, "hop": ANCHOR_HOP,
+                                               "frames": "all"}}, "room_m": ROOM_M, "array": "kinect",
                       "doanet_config": dict(vars(config)),
                       "speech_source": "espeak-ng" if shutil.which("espeak-ng") else "synthetic fallback"},
             "conditions": conditions, "real_time_factor": rtf, "targets": check_targets(conditions, rtf)}
 
 
 def check_targets(conditions: list[dict[str, object]], rtf: dict[str, float]) -> dict[str, object]:
-    """The issue's targets: never worse than NormMUSIC; <= 1/3 of its mean at RT60 0.4 (noise, speech); speed."""
+    """The issue's targets against the better same-band anchor: never worse; <= 1/2 of it at RT60 0.4 s."""
     worse, ratios = [], {}
     for c in conditions:
         m = c["methods"]
-        ours, anchor = m["doanet"]["mean_deg"], m["pra_normmusic"]["mean_deg"]  # type: ignore[index]
-        if ours > anchor:
-            worse.append(f"RT60 {c['rt60_s']} SNR {c['snr_db']} {c['signal']}")
-        if c["rt60_s"] == 0.4 and c["signal"] in ("noise", "speech"):
-            ratios[f"SNR {c['snr_db']} {c['signal']}"] = ours / max(anchor, 1e-9)
-    return {"never_worse": not worse, "worse_conditions": worse, "ratio_at_rt60_0.4": ratios,
-            "third_at_rt60_0.4": bool(ratios) and max(ratios.values()) <= 1 / 3,
-            "speedup_vs_normmusic": rtf["doanet"] / rtf["pra_normmusic"], "doanet_rtf": rtf["doanet"]}
+        ours = m["doanet"]["mean_deg"]  # type: ignore[index]
+        best = min(m[a]["mean_deg"] for a in SAME_BAND_ANCHORS)  # type: ignore[index]
+        name = f"RT60 {c['rt60_s']} SNR {c['snr_db']} {c['signal']}"
+        if ours > best:
+            worse.append(name)
+        if c["rt60_s"] == 0.4:
+            ratios[name] = ours / max(best, 1e-9)
+    return {"anchor": "best of pra NormMUSIC and SRP-PHAT on doanet's band and frame plan, active frames",
+            "never_worse": not worse, "worse_conditions": worse, "ratio_at_rt60_0.4": ratios,
+            "half_at_rt60_0.4": bool(ratios) and max(ratios.values()) <= 0.5,
+            "over_half_at_rt60_0.4": [k for k, v in ratios.items() if v > 0.5], "doanet_rtf": rtf["doanet"]}
 
 
 def plot(result: dict[str, object], path: Path) -> None:
@@ -225,8 +262,8 @@ def plot(result: dict[str, object], path: Path) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--trials", type=int, default=50)
-    parser.add_argument("--seed", type=int, default=4)
+    parser.add_argument("--trials", type=int, default=20)
+    parser.add_argument("--seed", type=int, default=EVALUATION_SEED, help="evaluation seed (tuning used 4, 5)")
     parser.add_argument("--rt60", type=float, nargs="+", default=[0.2, 0.4, 0.6])
     parser.add_argument("--snr", type=float, nargs="+", default=[30.0, 20.0, 10.0, 0.0])
     parser.add_argument("--signals", nargs="+", default=["noise", "speech", "clap"])

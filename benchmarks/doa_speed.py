@@ -5,9 +5,10 @@ The issue's two speed targets, per block size: doanet's real-time factor over No
 simulated Kinect rooms (RT60 0.4 s, SNR 20 dB, noise and speech, 16 kHz): every 1 s trial block is analysed
 whole, and as ten consecutive 0.1 s blocks (the doa-agent's block). doanet runs as the agent does: one
 :class:`DoaProcessor` built once, each stream's blocks analysed in turn with the stream state carried from
-block to block. pyroomacoustics NormMUSIC, likewise built once, runs its own STFT (nfft 512, hop 256) and
-``locate_sources`` on the very same blocks, on the issue's planning setup (300-3500 Hz, 1 degree grid over
-[-90, 90]). The process pins itself to one core (as ``taskset -c 0``) and BLAS to one thread: OpenBLAS's
+block to block. pyroomacoustics NormMUSIC, likewise built once, runs its own STFT (nfft 512, hop 256, one
+multichannel call per block) and ``locate_sources`` on the very same blocks, on the issue's planning setup
+(300-3500 Hz, 1 degree grid over [-90, 90]). The process pins itself to one core (as ``taskset -c 0``)
+and BLAS to one thread: OpenBLAS's
 default of one thread per core of the machine, pinned to a single core, made the small matrix products of
 both methods several times slower and erratic. The machine may be shared, so each round times both methods
 back to back on all blocks, the ratio is taken per round, and the medians over rounds are reported (with
@@ -16,6 +17,11 @@ the interleaved rounds time doanet slower than it runs alone (measured once: 1.5
 block). The real agent runs alone, so doanet is also timed in as many consecutive doanet-only rounds over the
 same blocks, on the same core, right after the interleaved ones: the 1000x target is judged on that *alone*
 figure, the ratio to NormMUSIC on the interleaved rounds; both are reported.
+
+Block-for-block work is not the same: doanet computes its spatial spectrum only on blocks with direct-path
+(onset) evidence and skips it on the others (a reverberant tail, noise, silence), while NormMUSIC computes its
+spectrum on every block. The real-time factors are therefore those of the two methods as they run, not of
+equal work per block.
 
     .venv/bin/python -m benchmarks.doa_speed                         # 15 rounds on core 0
     .venv/bin/python -m benchmarks.doa_speed --rounds 5              # a quick look
@@ -39,7 +45,14 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):  # b
 import numpy as np  # noqa: E402
 from numpy.typing import NDArray  # noqa: E402
 
-from benchmarks.doa_accuracy import ANCHOR_BAND, FS_HZ, make_trial, parse_overrides, pra_estimator  # noqa: E402
+from benchmarks.doa_accuracy import (  # noqa: E402
+    ANCHOR_BAND,
+    ANCHOR_HOP,
+    FS_HZ,
+    make_trial,
+    parse_overrides,
+    pra_estimator,
+)
 from doanet.common.doa import DoaConfig, DoaProcessor, StreamState, get_array  # noqa: E402
 from doanet.services.sim.acoustics import add_sensor_noise  # noqa: E402
 
@@ -80,12 +93,13 @@ def doanet_runner(config: DoaConfig) -> Runner:
 
 
 def pra_runner() -> Runner:
-    estimate = pra_estimator("NormMUSIC", ANCHOR_BAND)
+    """NormMUSIC on the planning setup, every frame, one multichannel STFT call per block."""
+    estimate = pra_estimator("NormMUSIC", ANCHOR_BAND, ANCHOR_HOP, False)
 
     def run(streams: list[list[FloatArray]]) -> None:
         for blocks in streams:
             for block in blocks:
-                estimate(block)
+                estimate(block, np.ones(block.shape[1], dtype=bool))
 
     return run
 
