@@ -43,8 +43,8 @@ from benchmarks.doa_accuracy import (
     azimuth_error_deg,
     summarise,
 )
+from doanet.common.acoustics import Room, SimSource, add_sensor_noise, make_signal, simulate_array
 from doanet.common.doa import DoaConfig, DoaProcessor, get_array
-from doanet.services.sim.acoustics import Room, SimSource, add_sensor_noise, make_signal, simulate_array
 
 FloatArray = NDArray[np.float64]
 CONDITIONS = ("height", "near", "gain", "phase", "position", "babble_10", "babble_5", "babble_0", "two_sources")

@@ -53,8 +53,8 @@ from benchmarks.doa_accuracy import (  # noqa: E402
     parse_overrides,
     pra_estimator,
 )
+from doanet.common.acoustics import add_sensor_noise  # noqa: E402
 from doanet.common.doa import DoaConfig, DoaProcessor, StreamState, get_array  # noqa: E402
-from doanet.services.sim.acoustics import add_sensor_noise  # noqa: E402
 
 FloatArray = NDArray[np.float64]
 BLOCK_SIZES_S = (0.1, 1.0)

@@ -16,11 +16,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from doanet.common.acoustics import Room, SimSource, make_signal, simulate_array
 from doanet.common.calibration import plane_normal_error
 from doanet.common.doa import DoaProcessor, get_array
 from doanet.common.geometry import Pose
 from doanet.common.messages import Detection, DoaFrame, SensorPose
 from doanet.common.scene import RobotSpec, Scene, SensorSpec, SourceSpec, Trajectory, Waypoint
+from doanet.services.calibrate.config import SENSOR_ID
 from doanet.services.calibrate.pairs import Pair, Pairer
 from doanet.services.doa_agent.bearings import BearingSimulator
 from doanet.services.pose_agent.board import Board
@@ -29,9 +31,7 @@ from doanet.services.pose_agent.camera import CameraModel, kinect_rgb_camera
 from doanet.services.pose_agent.extrinsics import HARK_TO_RGB
 from doanet.services.pose_agent.frames import SimFrames
 from doanet.services.pose_agent.render import RenderNoise
-from doanet.services.sim.acoustics import Room, SimSource, make_signal, simulate_array
 
-SENSOR_ID = "kinect"
 STEP_NS = 100_000_000  # one stop of the cart every 0.1 s of simulated time
 BURST_S, RECORD_S, ONSET_S = 0.3, 0.5, 0.1  # audio: a noise burst, recorded from before its start
 ROOM_MARGIN_M = 1.0  # audio: walls this far beyond the speaker and every stop
