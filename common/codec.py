@@ -18,6 +18,8 @@ import msgpack
 from doanet.common.keys import is_valid_id
 from doanet.common.messages import (
     AMBIGUITIES,
+    MAX_DETECTIONS,
+    MAX_PAYLOAD_BYTES,
     POSE_SOURCES,
     SCHEMA_VERSION,
     Detection,
@@ -50,6 +52,8 @@ def encode(message: Message) -> bytes:
 
 def decode(payload: bytes, kind: type[M]) -> M:
     """Parse and validate ``payload`` as a message of type ``kind``."""
+    if len(payload) > MAX_PAYLOAD_BYTES:
+        raise DecodeError("too_large", f"{len(payload)} bytes, more than {MAX_PAYLOAD_BYTES}")
     try:
         raw = msgpack.unpackb(payload, raw=False, strict_map_key=True)
     except Exception as exc:  # msgpack raises several unrelated types
@@ -67,6 +71,8 @@ def decode(payload: bytes, kind: type[M]) -> M:
 
 def _parse_doa(raw: dict[str, Any]) -> DoaFrame:
     dets = _field(raw, "detections", list)
+    if len(dets) > MAX_DETECTIONS:
+        raise DecodeError("too_many_detections", f"{len(dets)} detections, more than {MAX_DETECTIONS}")
     ambiguity = _field(raw, "ambiguity", str)
     if ambiguity not in AMBIGUITIES:
         raise DecodeError("bad_field", f"ambiguity must be one of {AMBIGUITIES}, got {ambiguity!r}")

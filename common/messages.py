@@ -18,6 +18,13 @@ PoseSource = Literal["checkerboard", "slam", "static", "sim"]
 AMBIGUITIES: tuple[str, ...] = ("none", "front_back")
 POSE_SOURCES: tuple[str, ...] = ("checkerboard", "slam", "static", "sim")
 
+# Input bounds (issue 12). A microphone array resolves a handful of sources per block (the DOA agent's
+# default is 2), so 64 detections leave room for any real array while one frame can no longer carry
+# 100,000 of them; a legal frame of 64 detections encodes to about 4.5 KB, so 64 KiB bounds every message
+# (a SourceEstimates of 64 sources included) and lets receivers drop larger payloads before decoding.
+MAX_DETECTIONS = 64
+MAX_PAYLOAD_BYTES = 65_536
+
 
 @dataclass(frozen=True)
 class Detection:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import logging
+import os
 import queue
 import signal
 import threading
@@ -23,9 +24,16 @@ import zenoh
 from doanet.common import keys
 from doanet.common.config import ServiceConfig
 from doanet.common.counters import Counters
+from doanet.common.messages import MAX_PAYLOAD_BYTES
 from doanet.common.zenoh_session import open_session
 
 INBOX_SIZE = 200_000
+# Bytes, not only count, bound the inbox: 200,000 maximal payloads would be 13 GB. 64 MiB holds seconds
+# of a 500-sensor site (each DOA frame is ~100 B) and is what a flood can cost at most.
+INBOX_BYTES = 64 * 1024 * 1024
+# SIGTERM must end a service within 2 s whatever it is doing (a long computation, a session close that
+# hangs): after this grace the process exits without waiting for its loop.
+STOP_GRACE_S = 1.5
 C = TypeVar("C", bound=ServiceConfig)
 R = TypeVar("R")
 
@@ -34,16 +42,46 @@ def setup_logging(level: str) -> None:
     logging.basicConfig(level=level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s")
 
 
-def stop_event() -> threading.Event:
-    """An event set by SIGINT or SIGTERM, so loops end and sessions close cleanly."""
+def stop_event(grace_s: float | None = STOP_GRACE_S) -> threading.Event:
+    """An event set by SIGINT or SIGTERM, so loops end and sessions close cleanly.
+
+    If the process is still running ``grace_s`` after the signal, a watchdog thread ends it (exit status
+    128 + signal, as the shell reports a signalled process); None: no watchdog.
+    """
     stop = threading.Event()
 
     def _handler(signum: int, frame: FrameType | None) -> None:
         stop.set()
+        if grace_s is not None:
+            threading.Thread(target=_force_exit, args=(grace_s, 128 + signum), name="stop-watchdog",
+                             daemon=True).start()
 
     signal.signal(signal.SIGINT, _handler)
     signal.signal(signal.SIGTERM, _handler)
     return stop
+
+
+def _force_exit(grace_s: float, code: int) -> None:
+    time.sleep(grace_s)
+    logging.getLogger("doanet").warning("still running %.1f s after the stop signal: exiting now", grace_s)
+    logging.shutdown()
+    os._exit(code)
+
+
+def guarded(counters: Counters, name: str, fn: Callable[..., R], *args: Any) -> R | None:
+    """``fn(*args)``, or None if it raised: a service never dies of its input.
+
+    The exception is counted as ``errors_{name}`` and its first one per handler is logged with its
+    traceback, so a bug shows without a flood of logs.
+    """
+    try:
+        return fn(*args)
+    except Exception:
+        counters.inc(f"errors_{name}")
+        if counters.get(f"errors_{name}") == 1:
+            logging.getLogger("doanet").exception("handler %s raised; the service goes on (further errors "
+                                                  "are only counted as errors_%s)", name, name)
+        return None
 
 
 def serve(cfg: C, run: Callable[[zenoh.Session, C, threading.Event], R]) -> R:
@@ -66,15 +104,33 @@ class Envelope:
 
 
 class Inbox:
-    """A bounded queue that zenoh callbacks fill and the service loop drains."""
+    """A queue that zenoh callbacks fill and the service loop drains, bounded by count and by bytes.
 
-    def __init__(self, counters: Counters, maxsize: int = INBOX_SIZE) -> None:
+    A payload larger than ``max_payload`` is dropped in the callback, before it is copied or queued
+    (counted ``too_large``), so a huge message costs no more than a good one.
+    """
+
+    def __init__(self, counters: Counters, maxsize: int = INBOX_SIZE, max_bytes: int = INBOX_BYTES,
+                 max_payload: int = MAX_PAYLOAD_BYTES) -> None:
         self._queue: queue.Queue[Envelope] = queue.Queue(maxsize)
         self._counters = counters
         self._declared: list[Any] = []
+        self._max_bytes = max_bytes
+        self._max_payload = max_payload
+        self._bytes = 0
+        self._lock = threading.Lock()
+
+    @property
+    def queued_bytes(self) -> int:
+        return self._bytes
 
     def subscribe(self, session: zenoh.Session, key_expr: str, tag: str) -> None:
         def _on_sample(sample: zenoh.Sample) -> None:
+            size = len(sample.payload)
+            if size > self._max_payload:
+                self._counters.reject("too_large", str(sample.key_expr),
+                                      f"{size} bytes, more than {self._max_payload}; dropped unread")
+                return
             self._put(Envelope(tag, str(sample.key_expr), sample.payload.to_bytes(), time.time_ns()))
 
         self._declared.append(session.declare_subscriber(key_expr, _on_sample))
@@ -87,9 +143,12 @@ class Inbox:
 
     def get(self, timeout_s: float) -> Envelope | None:
         try:
-            return self._queue.get(timeout=timeout_s)
+            envelope = self._queue.get(timeout=timeout_s)
         except queue.Empty:
             return None
+        with self._lock:
+            self._bytes -= len(envelope.payload)
+        return envelope
 
     def close(self) -> None:
         for entity in self._declared:
@@ -97,9 +156,19 @@ class Inbox:
         self._declared.clear()
 
     def _put(self, envelope: Envelope) -> None:
+        size = len(envelope.payload)
+        with self._lock:
+            full = self._bytes + size > self._max_bytes
+            if not full:
+                self._bytes += size
         try:
+            if full:
+                raise queue.Full
             self._queue.put_nowait(envelope)
         except queue.Full:
+            if not full:
+                with self._lock:
+                    self._bytes -= size
             self._counters.reject("inbox_full", envelope.key, "service loop is behind; input dropped")
 
 

@@ -84,6 +84,11 @@ class Fusion:
         self.counters.inc("sensors_gone")
         self.grouper.sensor_gone(sensor_id)
 
+    def forget(self, sensor_id: str) -> None:
+        """Drop every per-sensor state of ``sensor_id`` (it expired); its queued frames stay in their groups."""
+        self.poses.forget(sensor_id)
+        self.grouper.forget(sensor_id)
+
     def poll(self, now_ns: int | None = None) -> list[Emission]:
         """Process every group that is ready; ``now_ns`` (wall clock) only when the caller's inbox is empty."""
         return self._process(self.grouper.pop_ready(now_ns))
@@ -97,10 +102,21 @@ class Fusion:
         for group in groups:
             self.counters.inc("groups")
             self.counters.inc(f"closed_{group.closed_by}")
-            msg = self._fuse(group)
+            msg = self._fuse_guarded(group)
             if msg is not None:
                 out.append(Emission(msg, group.last_arrival_ns, group.closed_by))
         return out
+
+    def _fuse_guarded(self, group: Group) -> SourceEstimates | None:
+        """A group whose processing raises is counted and skipped; the groups after it still come out."""
+        try:
+            return self._fuse(group)
+        except Exception:
+            self.counters.inc("errors_fuse")
+            if self.counters.get("errors_fuse") == 1:
+                log.exception("fusing the group at t=%d raised; it is skipped (further errors only counted)",
+                              group.t0_ns)
+            return None
 
     def _posed(self, frame: DoaFrame) -> tuple[DoaFrame, PoseAt] | None:
         if not frame.detections:

@@ -91,7 +91,16 @@ class Grouper:
 
     def sensor_gone(self, sensor_id: str) -> None:
         """The sensor's liveliness vanished: stop waiting for it (a new frame makes it live again)."""
-        self._gone.add(sensor_id)
+        if sensor_id in self._last_t:  # a departure of an id never seen keeps no state
+            self._gone.add(sensor_id)
+
+    def forget(self, sensor_id: str) -> None:
+        """Drop the sensor's watermark and departure (it expired); its queued frames stay pending."""
+        self._last_t.pop(sensor_id, None)
+        self._gone.discard(sensor_id)
+
+    def known_sensors(self) -> int:
+        return len(self._last_t)
 
     def live_sensors(self) -> list[str]:
         if self.watermark_ns is None:

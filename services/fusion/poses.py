@@ -46,6 +46,14 @@ class PoseHistory:
         if cut:
             del times[:cut], poses[:cut]
 
+    def forget(self, sensor_id: str) -> None:
+        self._times.pop(sensor_id, None)
+        self._poses.pop(sensor_id, None)
+
+    def __len__(self) -> int:
+        """Sensors with a pose history."""
+        return len(self._times)
+
     def settled(self, sensor_id: str, t_ns: int) -> bool:
         """True when no pose still to come can change ``at(sensor_id, t_ns)``.
 

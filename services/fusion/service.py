@@ -12,19 +12,22 @@ from typing import Any, cast
 import zenoh
 
 from doanet.common import keys
-from doanet.common.codec import DecodeError, decode, encode
+from doanet.common.codec import DecodeError, encode
 from doanet.common.config import ServiceConfig, require, setting
 from doanet.common.counters import Counters
 from doanet.common.localization import METHODS, Method
-from doanet.common.messages import DoaFrame, SensorPose
+from doanet.common.messages import DoaFrame
 from doanet.services.command import Command
+from doanet.services.fusion.clocks import ClockSettings
 from doanet.services.fusion.core import Emission, Fusion, FusionSettings
+from doanet.services.fusion.intake import Intake, IntakeSettings, decode_input
 from doanet.services.fusion.metrics import Percentiles
 from doanet.services.fusion.tracking import TrackerSettings
-from doanet.services.runtime import Envelope, Inbox, Presence, serve
+from doanet.services.runtime import Envelope, Inbox, Presence, guarded, serve
 
 log = logging.getLogger("doanet.fusion")
 S = 1_000_000_000
+EXPIRE_EVERY_NS = S // 2
 
 
 @dataclass(frozen=True)
@@ -36,7 +39,14 @@ class FusionConfig(ServiceConfig):
     timeout_s: float = setting(0.3, "idle wall time beyond window+latency after which a group closes anyway")
     pose_tolerance_s: float = setting(0.2, "max distance in time from a DOA to its sensor's nearest pose")
     sensor_timeout_s: float = setting(2.0, "a sensor silent this long (message time) is not waited for")
-    future_s: float = setting(2.0, "DOAs stamped further than this ahead of the fusion's clock are rejected")
+    future_s: float = setting(1.0, "DOAs and poses stamped further than this ahead of their arrival are rejected")
+    max_age_s: float = setting(60.0, "DOAs and poses stamped further than this behind their arrival are rejected; "
+                                     "0: no bound (replaying an older recording)")
+    max_sensors: int = setting(64, "most sensors one site's fusion keeps state for; further new ids are refused")
+    sensor_expiry_s: float = setting(10.0, "a sensor not heard from this long (fusion's clock) is forgotten")
+    clock_max_offset_s: float = setting(0.5, "a sensor whose clock is further off the site's is refused")
+    clock_deadband_s: float = setting(0.02, "clock offsets up to this are jitter and not compensated")
+    clock_min_frames: int = setting(5, "frames that measure a new sensor's clock before its DOAs are used")
     min_sensors: int = setting(2, "sensors needed for an estimate")
     gate_sigma: float = setting(3.0, "association gate on the normalised bearing residual")
     max_sources: int = setting(8, "most sources located per group")
@@ -70,6 +80,17 @@ class FusionConfig(ServiceConfig):
         require(min(self.accel_sigma_m_s2, self.measurement_floor_m, self.birth_exclusion_m) >= 0,
                 "accel_sigma_m_s2/measurement_floor_m/birth_exclusion_m", "must be >= 0")
         require(self.batch >= 1, "batch", "must be >= 1")
+        require(self.max_age_s >= 0 and self.sensor_expiry_s > 0, "max_age_s/sensor_expiry_s", "must be >= 0, > 0")
+        require(self.max_sensors >= 2, "max_sensors", "must be >= 2")
+        require(0 <= self.clock_deadband_s < self.clock_max_offset_s, "clock_deadband_s/clock_max_offset_s",
+                "must be 0 <= deadband < max offset")
+        require(self.clock_min_frames >= 1, "clock_min_frames", "must be >= 1")
+
+    def intake(self) -> IntakeSettings:
+        clocks = ClockSettings(min_samples=self.clock_min_frames, deadband_ns=int(self.clock_deadband_s * S),
+                               max_offset_ns=int(self.clock_max_offset_s * S))
+        return IntakeSettings(int(self.future_s * S), int(self.max_age_s * S), self.max_sensors,
+                              int(self.sensor_expiry_s * S), clocks)
 
     def settings(self) -> FusionSettings:
         tracker = TrackerSettings(self.dims, self.accel_sigma_m_s2, measurement_floor_m=self.measurement_floor_m,
@@ -87,27 +108,18 @@ class FusionConfig(ServiceConfig):
             int(self.sensor_timeout_s * S), self.gate_sigma, self.max_sources, self.track, tracker, options)
 
 
-def handle(fusion: Fusion, envelope: Envelope, future_ns: int | None = None) -> None:
-    """Decode one sample into the fusion; malformed input is counted, logged once and dropped."""
+def handle(fusion: Fusion, envelope: Envelope) -> None:
+    """Decode one sample into the fusion with no time, sensor or clock checks (``Intake`` adds them)."""
     fusion.counters.inc("received")
     try:
-        if envelope.tag == "doa":
-            frame = decode(envelope.payload, DoaFrame)
-            _check_key(frame.sensor_id, envelope.key)
-            if future_ns is not None and frame.t_ns > envelope.t_recv_ns + future_ns:
-                raise DecodeError("future_time", f"t_ns is {(frame.t_ns - envelope.t_recv_ns) / 1e9:.3f} s ahead")
-            fusion.on_doa(frame, envelope.t_recv_ns)
-        else:
-            pose = decode(envelope.payload, SensorPose)
-            _check_key(pose.sensor_id, envelope.key)
-            fusion.on_pose(pose)
+        msg = decode_input(envelope)
     except DecodeError as exc:
         fusion.counters.reject(exc.reason, envelope.key, exc.detail)
-
-
-def _check_key(sensor_id: str, key: str) -> None:
-    if sensor_id != keys.last_chunk(key):
-        raise DecodeError("key_mismatch", f"sensor_id {sensor_id!r} on key {key}")
+        return
+    if isinstance(msg, DoaFrame):
+        fusion.on_doa(msg, envelope.t_recv_ns)
+    else:
+        fusion.on_pose(msg)
 
 
 class Departures:
@@ -133,31 +145,46 @@ class Departures:
 
 
 class Loop:
-    """One pass of the service loop: drain a batch, poll the groups, publish, keep latency statistics."""
+    """One pass of the service loop: drain a batch, poll the groups, publish, keep latency statistics.
+
+    Every handler runs ``guarded``: an exception is counted (``errors_{handler}``) and the loop goes on.
+    ``stop`` is looked at between inputs, so a stop request waits for one input at most.
+    """
 
     def __init__(self, fusion: Fusion, cfg: FusionConfig, inbox: Inbox, presence: Presence,
-                 publish: Any) -> None:
+                 publish: Any, stop: threading.Event | None = None) -> None:
         self.fusion, self.cfg, self.inbox, self.presence, self.publish = fusion, cfg, inbox, presence, publish
+        self.intake = Intake(fusion, cfg.intake())
+        self.stop = stop or threading.Event()
         self.latency_ms = Percentiles()
         self.age_ms = Percentiles()
+        self._expired_at_ns = 0
 
     def status(self) -> dict[str, object]:
         return {**self.fusion.counters.snapshot(), "latency_ms": self.latency_ms.summary(),
                 "age_ms": self.age_ms.summary(), "live_sensors": len(self.fusion.grouper.live_sensors()),
-                "pending": len(self.fusion.grouper), "tracks": len(self.fusion.tracker.tracks)}
+                "pending": len(self.fusion.grouper), "tracks": len(self.fusion.tracker.tracks),
+                "inbox_bytes": self.inbox.queued_bytes, **self.intake.status()}
 
     def once(self, wait_s: float) -> None:
+        counters = self.fusion.counters
         drained = 0
         envelope = self.inbox.get(wait_s)
         while envelope is not None:
             if envelope.query is not None:
-                self.presence.reply(envelope, self.status)
+                guarded(counters, "status", self.presence.reply, envelope, self.status)
             else:
-                handle(self.fusion, envelope, int(self.cfg.future_s * S))
+                guarded(counters, envelope.tag, self.intake.handle, envelope)
             drained += 1
-            envelope = self.inbox.get(0.0) if drained < self.cfg.batch else None
+            more = drained < self.cfg.batch and not self.stop.is_set()
+            envelope = self.inbox.get(0.0) if more else None
         idle = drained < self.cfg.batch
-        self.emit(self.fusion.poll(time.time_ns() if idle else None))
+        now = time.time_ns()
+        if now - self._expired_at_ns >= EXPIRE_EVERY_NS:
+            self._expired_at_ns = now
+            guarded(counters, "expire", self.intake.expire, now)
+        emissions = guarded(counters, "poll", self.fusion.poll, now if idle else None)
+        guarded(counters, "publish", self.emit, emissions or [])
 
     def emit(self, emissions: list[Emission]) -> None:
         for e in emissions:
@@ -176,7 +203,7 @@ def run(session: zenoh.Session, cfg: FusionConfig, stop: threading.Event) -> Non
     inbox.subscribe(session, keys.doa(cfg.site), "doa")
     inbox.subscribe(session, keys.pose(cfg.site), "pose")
     presence = Presence(session, cfg, "fusion", inbox)  # alive only once it listens
-    loop = Loop(fusion, cfg, inbox, presence, publisher.put)
+    loop = Loop(fusion, cfg, inbox, presence, publisher.put, stop)
     log.info("fusing %s and %s with %s in %dD", keys.doa(cfg.site), keys.pose(cfg.site), cfg.method, cfg.dims)
     try:
         while not stop.is_set():

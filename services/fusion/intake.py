@@ -1,0 +1,104 @@
+"""Everything a sample passes before it reaches the fusion core: decoding, time bounds, sensor cap, clocks.
+
+No zenoh: envelopes (payload, key, arrival time on the receiver's clock) are pushed in with plain calls.
+Every check costs about what decoding a good message costs, and whatever fails is counted and dropped,
+never stored:
+
+* the payload decodes (the codec caps its size and detections) and its sensor id matches its key;
+* its stamp is at most ``future`` ahead of, and ``max_age`` behind, the arrival time (DOAs and poses);
+* its sensor is known or the site has room for it (``max_sensors``; silent sensors expire);
+* a DOA's sensor has a measured clock within bounds (``clocks.Clocks``), and its stamp, like its pose
+  stamps, is corrected by the sensor's offset.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
+
+from doanet.common import keys
+from doanet.common.codec import DecodeError, decode
+from doanet.common.messages import DoaFrame, SensorPose
+from doanet.services.fusion.clocks import Clocks, ClockSettings
+from doanet.services.fusion.core import Fusion
+from doanet.services.fusion.limits import SensorTable
+
+if TYPE_CHECKING:  # the shell's envelope type; this handler never imports zenoh
+    from doanet.services.runtime import Envelope
+
+S = 1_000_000_000
+
+
+@dataclass(frozen=True)
+class IntakeSettings:
+    """Bounds on input; times in ns. ``max_age_ns`` 0: no bound behind (replaying an old recording)."""
+
+    future_ns: int = 1 * S
+    max_age_ns: int = 60 * S
+    max_sensors: int = 64
+    expiry_ns: int = 10 * S
+    clocks: ClockSettings = field(default_factory=ClockSettings)
+
+
+def decode_input(envelope: Envelope) -> DoaFrame | SensorPose:
+    """The message of a ``doa`` or ``pose`` envelope; DecodeError if malformed or mislabelled."""
+    doa = envelope.tag == "doa"
+    msg: DoaFrame | SensorPose = decode(envelope.payload, DoaFrame) if doa else decode(envelope.payload, SensorPose)
+    if msg.sensor_id != keys.last_chunk(envelope.key):
+        raise DecodeError("key_mismatch", f"sensor_id {msg.sensor_id!r} on key {envelope.key}")
+    return msg
+
+
+class Intake:
+    """Checks each envelope and feeds the fusion; ``expire`` forgets silent sensors."""
+
+    def __init__(self, fusion: Fusion, settings: IntakeSettings | None = None) -> None:
+        self.fusion = fusion
+        self.settings = settings or IntakeSettings()
+        self.counters = fusion.counters
+        self.clocks = Clocks(self.settings.clocks)
+        self.sensors = SensorTable(self.settings.max_sensors, self.settings.expiry_ns)
+
+    def handle(self, envelope: Envelope) -> None:
+        self.counters.inc("received")
+        try:
+            msg = decode_input(envelope)
+            self._check_time(msg, envelope.t_recv_ns)
+            if not self.sensors.admit(msg.sensor_id, envelope.t_recv_ns):
+                raise DecodeError("too_many_sensors", f"{len(self.sensors)} sensors known, the most allowed")
+            if isinstance(msg, DoaFrame):
+                self._doa(msg, envelope.t_recv_ns)
+            else:
+                self.fusion.on_pose(replace(msg, t_ns=self.clocks.correct(msg.sensor_id, msg.t_ns)))
+        except DecodeError as exc:
+            self.counters.reject(exc.reason, envelope.key, exc.detail)
+
+    def expire(self, now_ns: int) -> list[str]:
+        """Forget every sensor silent for ``expiry`` (receiver clock); returns their ids."""
+        gone = self.sensors.expire(now_ns)
+        for sensor_id in gone:
+            self.clocks.forget(sensor_id)
+            self.fusion.forget(sensor_id)
+        self.counters.inc("sensors_expired", len(gone))
+        return gone
+
+    def status(self) -> dict[str, object]:
+        return {"known_sensors": len(self.sensors), "clock_offset_ms": self.clocks.report_ms()}
+
+    def _check_time(self, msg: DoaFrame | SensorPose, arrival_ns: int) -> None:
+        ahead = msg.t_ns - arrival_ns
+        if ahead > self.settings.future_ns:
+            raise DecodeError("future_time", f"t_ns is {ahead / S:.3f} s ahead of its arrival")
+        if self.settings.max_age_ns and -ahead > self.settings.max_age_ns:
+            raise DecodeError("past_time", f"t_ns is {-ahead / S:.3f} s behind its arrival")
+
+    def _doa(self, frame: DoaFrame, arrival_ns: int) -> None:
+        self.clocks.observe(frame.sensor_id, frame.t_ns, arrival_ns)
+        verdict = self.clocks.verdict(frame.sensor_id)
+        if verdict == "clock_probation":
+            self.counters.inc("clock_probation")  # a new sensor's first frames: normal, not an error
+            return
+        if verdict != "ok":
+            offset = self.clocks.offset_ns(frame.sensor_id) or 0
+            raise DecodeError(verdict, f"clock {offset / S:+.3f} s off the site's; its DOAs are not used")
+        self.fusion.on_doa(replace(frame, t_ns=self.clocks.correct(frame.sensor_id, frame.t_ns)), arrival_ns)
