@@ -1,14 +1,22 @@
-"""``doanet status``: asks every service of a site for its health and counters."""
+"""``doanet status``: asks every service of a site for its health and counters.
+
+A reply is whatever a peer on ``status/**`` chose to send: bad UTF-8, bad JSON, a list, a map without
+``role`` or ``id``, an error reply. Each is shown as far as it can be read, with what was wrong with it,
+and never stops the command.
+"""
 
 from __future__ import annotations
 
 import json
 from dataclasses import dataclass
+from typing import Any
 
 from doanet.common import keys
 from doanet.common.config import ServiceConfig, setting
 from doanet.common.zenoh_session import open_session
 from doanet.services.command import Command
+
+MAX_SHOWN = 2000  # characters of an unreadable reply that are printed
 
 
 @dataclass(frozen=True)
@@ -16,14 +24,44 @@ class StatusConfig(ServiceConfig):
     timeout_s: float = setting(2.0, "how long to wait for answers")
 
 
+def parse_reply(key: str, payload: bytes, error: bool = False) -> dict[str, Any]:
+    """One reply as a map with at least ``key``, ``role`` and ``id``; ``problem`` says what was wrong."""
+    try:
+        text, problems = payload.decode("utf-8"), []
+    except UnicodeDecodeError:
+        text, problems = payload.decode("utf-8", errors="replace"), ["bad_utf8"]
+    if error:
+        return {"key": key, "role": "?", "id": "?", "problem": "error_reply", "raw": text[:MAX_SHOWN]}
+    try:
+        body: Any = json.loads(text)
+    except ValueError:
+        return {"key": key, "role": "?", "id": "?", "problem": ",".join([*problems, "bad_json"]),
+                "raw": text[:MAX_SHOWN]}
+    if not isinstance(body, dict):
+        body, problems = {"body": body}, [*problems, "not_a_map"]
+    out = {"key": key, **body}
+    for name in ("role", "id"):
+        if not isinstance(out.get(name), str):
+            problems.append(f"missing_{name}")
+            out[name] = str(out.get(name, "?"))
+    if problems:
+        out["problem"] = ",".join(problems)
+    return out
+
+
 def main(cfg: StatusConfig) -> int:
     with open_session(cfg) as session:
         alive = [str(r.ok.key_expr) for r in session.liveliness().get(keys.alive(cfg.site, "**"),
                  timeout=cfg.timeout_s) if r.ok is not None]
-        replies = [json.loads(r.ok.payload.to_bytes()) for r in session.get(keys.status(cfg.site, "**"),
-                   timeout=cfg.timeout_s) if r.ok is not None]
+        replies = []
+        for r in session.get(keys.status(cfg.site, "**"), timeout=cfg.timeout_s):
+            sample = r.ok if r.ok is not None else r.err
+            if sample is None:
+                continue
+            key = str(getattr(sample, "key_expr", "?"))
+            replies.append(parse_reply(key, sample.payload.to_bytes(), error=r.ok is None))
     print(json.dumps({"alive": sorted(alive), "status": sorted(replies, key=lambda r: (r["role"], r["id"]))},
-                     indent=2))
+                     indent=2, default=str))
     return 0 if alive else 1
 
 

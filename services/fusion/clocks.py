@@ -10,8 +10,9 @@ replay played faster than recorded) cancel. The epoch compared is the newest one
 finished; the upper median leans towards sensors that are behind, because a sensor ahead is what would
 push the grouping watermark and make every other sensor's frames late.
 
-* A sensor with no finished epoch (or fewer than ``min_samples`` frames) is on probation: its frames are
-  measured but not used, so a new id, or a clock far ahead, holds no group before it is known.
+* A sensor with no finished epoch shared by at least two sensors and half of them (or with fewer than
+  ``min_samples`` frames) is on probation: its frames are measured but not used, so a new id, or a
+  clock far ahead, holds no group before it is known. A lone sensor is never measured (nor fused).
 * An offset beyond ``max_offset`` (either way), or epochs far from everyone else's, refuses the sensor.
 * An offset beyond ``deadband`` is compensated: the sensor's stamps (DOAs and poses, one robot's clock)
   are shifted by it. Smaller offsets are jitter and are left alone, so a replay reproduces the live run.
@@ -77,10 +78,12 @@ class Clocks:
         for s in self._sensors.values():
             for epoch, low in s.done.items():
                 by_epoch.setdefault(epoch, []).append(low)
+        quorum = max(2, (len(latest) + 1) // 2)  # no sensor is measured against itself alone
         for sensor_id, s in self._sensors.items():
-            mine = [e for e in s.done if e <= site_epoch]
+            mine = [e for e in s.done if e <= site_epoch and len(by_epoch[e]) >= quorum]
             if not mine:
-                self._offsets[sensor_id] = None if not s.done else 10 * self.settings.max_offset_ns
+                far = bool(s.done) and min(s.done) > site_epoch + 1
+                self._offsets[sensor_id] = 10 * self.settings.max_offset_ns if far else None
                 continue
             lows = sorted(by_epoch[max(mine)])
             self._offsets[sensor_id] = lows[len(lows) // 2] - s.done[max(mine)]

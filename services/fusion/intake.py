@@ -7,6 +7,7 @@ never stored:
 * the payload decodes (the codec caps its size and detections) and its sensor id matches its key;
 * its stamp is at most ``future`` ahead of, and ``max_age`` behind, the arrival time (DOAs and poses);
 * its sensor is known or the site has room for it (``max_sensors``; silent sensors expire);
+* a DOA frame keeps its ``max_detections`` strongest detections (association cost stays bounded);
 * a DOA's sensor has a measured clock within bounds (``clocks.Clocks``), and its stamp, like its pose
   stamps, is corrected by the sensor's offset.
 """
@@ -31,11 +32,16 @@ S = 1_000_000_000
 
 @dataclass(frozen=True)
 class IntakeSettings:
-    """Bounds on input; times in ns. ``max_age_ns`` 0: no bound behind (replaying an old recording)."""
+    """Bounds on input; times in ns. ``max_age_ns`` 0: no bound behind (replaying an old recording).
+
+    ``max_detections``: the strongest detections of a frame kept for association, whose cost grows
+    steeply with the detections per sensor (the DOA agent sends at most 2 by default).
+    """
 
     future_ns: int = 1 * S
     max_age_ns: int = 60 * S
     max_sensors: int = 64
+    max_detections: int = 4
     expiry_ns: int = 10 * S
     clocks: ClockSettings = field(default_factory=ClockSettings)
 
@@ -101,4 +107,9 @@ class Intake:
         if verdict != "ok":
             offset = self.clocks.offset_ns(frame.sensor_id) or 0
             raise DecodeError(verdict, f"clock {offset / S:+.3f} s off the site's; its DOAs are not used")
-        self.fusion.on_doa(replace(frame, t_ns=self.clocks.correct(frame.sensor_id, frame.t_ns)), arrival_ns)
+        detections = frame.detections
+        if len(detections) > self.settings.max_detections:
+            self.counters.inc("detections_trimmed", len(detections) - self.settings.max_detections)
+            detections = tuple(sorted(detections, key=lambda d: (-d.power_db, -d.score))[:self.settings.max_detections])
+        t_ns = self.clocks.correct(frame.sensor_id, frame.t_ns)
+        self.fusion.on_doa(replace(frame, t_ns=t_ns, detections=detections), arrival_ns)

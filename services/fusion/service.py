@@ -43,6 +43,7 @@ class FusionConfig(ServiceConfig):
     max_age_s: float = setting(60.0, "DOAs and poses stamped further than this behind their arrival are rejected; "
                                      "0: no bound (replaying an older recording)")
     max_sensors: int = setting(64, "most sensors one site's fusion keeps state for; further new ids are refused")
+    max_detections: int = setting(4, "strongest detections of a DOA frame kept for association (bounds its cost)")
     sensor_expiry_s: float = setting(10.0, "a sensor not heard from this long (fusion's clock) is forgotten")
     clock_max_offset_s: float = setting(0.5, "a sensor whose clock is further off the site's is refused")
     clock_deadband_s: float = setting(0.02, "clock offsets up to this are jitter and not compensated")
@@ -81,7 +82,7 @@ class FusionConfig(ServiceConfig):
                 "accel_sigma_m_s2/measurement_floor_m/birth_exclusion_m", "must be >= 0")
         require(self.batch >= 1, "batch", "must be >= 1")
         require(self.max_age_s >= 0 and self.sensor_expiry_s > 0, "max_age_s/sensor_expiry_s", "must be >= 0, > 0")
-        require(self.max_sensors >= 2, "max_sensors", "must be >= 2")
+        require(self.max_sensors >= 2 and self.max_detections >= 1, "max_sensors/max_detections", "must be >= 2, >= 1")
         require(0 <= self.clock_deadband_s < self.clock_max_offset_s, "clock_deadband_s/clock_max_offset_s",
                 "must be 0 <= deadband < max offset")
         require(self.clock_min_frames >= 1, "clock_min_frames", "must be >= 1")
@@ -90,7 +91,7 @@ class FusionConfig(ServiceConfig):
         clocks = ClockSettings(min_samples=self.clock_min_frames, deadband_ns=int(self.clock_deadband_s * S),
                                max_offset_ns=int(self.clock_max_offset_s * S))
         return IntakeSettings(int(self.future_s * S), int(self.max_age_s * S), self.max_sensors,
-                              int(self.sensor_expiry_s * S), clocks)
+                              self.max_detections, int(self.sensor_expiry_s * S), clocks)
 
     def settings(self) -> FusionSettings:
         tracker = TrackerSettings(self.dims, self.accel_sigma_m_s2, measurement_floor_m=self.measurement_floor_m,

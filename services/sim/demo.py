@@ -88,10 +88,12 @@ def main(cfg: DemoConfig) -> int:
 
 
 def _supervise(group: ProcessGroup, log_dir: Path, done: Callable[[], bool]) -> bool:
-    """Wait until ``done()``; False (and a message) as soon as a service other than the watch has exited."""
+    """Wait until ``done()``, restarting any service that dies; False (and a message) once one keeps dying."""
     while not done():
+        for name in group.restart_dead():
+            print(f"demo: {name} exited; restarted ({group.restarts[name]}x); see {log_dir}", file=sys.stderr)
         if dead := [n for n in group.dead() if n != "watch"]:
-            print(f"demo: {', '.join(dead)} exited early; see {log_dir}", file=sys.stderr)
+            print(f"demo: {', '.join(dead)} kept exiting; see {log_dir}", file=sys.stderr)
             return False
         time.sleep(0.2)
     return True

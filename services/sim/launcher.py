@@ -72,11 +72,13 @@ def scene_graph(scene: Scene, scene_file: str, site: str, endpoint: str, epoch_n
 
 
 class ProcessGroup:
-    """Runs specs as subprocesses; ``stop`` ends them all (SIGTERM, then SIGKILL)."""
+    """Runs specs as subprocesses; ``restart_dead`` starts again what died; ``stop`` ends them all."""
 
     def __init__(self, log_dir: Path | None = None) -> None:
         self.log_dir = log_dir
         self.procs: dict[str, subprocess.Popen[bytes]] = {}
+        self.restarts: dict[str, int] = {}
+        self._specs: dict[str, ProcessSpec] = {}
         self._logs: list[IO[bytes]] = []
 
     def start(self, spec: ProcessSpec, stdout: int | IO[bytes] | None = None) -> subprocess.Popen[bytes]:
@@ -89,13 +91,32 @@ class ProcessGroup:
         out: int | IO[bytes] | None = stdout
         if out is None and self.log_dir is not None:
             self.log_dir.mkdir(parents=True, exist_ok=True)
-            log = open(self.log_dir / f"{spec.name}.log", "wb")  # noqa: SIM115 - closed in stop()
+            mode = "ab" if spec.name in self._specs else "wb"  # a restarted service appends to its log
+            log = open(self.log_dir / f"{spec.name}.log", mode)  # noqa: SIM115 - closed in stop()
             self._logs.append(log)
             out = log
         proc = subprocess.Popen([sys.executable, "-m", "doanet", *spec.command], env=env, stdout=out,
                                 stderr=subprocess.STDOUT if out is not None else None, start_new_session=True)
         self.procs[spec.name] = proc
+        if stdout is None:  # a process writing to a caller's stream is the caller's to restart
+            self._specs[spec.name] = spec
         return proc
+
+    def restart_dead(self, max_restarts: int = 10) -> list[str]:
+        """Start again every service that exited (at most ``max_restarts`` times each); their names.
+
+        The demo's supervisor calls this as docker-compose's ``restart: unless-stopped`` would: a service
+        that dies of a bug or of its input comes back, and the others reconnect to it by themselves.
+        """
+        restarted = []
+        for name in self.dead():
+            spec = self._specs.get(name)
+            if spec is None or self.restarts.get(name, 0) >= max_restarts:
+                continue
+            self.restarts[name] = self.restarts.get(name, 0) + 1
+            self.start(spec)
+            restarted.append(name)
+        return restarted
 
     def start_router(self, port: int = 0, *args: str, env: Mapping[str, str] | None = None) -> str:
         """Start ``doanet router`` on 127.0.0.1 (a free port when 0), wait until it listens; its endpoint."""
