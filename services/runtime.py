@@ -12,6 +12,7 @@ import logging
 import os
 import queue
 import signal
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -33,7 +34,11 @@ INBOX_SIZE = 200_000
 INBOX_BYTES = 64 * 1024 * 1024
 # SIGTERM must end a service within 2 s whatever it is doing (a long computation, a session close that
 # hangs): after this grace the process exits without waiting for its loop.
-STOP_GRACE_S = 1.5
+STOP_GRACE_S = 1.0
+# zenoh runs callbacks on its own threads, which need the GIL: with the default 5 ms switch interval a
+# loop busy localizing lets a callback in only every 5 ms, so a flood of small samples queues up inside
+# zenoh, out of sight of the inbox's bounds. A shorter interval lets callbacks keep up.
+SWITCH_INTERVAL_S = 0.0005
 C = TypeVar("C", bound=ServiceConfig)
 R = TypeVar("R")
 
@@ -87,6 +92,7 @@ def guarded(counters: Counters, name: str, fn: Callable[..., R], *args: Any) -> 
 def serve(cfg: C, run: Callable[[zenoh.Session, C, threading.Event], R]) -> R:
     """A service's life: logging, SIGINT/SIGTERM, one zenoh session (always closed), its ``run`` loop."""
     setup_logging(cfg.log_level)
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
     stop = stop_event()
     with open_session(cfg) as session:
         return run(session, cfg, stop)

@@ -68,10 +68,13 @@ class Intake:
     def handle(self, envelope: Envelope) -> None:
         self.counters.inc("received")
         try:
+            claimed = keys.last_chunk(envelope.key)
+            if claimed not in self.sensors and len(self.sensors) >= self.settings.max_sensors:
+                # refused before decoding: a flood of new ids costs a dict lookup per message
+                raise DecodeError("too_many_sensors", f"{len(self.sensors)} sensors known, the most allowed")
             msg = decode_input(envelope)
             self._check_time(msg, envelope.t_recv_ns)
-            if not self.sensors.admit(msg.sensor_id, envelope.t_recv_ns):
-                raise DecodeError("too_many_sensors", f"{len(self.sensors)} sensors known, the most allowed")
+            self.sensors.admit(msg.sensor_id, envelope.t_recv_ns)
             if isinstance(msg, DoaFrame):
                 self._doa(msg, envelope.t_recv_ns)
             else:
