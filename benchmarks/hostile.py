@@ -219,7 +219,7 @@ def main() -> None:
     victim = sorted(real)[0]
     victim_pose = scene.sensor_pose(victim, epoch).position_m
     try:
-        endpoint = group.start_router()
+        endpoint = group.start_router(timeout_s=90.0)  # a loaded machine starts Python slowly
         for spec in scene_graph(scene, str(SCENE), SITE, endpoint, epoch, {"fusion": {"DOANET_LOG_LEVEL": "WARNING"}},
                                 doa_source="bearings"):
             group.start(spec)

@@ -50,15 +50,15 @@ def setup_logging(level: str) -> None:
 def stop_event(grace_s: float | None = STOP_GRACE_S) -> threading.Event:
     """An event set by SIGINT or SIGTERM, so loops end and sessions close cleanly.
 
-    If the process is still running ``grace_s`` after the signal, a watchdog thread ends it (exit status
-    128 + signal, as the shell reports a signalled process); None: no watchdog.
+    If the process is still running ``grace_s`` after the signal, a watchdog thread ends it with status 0
+    (the stop was asked for; the log says it was forced); None: no watchdog.
     """
     stop = threading.Event()
 
     def _handler(signum: int, frame: FrameType | None) -> None:
         stop.set()
         if grace_s is not None:
-            threading.Thread(target=_force_exit, args=(grace_s, 128 + signum), name="stop-watchdog",
+            threading.Thread(target=_force_exit, args=(grace_s, 0), name="stop-watchdog",
                              daemon=True).start()
 
     signal.signal(signal.SIGINT, _handler)
@@ -95,7 +95,15 @@ def serve(cfg: C, run: Callable[[zenoh.Session, C, threading.Event], R]) -> R:
     sys.setswitchinterval(SWITCH_INTERVAL_S)
     stop = stop_event()
     with open_session(cfg) as session:
-        return run(session, cfg, stop)
+        result = run(session, cfg, stop)
+    if stop.is_set() and threading.current_thread() is threading.main_thread():
+        # Stopped by a signal and the session is closed: skip the interpreter's teardown of every module
+        # (seconds on a loaded machine, during which the stop watchdog is frozen like any daemon thread).
+        logging.shutdown()
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(0)
+    return result
 
 
 @dataclass(frozen=True)

@@ -118,12 +118,13 @@ class ProcessGroup:
             restarted.append(name)
         return restarted
 
-    def start_router(self, port: int = 0, *args: str, env: Mapping[str, str] | None = None) -> str:
+    def start_router(self, port: int = 0, *args: str, env: Mapping[str, str] | None = None,
+                     timeout_s: float = 15.0) -> str:
         """Start ``doanet router`` on 127.0.0.1 (a free port when 0), wait until it listens; its endpoint."""
         port = port or free_port()
         endpoint = f"tcp/127.0.0.1:{port}"
         self.start(ProcessSpec("router", ("router", *args, "--listen", endpoint), env or {}))
-        wait_for_port(port)
+        wait_for_port(port, timeout_s)
         return endpoint
 
     def dead(self) -> list[str]:
