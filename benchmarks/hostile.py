@@ -1,7 +1,8 @@
 """Issue 12's "done when" run: honest robots and a hostile zenoh client on one router, as real processes.
 
 Router, the pose and DOA agents of ``two_sources.toml`` (geometric bearings) and the fusion run as
-``doanet`` subprocesses; this script is the hostile client and the observer. Phases, in turn:
+``doanet`` subprocesses; this script is the observer and spawns the hostile client as its own process and
+session. Phases, in turn:
 
 * ``clean``: no attack (the reference);
 * ``huge_frame``: a 100,000-detection frame (~7 MB) for a real sensor every second;
@@ -21,6 +22,8 @@ within 2 s. Run: ``nice -n 10 .venv/bin/python -m benchmarks.hostile``; results 
 from __future__ import annotations
 
 import json
+import multiprocessing
+import os
 import signal
 import tempfile
 import threading
@@ -107,7 +110,7 @@ class Attacker:
                                                                           for i in range(100_000)), 0.1))
 
     def put(self, key: str, payload: bytes, phase: str) -> None:
-        self.session.put(key, payload)
+        self.session.put(key, payload, congestion_control=zenoh.CongestionControl.BLOCK)  # all of it arrives
         self.sent[phase] = self.sent.get(phase, 0) + 1
 
     def huge_frame(self, k: int, now: int) -> None:
@@ -147,6 +150,16 @@ def run_phases(attacker: Attacker) -> list[tuple[str, float, float]]:
             time.sleep(max(0.0, start / S + k * 0.1 - time.time_ns() / S))
         spans.append((phase, start / S, time.time_ns() / S))
     return spans
+
+
+def attack_process(endpoint: str, victim: str, victim_position: tuple[float, float, float],
+                   out: Any) -> None:
+    """The hostile client in its own process and session (spawned), so its sending never delays the
+    observer's clock readings; puts (phase spans, messages sent) its results on ``out``."""
+    with zenoh.open(client_config(endpoint)) as session:
+        attacker = Attacker(session, victim, victim_position)
+        spans = run_phases(attacker)
+        out.put((spans, attacker.sent))
 
 
 def summarize(scene: Any, items: list[tuple[int, SourceEstimates]], start: float, end: float,
@@ -213,6 +226,7 @@ def judge(phases: dict[str, dict[str, Any]], memory_growth_mb: float, exits: dic
 
 def main() -> None:
     group = ProcessGroup(Path(tempfile.mkdtemp(prefix="doanet-hostile-")))
+    load_start = os.getloadavg()[0]  # the machine is shared: its load is part of every figure here
     epoch = time.time_ns()
     scene = load_scene(SCENE, epoch)
     real = {s.sensor_id for r in scene.robots for s in r.sensors}
@@ -229,8 +243,13 @@ def main() -> None:
             while not observer.items and time.monotonic() < deadline:
                 time.sleep(0.1)
             time.sleep(3.0)  # tracks confirmed before the clean reference starts
-            spans = run_phases(Attacker(session, victim, victim_pose))
-            time.sleep(1.0)
+            ctx = multiprocessing.get_context("spawn")  # zenoh breaks after fork
+            results = ctx.Queue()
+            hostile = ctx.Process(target=attack_process, args=(endpoint, victim, victim_pose, results))
+            hostile.start()
+            spans, sent = results.get(timeout=sum(PHASE_S.values()) + 120)
+            hostile.join(30)
+            time.sleep(3.0)  # the fusion's backlog, if any, drains before its counters are read
             status = fusion_status(session)
             observer.close()
         dead = group.dead()
@@ -246,7 +265,10 @@ def main() -> None:
     result = {"scene": SCENE.name, "victim": victim, "phase_s": PHASE_S, "phases": phases,
               "fusion_rss_mb": {"end_of_clean": round(base, 1), "max": round(rss_clean, 1), "growth": growth},
               "stop_after_sigterm_s": exits, "died_during_run": dead, "clean_end_s": clean_end,
-              "fusion_rejected": status.get("rejected"), "fusion_clock_offset_ms": status.get("clock_offset_ms"),
+              "attacker_sent": sent, "fusion_received": status.get("received"),
+              "fusion_rejected": status.get("rejected"), "fusion_sensors_expired": status.get("sensors_expired"),
+              "load_average_1min": {"start": load_start, "end": os.getloadavg()[0]},
+              "fusion_clock_offset_ms": status.get("clock_offset_ms"),
               "fusion_known_sensors": status.get("known_sensors"), "fusion_errors": {
                   k: v for k, v in status.items() if k.startswith("errors_")}}
     result["targets_met"] = judge(phases, growth, exits)

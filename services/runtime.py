@@ -138,14 +138,20 @@ class Inbox:
     def queued_bytes(self) -> int:
         return self._bytes
 
-    def subscribe(self, session: zenoh.Session, key_expr: str, tag: str) -> None:
+    def subscribe(self, session: zenoh.Session, key_expr: str, tag: str,
+                  admit: Callable[[str], str | None] | None = None) -> None:
+        """Queue every sample on ``key_expr`` as ``tag``; ``admit(key)``, run in the callback, may name a
+        reason to drop a sample before it is copied or queued (e.g. an unknown sensor on a full site)."""
         def _on_sample(sample: zenoh.Sample) -> None:
-            size = len(sample.payload)
+            key, size = str(sample.key_expr), len(sample.payload)
             if size > self._max_payload:
-                self._counters.reject("too_large", str(sample.key_expr),
-                                      f"{size} bytes, more than {self._max_payload}; dropped unread")
+                self._counters.reject("too_large", key, f"{size} bytes, more than {self._max_payload}; dropped unread")
                 return
-            self._put(Envelope(tag, str(sample.key_expr), sample.payload.to_bytes(), time.time_ns()))
+            reason = admit(key) if admit is not None else None
+            if reason is not None:
+                self._counters.reject(reason, key, "dropped on arrival")
+                return
+            self._put(Envelope(tag, key, sample.payload.to_bytes(), time.time_ns()))
 
         self._declared.append(session.declare_subscriber(key_expr, _on_sample))
 

@@ -65,13 +65,18 @@ class Intake:
         self.clocks = Clocks(self.settings.clocks)
         self.sensors = SensorTable(self.settings.max_sensors, self.settings.expiry_ns)
 
+    def admit(self, key: str) -> str | None:
+        """Why a sample on ``key`` is refused before decoding (None: it is not). Safe from zenoh's threads:
+        it only reads the sensor table, so a flood of new ids costs a lookup per message."""
+        if keys.last_chunk(key) not in self.sensors and len(self.sensors) >= self.settings.max_sensors:
+            return "too_many_sensors"
+        return None
+
     def handle(self, envelope: Envelope) -> None:
         self.counters.inc("received")
         try:
-            claimed = keys.last_chunk(envelope.key)
-            if claimed not in self.sensors and len(self.sensors) >= self.settings.max_sensors:
-                # refused before decoding: a flood of new ids costs a dict lookup per message
-                raise DecodeError("too_many_sensors", f"{len(self.sensors)} sensors known, the most allowed")
+            if (reason := self.admit(envelope.key)) is not None:  # the table may have filled since arrival
+                raise DecodeError(reason, f"{len(self.sensors)} sensors known, the most allowed")
             msg = decode_input(envelope)
             self._check_time(msg, envelope.t_recv_ns)
             self.sensors.admit(msg.sensor_id, envelope.t_recv_ns)

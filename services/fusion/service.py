@@ -153,9 +153,9 @@ class Loop:
     """
 
     def __init__(self, fusion: Fusion, cfg: FusionConfig, inbox: Inbox, presence: Presence,
-                 publish: Any, stop: threading.Event | None = None) -> None:
+                 publish: Any, stop: threading.Event | None = None, intake: Intake | None = None) -> None:
         self.fusion, self.cfg, self.inbox, self.presence, self.publish = fusion, cfg, inbox, presence, publish
-        self.intake = Intake(fusion, cfg.intake())
+        self.intake = intake or Intake(fusion, cfg.intake())
         self.stop = stop or threading.Event()
         self.latency_ms = Percentiles()
         self.age_ms = Percentiles()
@@ -201,10 +201,11 @@ def run(session: zenoh.Session, cfg: FusionConfig, stop: threading.Event) -> Non
     inbox = Inbox(counters)
     publisher = session.declare_publisher(keys.sources(cfg.site), congestion_control=zenoh.CongestionControl.BLOCK)
     departures = Departures(session, cfg.site)
-    inbox.subscribe(session, keys.doa(cfg.site), "doa")
-    inbox.subscribe(session, keys.pose(cfg.site), "pose")
+    intake = Intake(fusion, cfg.intake())
+    inbox.subscribe(session, keys.doa(cfg.site), "doa", intake.admit)
+    inbox.subscribe(session, keys.pose(cfg.site), "pose", intake.admit)
     presence = Presence(session, cfg, "fusion", inbox)  # alive only once it listens
-    loop = Loop(fusion, cfg, inbox, presence, publisher.put, stop)
+    loop = Loop(fusion, cfg, inbox, presence, publisher.put, stop, intake)
     log.info("fusing %s and %s with %s in %dD", keys.doa(cfg.site), keys.pose(cfg.site), cfg.method, cfg.dims)
     try:
         while not stop.is_set():
