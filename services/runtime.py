@@ -139,7 +139,7 @@ class Inbox:
         return self._bytes
 
     def subscribe(self, session: zenoh.Session, key_expr: str, tag: str,
-                  admit: Callable[[str], str | None] | None = None) -> None:
+                  admit: Callable[[str], str | None] | None = None) -> Any:
         """Queue every sample on ``key_expr`` as ``tag``; ``admit(key)``, run in the callback, may name a
         reason to drop a sample before it is copied or queued (e.g. an unknown sensor on a full site)."""
         def _on_sample(sample: zenoh.Sample) -> None:
@@ -153,7 +153,13 @@ class Inbox:
                 return
             self._put(Envelope(tag, key, sample.payload.to_bytes(), time.time_ns()))
 
-        self._declared.append(session.declare_subscriber(key_expr, _on_sample))
+        subscriber = session.declare_subscriber(key_expr, _on_sample)
+        self._declared.append(subscriber)
+        return subscriber
+
+    def unsubscribe(self, subscriber: Any) -> None:
+        self._declared.remove(subscriber)
+        subscriber.undeclare()
 
     def serve_queries(self, session: zenoh.Session, key_expr: str, tag: str = "status") -> None:
         def _on_query(query: zenoh.Query) -> None:

@@ -40,6 +40,9 @@ class SensorTable:
             gone.append(sensor_id)
         return gone
 
+    def ids(self) -> list[str]:
+        return list(self._last)
+
     def __contains__(self, sensor_id: object) -> bool:
         return sensor_id in self._last
 

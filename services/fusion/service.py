@@ -22,6 +22,7 @@ from doanet.services.fusion.clocks import ClockSettings
 from doanet.services.fusion.core import Emission, Fusion, FusionSettings
 from doanet.services.fusion.intake import Intake, IntakeSettings, decode_input
 from doanet.services.fusion.metrics import Percentiles
+from doanet.services.fusion.subscriptions import Subscriptions
 from doanet.services.fusion.tracking import TrackerSettings
 from doanet.services.runtime import Envelope, Inbox, Presence, guarded, serve
 
@@ -202,14 +203,14 @@ def run(session: zenoh.Session, cfg: FusionConfig, stop: threading.Event) -> Non
     publisher = session.declare_publisher(keys.sources(cfg.site), congestion_control=zenoh.CongestionControl.BLOCK)
     departures = Departures(session, cfg.site)
     intake = Intake(fusion, cfg.intake())
-    inbox.subscribe(session, keys.doa(cfg.site), "doa", intake.admit)
-    inbox.subscribe(session, keys.pose(cfg.site), "pose", intake.admit)
+    subscriptions = Subscriptions(session, cfg.site, inbox, intake)
     presence = Presence(session, cfg, "fusion", inbox)  # alive only once it listens
     loop = Loop(fusion, cfg, inbox, presence, publisher.put, stop, intake)
     log.info("fusing %s and %s with %s in %dD", keys.doa(cfg.site), keys.pose(cfg.site), cfg.method, cfg.dims)
     try:
         while not stop.is_set():
             loop.once(0.01)
+            guarded(counters, "subscriptions", subscriptions.update)
             for sensor_id in departures.drain():
                 log.info("sensor %s left (liveliness token gone)", sensor_id)
                 fusion.sensor_gone(sensor_id)
