@@ -1,5 +1,7 @@
 """``doanet status``: asks every service of a site for its health and counters.
 
+With ``--expect ROLE/ID`` it is a health check: exit 0 only if that service's liveliness token is there.
+
 A reply is whatever a peer on ``status/**`` chose to send: bad UTF-8, bad JSON, a list, a map without
 ``role`` or ``id``, an error reply. Each is shown as far as it can be read, with what was wrong with it,
 and never stops the command.
@@ -8,20 +10,13 @@ and never stops the command.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
 from typing import Any
 
 from doanet.common import keys
-from doanet.common.config import ServiceConfig, setting
 from doanet.common.zenoh_session import open_session
-from doanet.services.command import Command
+from doanet.services.clients.config import StatusConfig
 
 MAX_SHOWN = 2000  # characters of an unreadable reply that are printed
-
-
-@dataclass(frozen=True)
-class StatusConfig(ServiceConfig):
-    timeout_s: float = setting(2.0, "how long to wait for answers")
 
 
 def parse_reply(key: str, payload: bytes, error: bool = False) -> dict[str, Any]:
@@ -50,9 +45,11 @@ def parse_reply(key: str, payload: bytes, error: bool = False) -> dict[str, Any]
 
 
 def main(cfg: StatusConfig) -> int:
+    role, _, service_id = cfg.expect.partition("/")
+    selector = keys.alive(cfg.site, role, service_id or "*") if cfg.expect else keys.alive(cfg.site, "**")
     with open_session(cfg) as session:
-        alive = [str(r.ok.key_expr) for r in session.liveliness().get(keys.alive(cfg.site, "**"),
-                 timeout=cfg.timeout_s) if r.ok is not None]
+        alive = [str(r.ok.key_expr) for r in session.liveliness().get(selector, timeout=cfg.timeout_s)
+                 if r.ok is not None]
         replies = []
         for r in session.get(keys.status(cfg.site, "**"), timeout=cfg.timeout_s):
             sample = r.ok if r.ok is not None else r.err
@@ -63,6 +60,3 @@ def main(cfg: StatusConfig) -> int:
     print(json.dumps({"alive": sorted(alive), "status": sorted(replies, key=lambda r: (r["role"], r["id"]))},
                      indent=2, default=str))
     return 0 if alive else 1
-
-
-COMMAND = Command("status", "show the liveliness and counters of a site's services", StatusConfig, main)

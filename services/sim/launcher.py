@@ -78,6 +78,7 @@ class ProcessGroup:
         self.log_dir = log_dir
         self.procs: dict[str, subprocess.Popen[bytes]] = {}
         self.restarts: dict[str, int] = {}
+        self._started: dict[str, float] = {}
         self._specs: dict[str, ProcessSpec] = {}
         self._logs: list[IO[bytes]] = []
 
@@ -98,12 +99,14 @@ class ProcessGroup:
         proc = subprocess.Popen([sys.executable, "-m", "doanet", *spec.command], env=env, stdout=out,
                                 stderr=subprocess.STDOUT if out is not None else None, start_new_session=True)
         self.procs[spec.name] = proc
+        self._started[spec.name] = time.monotonic()
         if stdout is None:  # a process writing to a caller's stream is the caller's to restart
             self._specs[spec.name] = spec
         return proc
 
-    def restart_dead(self, max_restarts: int = 10) -> list[str]:
-        """Start again every service that exited (at most ``max_restarts`` times each); their names.
+    def restart_dead(self, max_restarts: int = 10, min_uptime_s: float = 3.0) -> list[str]:
+        """Start again every service that exited after running ``min_uptime_s`` at least (one that fails
+        at start-up, e.g. on bad config, would fail again), at most ``max_restarts`` times each; their names.
 
         The demo's supervisor calls this as docker-compose's ``restart: unless-stopped`` would: a service
         that dies of a bug or of its input comes back, and the others reconnect to it by themselves.
@@ -111,7 +114,8 @@ class ProcessGroup:
         restarted = []
         for name in self.dead():
             spec = self._specs.get(name)
-            if spec is None or self.restarts.get(name, 0) >= max_restarts:
+            ran_s = time.monotonic() - self._started[name]  # up to when it was noticed dead: a bound
+            if spec is None or self.restarts.get(name, 0) >= max_restarts or ran_s < min_uptime_s:
                 continue
             self.restarts[name] = self.restarts.get(name, 0) + 1
             self.start(spec)
