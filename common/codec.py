@@ -58,6 +58,11 @@ def decode(payload: bytes, kind: type[M]) -> M:
         raw = msgpack.unpackb(payload, raw=False, strict_map_key=True)
     except Exception as exc:  # msgpack raises several unrelated types
         raise DecodeError("bad_msgpack", str(exc) or type(exc).__name__) from None
+    return decode_map(raw, kind)
+
+
+def decode_map(raw: object, kind: type[M]) -> M:
+    """Validate an already parsed map (a JSON object of a recording, say) as a message of type ``kind``."""
     if not isinstance(raw, dict):
         raise DecodeError("not_a_map", f"expected a map, got {type(raw).__name__}")
     version = _int(raw, "v")
@@ -86,7 +91,19 @@ def _parse_doa(raw: dict[str, Any]) -> DoaFrame:
         detections=tuple(_parse_detection(d) for d in dets),
         sigma_rad=sigma,
         ambiguity=ambiguity,
+        mirror_normal=_mirror_normal(raw, ambiguity),
     )
+
+
+def _mirror_normal(raw: dict[str, Any], ambiguity: str) -> tuple[float, float, float] | None:
+    """The unit normal of a "mirror" frame's array plane (sensor frame); required there, ignored elsewhere."""
+    if ambiguity != "mirror":
+        return None
+    normal = _floats(raw, "mirror_normal", 3)
+    norm = math.sqrt(sum(c * c for c in normal))
+    if not 0.5 < norm < 1.5:
+        raise DecodeError("out_of_range", f"mirror_normal must be a unit vector, norm {norm:.3g}")
+    return (normal[0] / norm, normal[1] / norm, normal[2] / norm)
 
 
 def _parse_detection(raw: Any) -> Detection:
@@ -149,7 +166,16 @@ def _parse_source(raw: Any) -> SourceEstimate:
         n_sensors=_int(raw, "n_sensors"),
         residual_rms_rad=_float(raw, "residual_rms_rad"),
         score=_float(raw, "score"),
+        coasting=_optional_bool(raw, "coasting"),
     )
+
+
+def _optional_bool(raw: dict[str, Any], name: str) -> bool:
+    """An optional flag, False when absent (writers older than the field)."""
+    value = raw.get(name, False)
+    if not isinstance(value, bool):
+        raise DecodeError("bad_type", f"{name} must be a bool, got {type(value).__name__}")
+    return value
 
 
 _PARSERS: dict[type, Any] = {DoaFrame: _parse_doa, SensorPose: _parse_pose, SourceEstimates: _parse_estimates}

@@ -1,4 +1,4 @@
-"""Settings of the clients (watch, view, status, record, replay): light to import, for ``--help``."""
+"""Settings of the clients (watch, view, status, record, replay, foxglove): light to import, for ``--help``."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from pathlib import Path
 from doanet.common.config import ServiceConfig, require, setting
 from doanet.common.keys import is_valid_id
 
-STREAMS = ("doa", "pose")  # the recorded streams replay can publish
+STREAMS = ("doa", "pose", "slam")  # the recorded streams replay can publish
 
 
 @dataclass(frozen=True)
@@ -58,6 +58,8 @@ class RecordConfig(ServiceConfig):
     file: str = setting("", "MCAP file to write", positional=True)
     duration_s: float = setting(0.0, "stop after this many seconds (0: until Ctrl-C)")
     sources: bool = setting(True, "also record the fusion's estimates (doanet/{site}/sources)")
+    scene: str = setting("", "scene file: also record the true sources and robots in the 3-D scene")
+    scene_epoch_ns: int = setting(0, "wall time (ns) at which scene time is 0")
 
     def validate(self) -> None:
         super().validate()
@@ -70,7 +72,7 @@ class RecordConfig(ServiceConfig):
 class ReplayConfig(ServiceConfig):
     file: str = setting("", "MCAP file written by doanet record", positional=True)
     speed: float = setting(1.0, "playback speed: 1 as recorded, 10 ten times faster, 0 as fast as possible")
-    streams: tuple[str, ...] = setting(("doa", "pose"), "which recorded streams to publish: doa, pose")
+    streams: tuple[str, ...] = setting(("doa", "pose"), "which recorded streams to publish: doa, pose, slam")
     wait_s: float = setting(0.5, "pause after declaring publishers, so that routes to subscribers exist")
 
     def validate(self) -> None:
@@ -79,3 +81,18 @@ class ReplayConfig(ServiceConfig):
         require(self.speed >= 0, "speed", "must be >= 0 (0: as fast as possible)")
         require(set(self.streams) <= set(STREAMS), "streams", f"must be among {sorted(STREAMS)}")
         require(self.wait_s >= 0, "wait_s", "must be >= 0")
+
+
+@dataclass(frozen=True)
+class FoxgloveConfig(ServiceConfig):
+    port: int = setting(8765, "WebSocket port of the Foxglove server (0: a free one)")
+    host: str = setting("127.0.0.1", "address the server binds (0.0.0.0 exposes it to the network)")
+    scene: str = setting("", "scene file: also show the true sources and robots")
+    scene_epoch_ns: int = setting(0, "wall time (ns) at which scene time is 0")
+    duration_s: float = setting(0.0, "stop after this many seconds (0: until Ctrl-C)")
+
+    def validate(self) -> None:
+        super().validate()
+        require(0 <= self.port < 65536, "port", "must be a TCP port (0: a free one)")
+        require(bool(self.host), "host", "give the address to bind, e.g. 127.0.0.1")
+        require(self.duration_s >= 0, "duration_s", "must be >= 0")
