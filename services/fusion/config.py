@@ -10,6 +10,7 @@ from doanet.common.config import ServiceConfig, require, setting
 if TYPE_CHECKING:
     from doanet.common.localization import Method
     from doanet.services.fusion.core import FusionSettings
+    from doanet.services.fusion.intake import IntakeSettings
 
 S = 1_000_000_000
 # common.localization.METHODS, spelled out so that --help does not import the solvers (a test keeps them equal).
@@ -25,7 +26,15 @@ class FusionConfig(ServiceConfig):
     timeout_s: float = setting(0.3, "idle wall time beyond window+latency after which a group closes anyway")
     pose_tolerance_s: float = setting(0.2, "max distance in time from a DOA to its sensor's nearest pose")
     sensor_timeout_s: float = setting(2.0, "a sensor silent this long (message time) is not waited for")
-    future_s: float = setting(2.0, "DOAs stamped further than this ahead of the fusion's clock are rejected")
+    future_s: float = setting(1.0, "DOAs and poses stamped further than this ahead of their arrival are rejected")
+    max_age_s: float = setting(60.0, "DOAs and poses stamped further than this behind their arrival are rejected; "
+                                     "0: no bound (replaying an older recording)")
+    max_sensors: int = setting(64, "most sensors one site's fusion keeps state for; further new ids are refused")
+    max_detections: int = setting(4, "strongest detections of a DOA frame kept for association (bounds its cost)")
+    sensor_expiry_s: float = setting(10.0, "a sensor not heard from this long (fusion's clock) is forgotten")
+    clock_max_offset_s: float = setting(0.5, "a sensor whose clock is further off the site's is refused")
+    clock_deadband_s: float = setting(0.02, "clock offsets up to this are jitter and not compensated")
+    clock_min_frames: int = setting(5, "frames that measure a new sensor's clock before its DOAs are used")
     min_sensors: int = setting(2, "sensors needed for an estimate")
     gate_sigma: float = setting(3.0, "association gate on the normalised bearing residual")
     max_sources: int = setting(8, "most sources located per group")
@@ -62,6 +71,20 @@ class FusionConfig(ServiceConfig):
         require(0 < self.detection_probability < 1, "detection_probability", "must be in (0, 1)")
         require(self.clutter_per_rad > 0, "clutter_per_rad", "must be > 0")
         require(self.batch >= 1, "batch", "must be >= 1")
+        require(self.max_age_s >= 0 and self.sensor_expiry_s > 0, "max_age_s/sensor_expiry_s", "must be >= 0, > 0")
+        require(self.max_sensors >= 2 and self.max_detections >= 1, "max_sensors/max_detections", "must be >= 2, >= 1")
+        require(0 <= self.clock_deadband_s < self.clock_max_offset_s, "clock_deadband_s/clock_max_offset_s",
+                "must be 0 <= deadband < max offset")
+        require(self.clock_min_frames >= 1, "clock_min_frames", "must be >= 1")
+
+    def intake(self) -> IntakeSettings:
+        from doanet.services.fusion.clocks import ClockSettings
+        from doanet.services.fusion.intake import IntakeSettings
+
+        clocks = ClockSettings(min_samples=self.clock_min_frames, deadband_ns=int(self.clock_deadband_s * S),
+                               max_offset_ns=int(self.clock_max_offset_s * S))
+        return IntakeSettings(int(self.future_s * S), int(self.max_age_s * S), self.max_sensors,
+                              self.max_detections, int(self.sensor_expiry_s * S), clocks)
 
     def settings(self) -> FusionSettings:
         from doanet.services.fusion.core import FusionSettings

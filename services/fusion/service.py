@@ -11,41 +11,35 @@ from typing import Any
 import zenoh
 
 from doanet.common import keys
-from doanet.common.codec import DecodeError, decode, encode
+from doanet.common.codec import DecodeError, encode
 from doanet.common.counters import Counters
-from doanet.common.messages import DoaFrame, SensorPose
+from doanet.common.messages import DoaFrame
 from doanet.services.fusion.config import FusionConfig
 from doanet.services.fusion.core import Emission, Fusion
+from doanet.services.fusion.intake import Intake, decode_input
 from doanet.services.fusion.metrics import Percentiles
 from doanet.services.fusion.silence import Silence
-from doanet.services.runtime import Envelope, Inbox, Presence, serve
+from doanet.services.fusion.subscriptions import Subscriptions
+from doanet.services.runtime import Envelope, Inbox, Presence, guarded, serve
 
 log = logging.getLogger("doanet.fusion")
 S = 1_000_000_000
 SILENCE_LOOK_S = 5.0  # how often the fusion checks whether (and why) it publishes nothing
+EXPIRE_EVERY_NS = S // 2
 
 
-def handle(fusion: Fusion, envelope: Envelope, future_ns: int | None = None) -> None:
-    """Decode one sample into the fusion; malformed input is counted, logged once and dropped."""
+def handle(fusion: Fusion, envelope: Envelope) -> None:
+    """Decode one sample into the fusion with no time, sensor or clock checks (``Intake`` adds them)."""
     fusion.counters.inc("received")
     try:
-        if envelope.tag == "doa":
-            frame = decode(envelope.payload, DoaFrame)
-            _check_key(frame.sensor_id, envelope.key)
-            if future_ns is not None and frame.t_ns > envelope.t_recv_ns + future_ns:
-                raise DecodeError("future_time", f"t_ns is {(frame.t_ns - envelope.t_recv_ns) / 1e9:.3f} s ahead")
-            fusion.on_doa(frame, envelope.t_recv_ns)
-        else:
-            pose = decode(envelope.payload, SensorPose)
-            _check_key(pose.sensor_id, envelope.key)
-            fusion.on_pose(pose)
+        msg = decode_input(envelope)
     except DecodeError as exc:
         fusion.counters.reject(exc.reason, envelope.key, exc.detail)
-
-
-def _check_key(sensor_id: str, key: str) -> None:
-    if sensor_id != keys.last_chunk(key):
-        raise DecodeError("key_mismatch", f"sensor_id {sensor_id!r} on key {key}")
+        return
+    if isinstance(msg, DoaFrame):
+        fusion.on_doa(msg, envelope.t_recv_ns)
+    else:
+        fusion.on_pose(msg)
 
 
 class Departures:
@@ -71,11 +65,18 @@ class Departures:
 
 
 class Loop:
-    """One pass of the service loop: drain a batch, poll the groups, publish, keep latency statistics."""
+    """One pass of the service loop: drain a batch, poll the groups, publish, keep latency statistics.
+
+    Every handler runs ``guarded``: an exception is counted (``errors_{handler}``) and the loop goes on.
+    ``stop`` is looked at between inputs, so a stop request waits for one input at most.
+    """
 
     def __init__(self, fusion: Fusion, cfg: FusionConfig, inbox: Inbox, presence: Presence,
-                 publish: Any) -> None:
+                 publish: Any, stop: threading.Event | None = None, intake: Intake | None = None) -> None:
         self.fusion, self.cfg, self.inbox, self.presence, self.publish = fusion, cfg, inbox, presence, publish
+        self.intake = intake or Intake(fusion, cfg.intake())
+        self.stop = stop or threading.Event()
+        self._expired_at_ns = 0
         self.latency_ms = Percentiles()
         self.age_ms = Percentiles()
         self.silence = Silence(cfg.min_sensors, cfg.dims)
@@ -84,7 +85,8 @@ class Loop:
         return {**self.fusion.counters.snapshot(), "latency_ms": self.latency_ms.summary(),
                 "age_ms": self.age_ms.summary(), "live_sensors": len(self.fusion.grouper.live_sensors()),
                 "pending": len(self.fusion.grouper), "tracks": len(self.fusion.tracker.tracks),
-                "silent_because": self.silence.reason}
+                "silent_because": self.silence.reason, "inbox_bytes": self.inbox.queued_bytes,
+                **self.intake.status()}
 
     def look_at_silence(self) -> None:
         """Log once why nothing is published, when that is the case (see :mod:`.silence`)."""
@@ -93,17 +95,24 @@ class Loop:
             log.warning("publishing nothing: %s", reason)
 
     def once(self, wait_s: float) -> None:
+        counters = self.fusion.counters
         drained = 0
         envelope = self.inbox.get(wait_s)
         while envelope is not None:
             if envelope.query is not None:
-                self.presence.reply(envelope, self.status)
+                guarded(counters, "status", self.presence.reply, envelope, self.status)
             else:
-                handle(self.fusion, envelope, int(self.cfg.future_s * S))
+                guarded(counters, envelope.tag, self.intake.handle, envelope)
             drained += 1
-            envelope = self.inbox.get(0.0) if drained < self.cfg.batch else None
+            more = drained < self.cfg.batch and not self.stop.is_set()
+            envelope = self.inbox.get(0.0) if more else None
         idle = drained < self.cfg.batch
-        self.emit(self.fusion.poll(time.time_ns() if idle else None))
+        now = time.time_ns()
+        if now - self._expired_at_ns >= EXPIRE_EVERY_NS:
+            self._expired_at_ns = now
+            guarded(counters, "expire", self.intake.expire, now)
+        emissions = guarded(counters, "poll", self.fusion.poll, now if idle else None)
+        guarded(counters, "publish", self.emit, emissions or [])
 
     def emit(self, emissions: list[Emission]) -> None:
         for e in emissions:
@@ -119,18 +128,19 @@ def run(session: zenoh.Session, cfg: FusionConfig, stop: threading.Event) -> Non
     inbox = Inbox(counters)
     publisher = session.declare_publisher(keys.sources(cfg.site), congestion_control=zenoh.CongestionControl.BLOCK)
     departures = Departures(session, cfg.site)
-    inbox.subscribe(session, keys.doa(cfg.site), "doa")
-    inbox.subscribe(session, keys.pose(cfg.site), "pose")
+    intake = Intake(fusion, cfg.intake())
+    subscriptions = Subscriptions(session, cfg.site, inbox, intake)
     presence = Presence(session, cfg, "fusion", inbox)  # alive only once it listens
-    loop = Loop(fusion, cfg, inbox, presence, publisher.put)
+    loop = Loop(fusion, cfg, inbox, presence, publisher.put, stop, intake)
     log.info("fusing %s and %s with %s in %dD", keys.doa(cfg.site), keys.pose(cfg.site), cfg.method, cfg.dims)
     next_look = time.monotonic()
     try:
         while not stop.is_set():
             loop.once(0.01)
+            guarded(counters, "subscriptions", subscriptions.update)
             if time.monotonic() >= next_look:
                 next_look = time.monotonic() + SILENCE_LOOK_S
-                loop.look_at_silence()
+                guarded(counters, "silence", loop.look_at_silence)
             for sensor_id in departures.drain():
                 log.info("sensor %s left (liveliness token gone)", sensor_id)
                 fusion.sensor_gone(sensor_id)
