@@ -25,6 +25,7 @@ FULL: list[list[str]] = [
     ["pose_speed"],
     ["pipeline"],
     ["tracking"],
+    ["cli_startup"],
 ]
 QUICK: dict[str, list[str]] = {
     "localization_accuracy": ["--trials", "50"],
@@ -36,6 +37,7 @@ QUICK: dict[str, list[str]] = {
     "pose_speed": ["--frames", "30"],
     "pipeline": ["--sensors", "50", "--duration", "5"],
     "tracking": ["--quick"],
+    "cli_startup": ["--rounds", "2"],
 }
 
 
