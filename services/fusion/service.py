@@ -6,6 +6,7 @@ import collections
 import logging
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, cast
 
@@ -16,10 +17,12 @@ from doanet.common.codec import DecodeError, decode, encode
 from doanet.common.config import ServiceConfig, require, setting
 from doanet.common.counters import Counters
 from doanet.common.localization import METHODS, Method
-from doanet.common.messages import DoaFrame, SensorPose
+from doanet.common.messages import DoaFrame, SensorPose, SourceEstimates
 from doanet.services.command import Command
 from doanet.services.fusion.core import Emission, Fusion, FusionSettings
 from doanet.services.fusion.metrics import Percentiles
+from doanet.services.fusion.replica import Replica
+from doanet.services.fusion.track_ids import TrackIds
 from doanet.services.fusion.tracking import TrackerSettings
 from doanet.services.runtime import Envelope, Inbox, Presence, serve
 
@@ -51,6 +54,8 @@ class FusionConfig(ServiceConfig):
     measurement_floor_m: float = setting(0.1, "added in quadrature to every estimate's CRB sigma")
     birth_exclusion_m: float = setting(0.5, "no new track this close to a confirmed one (its outliers)")
     batch: int = setting(2000, "most inputs handled between two looks at the groups")
+    replica: bool = setting(False, "one of several fusion replicas of the site: only the senior live one "
+                                   "publishes, the others follow the same input (needs a distinct --service-id)")
 
     def validate(self) -> None:
         super().validate()
@@ -70,6 +75,7 @@ class FusionConfig(ServiceConfig):
         require(min(self.accel_sigma_m_s2, self.measurement_floor_m, self.birth_exclusion_m) >= 0,
                 "accel_sigma_m_s2/measurement_floor_m/birth_exclusion_m", "must be >= 0")
         require(self.batch >= 1, "batch", "must be >= 1")
+        require(not self.replica or bool(self.service_id), "service_id", "each replica needs its own id")
 
     def settings(self) -> FusionSettings:
         tracker = TrackerSettings(self.dims, self.accel_sigma_m_s2, measurement_floor_m=self.measurement_floor_m,
@@ -136,15 +142,20 @@ class Loop:
     """One pass of the service loop: drain a batch, poll the groups, publish, keep latency statistics."""
 
     def __init__(self, fusion: Fusion, cfg: FusionConfig, inbox: Inbox, presence: Presence,
-                 publish: Any) -> None:
+                 publish: Any, replica: Replica | None = None) -> None:
         self.fusion, self.cfg, self.inbox, self.presence, self.publish = fusion, cfg, inbox, presence, publish
+        self.replica = replica
+        # Published ids are unique across restarts (track_ids.py); a replica also hands them over.
+        self.gate: Callable[[SourceEstimates], SourceEstimates | None] = (
+            replica.gate if replica is not None else TrackIds().relabel)
         self.latency_ms = Percentiles()
         self.age_ms = Percentiles()
 
     def status(self) -> dict[str, object]:
         return {**self.fusion.counters.snapshot(), "latency_ms": self.latency_ms.summary(),
                 "age_ms": self.age_ms.summary(), "live_sensors": len(self.fusion.grouper.live_sensors()),
-                "pending": len(self.fusion.grouper), "tracks": len(self.fusion.tracker.tracks)}
+                "pending": len(self.fusion.grouper), "tracks": len(self.fusion.tracker.tracks),
+                **({"replica": self.replica.state.status()} if self.replica is not None else {})}
 
     def once(self, wait_s: float) -> None:
         drained = 0
@@ -161,7 +172,9 @@ class Loop:
 
     def emit(self, emissions: list[Emission]) -> None:
         for e in emissions:
-            self.publish(encode(e.estimates))
+            published = self.gate(e.estimates)
+            if published is not None:
+                self.publish(encode(published))
             now = time.time_ns()
             self.latency_ms.add((now - e.last_arrival_ns) / 1e6)
             self.age_ms.add((now - e.estimates.t_ns) / 1e6)
@@ -176,15 +189,20 @@ def run(session: zenoh.Session, cfg: FusionConfig, stop: threading.Event) -> Non
     inbox.subscribe(session, keys.doa(cfg.site), "doa")
     inbox.subscribe(session, keys.pose(cfg.site), "pose")
     presence = Presence(session, cfg, "fusion", inbox)  # alive only once it listens
-    loop = Loop(fusion, cfg, inbox, presence, publisher.put)
+    replica = Replica(session, cfg.site, cfg.service_id) if cfg.replica else None
+    loop = Loop(fusion, cfg, inbox, presence, publisher.put, replica)
     log.info("fusing %s and %s with %s in %dD", keys.doa(cfg.site), keys.pose(cfg.site), cfg.method, cfg.dims)
     try:
         while not stop.is_set():
             loop.once(0.01)
+            if replica is not None:
+                replica.poll()
             for sensor_id in departures.drain():
                 log.info("sensor %s left (liveliness token gone)", sensor_id)
                 fusion.sensor_gone(sensor_id)
     finally:
+        if replica is not None:
+            replica.close()
         departures.close()
         publisher.undeclare()
         presence.close()

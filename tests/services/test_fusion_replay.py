@@ -86,7 +86,7 @@ def test_replay_into_a_fresh_fusion_gives_the_live_estimates(
         publishers[key].put(encode(m.message))
     live_items = _settled(live)
     stop_recording.set()
-    assert len(live_items) > 25 and {s.track_id for e in live_items for s in e.sources} >= {1, 2}
+    assert len(live_items) > 25 and len({s.track_id for e in live_items for s in e.sources}) >= 2
     assert [decode(s.payload, SourceEstimates) for s in _recorded_sources(file)] == live_items
 
     start(fusion_service.run, load_config(fusion_service.FusionConfig, env={
