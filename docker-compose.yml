@@ -18,11 +18,13 @@ services:
   router:
     image: eclipse/zenoh:1.10.2
     init: true
-    command: ["--config", "/etc/zenoh/router.json5"]
+    # The file listens on loopback only; inside the compose network the router must listen on every
+    # interface of its container. The host sees it on its own loopback only.
+    command: ["--config", "/etc/zenoh/router.json5", "--listen", "tcp/0.0.0.0:7447"]
     volumes:
       - ./deploy/zenoh/router.json5:/etc/zenoh/router.json5:ro
     ports:
-      - "7447:7447"
+      - "127.0.0.1:7447:7447"
     restart: unless-stopped
 
   pose-kinect-sw:

@@ -53,7 +53,8 @@ class ServiceConfig:
     site: str = setting("lab", "site name: the key-expression prefix doanet/{site}/...")
     service_id: str = setting("", "id of this service instance (default: derived from its role)")
     mode: str = setting("client", "zenoh mode: client, peer or router")
-    connect: tuple[str, ...] = setting(("tcp/127.0.0.1:7447",), "zenoh endpoint to connect to (repeatable)")
+    connect: tuple[str, ...] = setting((), "zenoh endpoint to connect to (repeatable; default: the zenoh "
+                                           "config file's, else tcp/127.0.0.1:7447)")
     listen: tuple[str, ...] = setting((), "zenoh endpoint to listen on (repeatable)")
     zenoh_config: str = setting("", "JSON5 zenoh config file applied before the settings above")
     log_level: str = setting("INFO", "logging level: DEBUG, INFO, WARNING, ERROR")

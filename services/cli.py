@@ -16,13 +16,14 @@ from doanet.services.doa_agent import service as doa_agent
 from doanet.services.fusion import service as fusion
 from doanet.services.pose_agent import analyze as pose_analyze
 from doanet.services.pose_agent import service as pose_agent
+from doanet.services.router import acl
 from doanet.services.router import service as router
 from doanet.services.sim import demo
 
 COMMANDS: tuple[Command, ...] = (
     router.COMMAND, pose_agent.COMMAND, doa_agent.COMMAND, fusion.COMMAND, watch.COMMAND, view.COMMAND,
     status.COMMAND, demo.COMMAND, doa_analyze.COMMAND, record.COMMAND, replay.COMMAND,
-    pose_analyze.COMMAND, calibrate_sigma.COMMAND,
+    pose_analyze.COMMAND, calibrate_sigma.COMMAND, acl.COMMAND,
 )
 
 

@@ -27,7 +27,7 @@ def _args(*argv: str) -> argparse.Namespace:
 
 def test_defaults() -> None:
     cfg = load_config(DemoSettings, _args(), env={})
-    assert cfg.rate_hz == 10.0 and cfg.site == "lab" and cfg.connect == ("tcp/127.0.0.1:7447",)
+    assert cfg.rate_hz == 10.0 and cfg.site == "lab" and cfg.connect == ()
 
 
 def test_layers_file_then_env_then_flags(tmp_path: Path) -> None:

@@ -7,7 +7,6 @@ here and their endpoints at free loopback ports.
 from __future__ import annotations
 
 import json
-import queue
 import subprocess
 import time
 from collections.abc import Callable, Iterator
@@ -72,7 +71,7 @@ def test_mutual_tls(certs: Path) -> None:
 @pytest.fixture
 def acl_router(tmp_path: Path) -> Iterator[str]:
     users = tmp_path / "users.txt"
-    users.write_text("robot:robot-secret\nfusion:fusion-secret\nclient:client-secret\n")
+    users.write_text("kinect-sw:sw-secret\nkinect-se:se-secret\nfusion:fusion-secret\n")
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     with zenoh.open(_conf("router-acl.json5", listen__endpoints=[endpoint],
                           transport__auth__usrpwd__dictionary_file=str(users))):
@@ -84,26 +83,28 @@ def _user(endpoint: str, user: str, password: str) -> zenoh.Config:
                  transport__auth__usrpwd={"user": user, "password": password})
 
 
-def test_roles_are_enforced(acl_router: str) -> None:
-    with zenoh.open(_user(acl_router, "robot", "robot-secret")) as robot, \
-            zenoh.open(_user(acl_router, "fusion", "fusion-secret")) as fusion, \
-            zenoh.open(_user(acl_router, "client", "client-secret")) as client:
-        seen: queue.Queue[tuple[str, bytes]] = queue.Queue()
+def test_the_shipped_acl_binds_each_robot_to_its_sensors(acl_router: str) -> None:
+    """The file itself, in zenoh; tests/deploy/test_identity_acl.py shows every rule of the profile."""
+    with zenoh.open(_user(acl_router, "kinect-sw", "sw-secret")) as sw, \
+            zenoh.open(_user(acl_router, "kinect-se", "se-secret")) as se, \
+            zenoh.open(_user(acl_router, "fusion", "fusion-secret")) as fusion:
         doas = fusion.declare_subscriber("doanet/lab/doa/*")
-        estimates = client.declare_subscriber("doanet/lab/sources",
-                                              lambda s: seen.put((str(s.key_expr), s.payload.to_bytes())))
-        doa_pub = robot.declare_publisher("doanet/lab/doa/k1")  # declared, as the services do
-        _until_routed(lambda: doa_pub.put(b"probe"), doas)
-        robot.put("doanet/lab/sources", b"forged by a robot")  # denied: robots may not publish estimates
-        doa_pub.put(b"after the forgery")
-        while doas.recv().payload.to_bytes() != b"after the forgery":  # the forgery went through the router first
-            pass
-        fusion.declare_publisher("doanet/lab/sources").put(b"from the fusion")
-        assert seen.get(timeout=5) == ("doanet/lab/sources", b"from the fusion")
-        assert seen.empty()
-        estimates.undeclare()
+        own = sw.declare_publisher("doanet/lab/doa/kinect-sw")
+        _until_routed(lambda: own.put(b"probe"), doas)
+        se.declare_publisher("doanet/lab/doa/kinect-sw").put(b"kinect-se speaking for kinect-sw")
+        se_own = se.declare_publisher("doanet/lab/doa/kinect-se")
+        got = []
+        deadline = time.monotonic() + 8.0
+        while b"from kinect-se" not in got:
+            assert time.monotonic() < deadline, f"kinect-se's own DOA never arrived: {got}"
+            se_own.put(b"from kinect-se")
+            time.sleep(0.01)
+            while (sample := doas.try_recv()) is not None:
+                got.append(bytes(sample.payload.to_bytes()))
+        assert b"kinect-se speaking for kinect-sw" not in got
+        doas.undeclare()
 
 
 def test_wrong_password_is_refused(acl_router: str) -> None:
     with pytest.raises(zenoh.ZError):
-        zenoh.open(_user(acl_router, "robot", "guess"))
+        zenoh.open(_user(acl_router, "kinect-sw", "se-secret"))

@@ -1,7 +1,7 @@
 """The whole graph behind the access-controlled router of deploy/zenoh/router-acl.json5.
 
-Robots, fusion and clients each log in with their role's user; the estimates still flow, so the ACL
-allows everything doanet needs (and the deploy tests show it denies what it must).
+Each robot logs in as itself (its robot id), the fusion and the client as theirs; the estimates still
+flow, so the ACL allows everything doanet needs (and the deploy tests show it denies what it must).
 """
 
 from __future__ import annotations
@@ -23,7 +23,8 @@ from doanet.services.sim.launcher import ProcessGroup, ProcessSpec, scene_graph
 from tests.conftest import Collector
 
 pytestmark = pytest.mark.e2e
-PASSWORDS = {"robot": "r0b0t", "fusion": "fu510n", "client": "c1ient"}
+PASSWORDS = {"kinect-sw": "sw-s3cret", "kinect-se": "se-s3cret", "rover": "r0ver", "fusion": "fu510n",
+             "client": "c1ient"}
 
 
 def _client_config(tmp_path: Path, user: str) -> Path:
@@ -40,14 +41,15 @@ def test_estimates_flow_through_the_acl_router(tmp_path: Path) -> None:
     router_conf.write_text((DEPLOY_ZENOH / "router-acl.json5").read_text().replace("/etc/doanet/users.txt",
                                                                                   str(users)))
     group = ProcessGroup(tmp_path / "logs")
-    roles = {"pose-agent": "robot", "doa-agent": "robot", "fusion": "fusion"}
+    scene = load_scene(DEFAULT_SCENE)
+    robot_of = {s.sensor_id: r.robot_id for r in scene.robots for s in r.sensors}
     try:
         endpoint = group.start_router(0, "--zenoh-config", str(router_conf))
         epoch = time.time_ns()
-        specs = scene_graph(load_scene(DEFAULT_SCENE), str(DEFAULT_SCENE), "lab", endpoint, epoch,
-                            doa_source="bearings")
+        specs = scene_graph(scene, str(DEFAULT_SCENE), "lab", endpoint, epoch, doa_source="bearings")
         for spec in specs:
-            role = roles[spec.command[0]]
+            role = {"pose-agent": spec.env.get("DOANET_ROBOT_ID", ""), "fusion": "fusion",
+                    "doa-agent": robot_of.get(spec.env.get("DOANET_SENSOR_ID", ""), "")}[spec.command[0]]
             group.start(ProcessSpec(spec.name, spec.command,
                                     {**spec.env, "DOANET_ZENOH_CONFIG": str(_client_config(tmp_path, role))}))
         conf = zenoh.Config.from_file(str(_client_config(tmp_path, "client")))
