@@ -22,6 +22,7 @@ from doanet.services.command import Command
 from doanet.services.fusion.core import Emission, Fusion, FusionSettings
 from doanet.services.fusion.metrics import Percentiles
 from doanet.services.fusion.replica import Replica
+from doanet.services.fusion.seq_watch import SeqWatch
 from doanet.services.fusion.track_ids import TrackIds
 from doanet.services.fusion.tracking import TrackerSettings
 from doanet.services.runtime import Envelope, Inbox, Presence, serve
@@ -93,13 +94,15 @@ class FusionConfig(ServiceConfig):
             int(self.sensor_timeout_s * S), self.gate_sigma, self.max_sources, self.track, tracker, options)
 
 
-def handle(fusion: Fusion, envelope: Envelope, future_ns: int | None = None) -> None:
+def handle(fusion: Fusion, envelope: Envelope, future_ns: int | None = None, seqs: SeqWatch | None = None) -> None:
     """Decode one sample into the fusion; malformed input is counted, logged once and dropped."""
     fusion.counters.inc("received")
     try:
         if envelope.tag == "doa":
             frame = decode(envelope.payload, DoaFrame)
             _check_key(frame.sensor_id, envelope.key)
+            if seqs is not None:  # what arrived, even if refused below; gaps are what never did
+                seqs.see(frame.sensor_id, frame.seq)
             if future_ns is not None and frame.t_ns > envelope.t_recv_ns + future_ns:
                 raise DecodeError("future_time", f"t_ns is {(frame.t_ns - envelope.t_recv_ns) / 1e9:.3f} s ahead")
             fusion.on_doa(frame, envelope.t_recv_ns)
@@ -145,6 +148,7 @@ class Loop:
                  publish: Any, replica: Replica | None = None) -> None:
         self.fusion, self.cfg, self.inbox, self.presence, self.publish = fusion, cfg, inbox, presence, publish
         self.replica = replica
+        self.seqs = SeqWatch(fusion.counters)
         # Published ids are unique across restarts (track_ids.py); a replica also hands them over.
         self.gate: Callable[[SourceEstimates], SourceEstimates | None] = (
             replica.gate if replica is not None else TrackIds().relabel)
@@ -155,6 +159,7 @@ class Loop:
         return {**self.fusion.counters.snapshot(), "latency_ms": self.latency_ms.summary(),
                 "age_ms": self.age_ms.summary(), "live_sensors": len(self.fusion.grouper.live_sensors()),
                 "pending": len(self.fusion.grouper), "tracks": len(self.fusion.tracker.tracks),
+                "seq": self.seqs.per_sensor(),
                 **({"replica": self.replica.state.status()} if self.replica is not None else {})}
 
     def once(self, wait_s: float) -> None:
@@ -164,7 +169,7 @@ class Loop:
             if envelope.query is not None:
                 self.presence.reply(envelope, self.status)
             else:
-                handle(self.fusion, envelope, int(self.cfg.future_s * S))
+                handle(self.fusion, envelope, int(self.cfg.future_s * S), self.seqs)
             drained += 1
             envelope = self.inbox.get(0.0) if drained < self.cfg.batch else None
         idle = drained < self.cfg.batch

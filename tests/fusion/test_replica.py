@@ -70,3 +70,21 @@ def test_a_standby_adopts_the_ids_the_active_published_and_keeps_them_after_take
     far.on_published(_est(T0 + 5 * 10**8, (7, 0.0, 0.0)))  # another instant: nothing to compare
     far.on_published(_est(T0, (7, 2.0, 0.0)))  # another place: another source
     assert far.adopted == 0
+
+
+def test_seq_gaps_count_what_never_arrived() -> None:
+    import logging
+
+    from doanet.common.counters import Counters
+    from doanet.services.fusion.seq_watch import SeqWatch
+
+    counters = Counters(logging.getLogger("test"))
+    seqs = SeqWatch(counters, max_sensors=2)
+    for seq in (3, 4, 5, 9, 10):  # 1-2 before we listened, 6-8 during an outage
+        seqs.see("a", seq)
+    seqs.see("a", 1)  # the agent restarted
+    assert counters.get("doas_missed") == 5 and counters.get("seq_restarts") == 1
+    assert seqs.per_sensor()["a"] == {"last_seq": 1, "received": 6, "missed": 5}
+    seqs.see("b", 1)
+    seqs.see("c", 1)  # bounded: the oldest sensor is forgotten
+    assert list(seqs.per_sensor()) == ["b", "c"]

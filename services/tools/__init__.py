@@ -1,0 +1,1 @@
+"""Tools for testing doanet deployments (a bad link between routers)."""
