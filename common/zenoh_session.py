@@ -20,6 +20,8 @@ DEPLOY_ZENOH = data_path("zenoh")
 # A client started before its router keeps retrying this long before giving up.
 CONNECT_TIMEOUT_MS = 30_000
 RETRY = {"period_init_ms": 100, "period_max_ms": 2000, "period_increase_factor": 2}
+# A router retries its mesh links more often: a site's estimates resume soon after a link comes back.
+ROUTER_RETRY = {**RETRY, "period_max_ms": 500}
 # Where a client connects when neither a flag/environment nor its JSON5 file says.
 DEFAULT_CONNECT = ("tcp/127.0.0.1:7447",)
 
@@ -74,7 +76,7 @@ def session_config(settings: ServiceConfig) -> zenoh.Config:
         _insert(conf, "listen/endpoints", list(settings.listen))
     if settings.mode != "router":
         _insert(conf, "connect/timeout_ms", CONNECT_TIMEOUT_MS)
-    _insert(conf, "connect/retry", RETRY)
+    _insert(conf, "connect/retry", ROUTER_RETRY if settings.mode == "router" else RETRY)
     return conf
 
 

@@ -91,6 +91,15 @@ class LinkProxy:
             self._close_all()
         self._call(_cut)
 
+    def drop(self) -> None:
+        """Close every connection once (a link that drops and comes straight back)."""
+        def _drop() -> None:
+            now = time.monotonic()
+            self.stats.down.append((now, now))
+            self.stats.closed_by_drop += 1
+            self._close_all()
+        self._call(_drop)
+
     def restore(self) -> None:
         def _restore() -> None:
             self._cut = False
