@@ -128,7 +128,7 @@ def test_a_robot_publishes_its_own_sensors_only(usrpwd: str) -> None:
         robot1.liveliness().declare_token("doanet/lab/alive/fusion/fusion")  # the fusion's: denied
         robot1.liveliness().declare_token("doanet/lab/alive/doa-agent/k1")  # its own: allowed
         tokens = spy.tokens_until("doanet/lab/alive/doa-agent/k1")
-        assert tokens == ["doanet/lab/alive/doa-agent/k1"]
+        assert set(tokens) == {"doanet/lab/alive/doa-agent/k1"}, tokens
         spy.close()
 
 
@@ -156,8 +156,12 @@ def test_status_and_estimates_come_only_from_who_owns_them(usrpwd: str) -> None:
         estimates = fusion.declare_publisher("doanet/lab/sources")
         got = spy.after(lambda: estimates.put(b"from the fusion"), "doanet/lab/sources")
         assert got == [("doanet/lab/sources", b"from the fusion")], got
+        robot1.liveliness().declare_token("doanet/lab/alive/fusion-replica/1.fusion")  # denied: not a fusion
+        fusion.liveliness().declare_token("doanet/lab/alive/fusion-replica/1.other")  # denied: not its id
+        fusion.liveliness().declare_token("doanet/lab/alive/fusion-replica/2.fusion")
         fusion.liveliness().declare_token("doanet/lab/alive/fusion/fusion")
-        assert spy.tokens_until("doanet/lab/alive/fusion/fusion") == ["doanet/lab/alive/fusion/fusion"]
+        tokens = spy.tokens_until("doanet/lab/alive/fusion/fusion")
+        assert set(tokens) == {"doanet/lab/alive/fusion-replica/2.fusion", "doanet/lab/alive/fusion/fusion"}, tokens
         spy.close()
 
 
