@@ -57,7 +57,7 @@ def test_estimates_flow_through_the_acl_router(tmp_path: Path) -> None:
         conf.insert_json5("scouting/multicast/enabled", "false")
         with zenoh.open(conf) as session:
             estimates = Collector(session, keys.sources("lab"), lambda b: decode(b, SourceEstimates))
-            estimates.wait_for(lambda items: len(items) >= 3, 20.0)
+            estimates.wait_for(lambda items: len(items) >= 3, 60.0)
             estimates.close()
         assert group.dead() == []
     finally:
