@@ -13,7 +13,7 @@ import json5
 import zenoh
 
 from doanet.common.config import ConfigError, ServiceConfig
-from doanet.common.resources import data_path
+from doanet.common.resources import data_path, user_path
 
 DEPLOY_ZENOH = data_path("zenoh")
 
@@ -32,7 +32,7 @@ def load_json5(path: str | Path) -> zenoh.Config:
 
 
 def _load(path: str | Path) -> tuple[zenoh.Config, dict[str, object]]:
-    path = Path(path)
+    path = user_path(path)
     try:
         text = path.read_text()
         data = json5.loads(text)  # a readable error before zenoh's

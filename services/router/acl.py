@@ -30,8 +30,6 @@ from typing import Any
 
 from doanet.common import keys
 from doanet.common.config import ConfigError, ServiceConfig, require, setting
-from doanet.common.scene import load_scene
-from doanet.services.command import Command
 
 PUBLISH = ["put", "liveliness_token", "declare_queryable", "reply"]
 READ_IN = ["declare_subscriber", "query", "liveliness_query", "declare_liveliness_subscriber"]
@@ -128,6 +126,8 @@ class AclConfig(ServiceConfig):
             require(keys.is_valid_id(name), "fusions/clients", f"{name!r} is not a valid id")
 
     def site_robots(self) -> dict[str, tuple[str, ...]]:
+        from doanet.common.scene import load_scene  # only when run: the config stays light for --help
+
         robots = {r.robot_id: tuple(s.sensor_id for s in r.sensors) for r in load_scene(self.scene).robots} \
             if self.scene else {}
         for item in self.robots:
@@ -149,6 +149,3 @@ def main(cfg: AclConfig) -> int:
         Path(cfg.out).write_text(text)
     return 0
 
-
-COMMAND = Command("acl", "write a router config whose ACL binds each robot, fusion and client to its keys",
-                  AclConfig, main)

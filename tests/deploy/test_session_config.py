@@ -10,8 +10,8 @@ import json5
 from doanet.common.config import load_config
 from doanet.common.zenoh_session import DEFAULT_CONNECT, DEPLOY_ZENOH, session_config
 from doanet.services.cli import main as cli_main
-from doanet.services.fusion.service import FusionConfig
-from doanet.services.router.service import RouterConfig
+from doanet.services.fusion.config import FusionConfig
+from doanet.services.router.config import RouterConfig
 
 
 def _connect(env: dict[str, str]) -> list[str]:
