@@ -49,7 +49,7 @@ def test_help_of_every_command_imports_no_service() -> None:
 
 def test_help_shows_defaults() -> None:
     text = " ".join(_doanet("fusion", "--help").stdout.split())  # argparse wraps lines at the terminal width
-    assert "(default: ml)" in text and "(default: tcp/127.0.0.1:7447)" in text
+    assert "(default: ml)" in text and "else tcp/127.0.0.1:7447" in text  # connect: the file's, else loopback
 
 
 def test_light_copies_of_names_match_the_packages() -> None:

@@ -22,7 +22,7 @@ import zenoh
 from doanet.common.scene import load_scene
 from doanet.common.zenoh_session import DEPLOY_ZENOH
 from doanet.services.router.acl import router_config
-from doanet.services.sim.demo import DEFAULT_SCENE
+from doanet.services.sim.config import DEFAULT_SCENE
 from doanet.services.sim.launcher import free_port
 from tests.paths import REPO_ROOT
 
