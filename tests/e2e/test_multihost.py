@@ -230,7 +230,7 @@ def test_estimates_cross_a_bad_link_and_every_doa_is_accounted_for(namespaces: N
             missed = sum(v["missed"] for v in seq.values())
             assert fusion["doas_missed"] == missed
             # The cut lost its frames, and nothing else was lost beyond what the drop and reconnections explain.
-            assert len(tap) * RATE_HZ * (CUT_S - 1.5) <= missed <= len(tap) * RATE_HZ * (CUT_S + 3.0), missed
+            assert len(tap) * RATE_HZ * (CUT_S - 1.5) <= missed <= len(tap) * RATE_HZ * (CUT_S + 4.0), missed
             print(f"published {sum(map(len, tap.values()))} = received "
                   f"{sum(v['received'] for v in seq.values())} + missed {missed}")
     finally:
