@@ -99,8 +99,11 @@ def _tail(log: Path, lines: int = 4) -> str:
 
 
 def _supervise(group: ProcessGroup, log_dir: Path, done: Callable[[], bool]) -> bool:
-    """Wait until ``done()``; False (and a message) as soon as a service other than the watch has exited."""
+    """Wait until ``done()``, restarting a service that dies after it ran; False (and its log's tail) when one
+    fails at start-up or keeps dying."""
     while not done():
+        for name in group.restart_dead():
+            print(f"demo: {name} exited; restarted ({group.restarts[name]}x); see {log_dir}", file=sys.stderr)
         if dead := [n for n in group.dead() if n != "watch"]:
             for name in dead:
                 print(f"demo: {name} exited early; its log ({log_dir / (name + '.log')}) ends:\n"
