@@ -46,6 +46,11 @@ class TrackerSettings:
     confirm_hits, confirm_window : M-of-N confirmation over scans.
     min_hit_sensors : bearings a confirmed track needs in a scan to count as seen (not coasting); a scan
         counts as seen only if its log-likelihood ratio (``claims.scan_llr``) favours a source too.
+    drop_after_scans : a confirmed track unseen this many scans in a row while the sensors did hear
+        something (at least ``need`` of them reported detections) is deleted: its source moved or stopped and
+        another one speaks. Unseen in silence, it coasts for ``delete_after_ns``.
+    min_update_sensors : bearings a track needs in a scan to be updated from them: one bearing alone only
+        says the direction, and a coasting track would slide along it towards the sensor.
     """
 
     dims: int = 2
@@ -62,6 +67,8 @@ class TrackerSettings:
     delete_after_ns: int = 2_000_000_000
     max_sigma_m: float = 2.0
     merge_scans: int = 20
+    drop_after_scans: int = 8
+    min_update_sensors: int = 2
     iterations: int = 3
 
     @property
@@ -88,6 +95,7 @@ class Track:
     rows: list[int] = field(default_factory=list)
     residual_rms_rad: float = 0.0
     twin_scans: int = 0
+    unheard: int = 0
 
     @property
     def dims(self) -> int:
@@ -125,10 +133,11 @@ class Tracker:
             self._predict(tr, t_ns)
         claims = self._claim(bearings)
         beta = marginals(bearings, claims.cost, claims.gated) if self.tracks else None
+        heard = len(np.unique(bearings.obs)) >= need
         for k, (tr, rows) in enumerate(zip(self.tracks, claims.rows, strict=True)):
             llr = scan_llr(claims.worth[k, rows], len(bearings.observations), self.settings.model)
             self._update(tr, bearings, rows, beta if beta is None else beta[k])
-            self._life(tr, len(rows), t_ns, need, llr)
+            self._life(tr, len(rows), t_ns, need, llr, heard)
         self._births(bearings, [r for rows in claims.rows for r in rows], t_ns, need)
         self._prune(t_ns)
         return sorted((tr for tr in self.tracks if tr.track_id), key=lambda tr: tr.track_id)
@@ -150,6 +159,8 @@ class Tracker:
     def _update(self, tr: Track, bearings: Bearings, rows: list[int], beta: FloatArray | None) -> None:
         """From the track's bearings weighed by their association probabilities (or the claimed ones)."""
         tr.rows = sorted(rows)
+        if len(rows) < self.settings.min_update_sensors:
+            return
         sensors, sigma, pos_sigma = sensor_arrays(bearings)
         measured = measured_angles(bearings, tr.dims)
         if beta is None:
@@ -163,13 +174,14 @@ class Tracker:
             tr.residual_rms_rad = float(np.sqrt(np.mean(res**2)))
             tr.height_m = float(np.mean(sensors[obs, 2]))
 
-    def _life(self, tr: Track, n_claimed: int, t_ns: int, need: int, llr: float) -> None:
+    def _life(self, tr: Track, n_claimed: int, t_ns: int, need: int, llr: float, heard: bool) -> None:
         """Seen or not this scan; confirmation after ``confirm_hits`` of the last ``confirm_window`` scans."""
         enough = need if not tr.track_id else min(need, self.settings.min_hit_sensors)
         tr.seen.append(n_claimed >= enough and llr > 0)
         tr.seen = tr.seen[-self.settings.window:]
         if tr.seen[-1]:
             tr.last_seen_ns = t_ns
+        tr.unheard = 0 if tr.seen[-1] or not heard else tr.unheard + 1
         if not tr.track_id and sum(tr.seen) >= self.settings.confirm_hits:
             self.confirmed += 1
             tr.track_id = self.confirmed
@@ -199,7 +211,7 @@ class Tracker:
         for tr in self.tracks:
             wide = float(np.sqrt(np.max(np.linalg.eigvalsh(tr.covariance_m2)))) > s.max_sigma_m
             if tr.track_id:
-                dead = wide or t_ns - tr.last_seen_ns > s.delete_after_ns
+                dead = wide or t_ns - tr.last_seen_ns > s.delete_after_ns or tr.unheard >= s.drop_after_scans
             else:
                 missing = s.window - len(tr.seen)
                 dead = wide or sum(tr.seen) + missing < s.confirm_hits
