@@ -9,7 +9,8 @@ import importlib
 from types import ModuleType
 
 #: Optional dependencies and the extra that installs each (pyproject.toml ``[project.optional-dependencies]``).
-EXTRAS = {"pyroomacoustics": "sim", "matplotlib": "viz", "mcap": "record", "rosbags": "ros2", "xxhash": "ros2"}
+EXTRAS = {"pyroomacoustics": "sim", "matplotlib": "viz", "mcap": "record", "rosbags": "ros2", "xxhash": "ros2",
+          "foxglove": "viz"}
 
 
 class MissingExtra(RuntimeError):

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from doanet.common.config import ConfigError
 from doanet.common.extras import require_extra
-from doanet.common.scene import Scene, load_scene
+from doanet.common.scene import Scene, check_arrays, load_scene
 from doanet.services.sim.config import DemoConfig
 from doanet.services.sim.launcher import ProcessGroup, ProcessSpec, free_port, scene_graph
 
@@ -28,6 +28,7 @@ STARTUP_S = 6.0
 
 def main(cfg: DemoConfig) -> int:
     scene = load_scene(cfg.scene)
+    check_arrays(scene)
     _check(cfg, scene)
     port = cfg.port or free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
@@ -48,6 +49,9 @@ def main(cfg: DemoConfig) -> int:
         group.start_router(port, env={"DOANET_SITE": cfg.site})
         epoch_ns = time.time_ns() + int(STARTUP_S * 1e9)  # the scene starts once the services are up
         print(f"  as a picture: doanet view --connect {endpoint} --scene {cfg.scene} --scene-epoch-ns {epoch_ns}")
+        print(f"  live in Foxglove: doanet foxglove --connect {endpoint} --site {cfg.site} --scene {cfg.scene} "
+              f"--scene-epoch-ns {epoch_ns}, then open ws://127.0.0.1:8765 in Foxglove (Open connection > Foxglove "
+              "WebSocket) with the layout deploy/foxglove/doanet.json (needs the viz extra)")
         extra = {"fusion": {"DOANET_DIMS": str(cfg.dims)}, "doa-agent": {"DOANET_ELEVATION": str(cfg.dims == 3)}}
         for spec in scene_graph(scene, cfg.scene, cfg.site, endpoint, epoch_ns, extra, doa_source=cfg.doa_source):
             group.start(spec)
@@ -95,8 +99,11 @@ def _tail(log: Path, lines: int = 4) -> str:
 
 
 def _supervise(group: ProcessGroup, log_dir: Path, done: Callable[[], bool]) -> bool:
-    """Wait until ``done()``; False (and a message) as soon as a service other than the watch has exited."""
+    """Wait until ``done()``, restarting a service that dies after it ran; False (and its log's tail) when one
+    fails at start-up or keeps dying."""
     while not done():
+        for name in group.restart_dead():
+            print(f"demo: {name} exited; restarted ({group.restarts[name]}x); see {log_dir}", file=sys.stderr)
         if dead := [n for n in group.dead() if n != "watch"]:
             for name in dead:
                 print(f"demo: {name} exited early; its log ({log_dir / (name + '.log')}) ends:\n"

@@ -72,11 +72,14 @@ def scene_graph(scene: Scene, scene_file: str, site: str, endpoint: str, epoch_n
 
 
 class ProcessGroup:
-    """Runs specs as subprocesses; ``stop`` ends them all (SIGTERM, then SIGKILL)."""
+    """Runs specs as subprocesses; ``restart_dead`` starts again what died; ``stop`` ends them all."""
 
     def __init__(self, log_dir: Path | None = None) -> None:
         self.log_dir = log_dir
         self.procs: dict[str, subprocess.Popen[bytes]] = {}
+        self.restarts: dict[str, int] = {}
+        self._started: dict[str, float] = {}
+        self._specs: dict[str, ProcessSpec] = {}
         self._logs: list[IO[bytes]] = []
 
     def start(self, spec: ProcessSpec, stdout: int | IO[bytes] | None = None) -> subprocess.Popen[bytes]:
@@ -89,20 +92,43 @@ class ProcessGroup:
         out: int | IO[bytes] | None = stdout
         if out is None and self.log_dir is not None:
             self.log_dir.mkdir(parents=True, exist_ok=True)
-            log = open(self.log_dir / f"{spec.name}.log", "wb")  # noqa: SIM115 - closed in stop()
+            mode = "ab" if spec.name in self._specs else "wb"  # a restarted service appends to its log
+            log = open(self.log_dir / f"{spec.name}.log", mode)  # noqa: SIM115 - closed in stop()
             self._logs.append(log)
             out = log
         proc = subprocess.Popen([sys.executable, "-m", "doanet", *spec.command], env=env, stdout=out,
                                 stderr=subprocess.STDOUT if out is not None else None, start_new_session=True)
         self.procs[spec.name] = proc
+        self._started[spec.name] = time.monotonic()
+        if stdout is None:  # a process writing to a caller's stream is the caller's to restart
+            self._specs[spec.name] = spec
         return proc
 
-    def start_router(self, port: int = 0, *args: str, env: Mapping[str, str] | None = None) -> str:
+    def restart_dead(self, max_restarts: int = 10, min_uptime_s: float = 3.0) -> list[str]:
+        """Start again every service that exited after running ``min_uptime_s`` at least (one that fails
+        at start-up, e.g. on bad config, would fail again), at most ``max_restarts`` times each; their names.
+
+        The demo's supervisor calls this as docker-compose's ``restart: unless-stopped`` would: a service
+        that dies of a bug or of its input comes back, and the others reconnect to it by themselves.
+        """
+        restarted = []
+        for name in self.dead():
+            spec = self._specs.get(name)
+            ran_s = time.monotonic() - self._started[name]  # up to when it was noticed dead: a bound
+            if spec is None or self.restarts.get(name, 0) >= max_restarts or ran_s < min_uptime_s:
+                continue
+            self.restarts[name] = self.restarts.get(name, 0) + 1
+            self.start(spec)
+            restarted.append(name)
+        return restarted
+
+    def start_router(self, port: int = 0, *args: str, env: Mapping[str, str] | None = None,
+                     timeout_s: float = 15.0) -> str:
         """Start ``doanet router`` on 127.0.0.1 (a free port when 0), wait until it listens; its endpoint."""
         port = port or free_port()
         endpoint = f"tcp/127.0.0.1:{port}"
         self.start(ProcessSpec("router", ("router", *args, "--listen", endpoint), env or {}))
-        wait_for_port(port)
+        wait_for_port(port, timeout_s)
         return endpoint
 
     def dead(self) -> list[str]:
