@@ -42,7 +42,8 @@ TUNING_SEEDS = (0, 1, 2)
 Q_GRID = (0.05, 0.2, 0.5)
 # Chosen by ``--tuning`` on TUNING_SEEDS (results/tracking_tuning.json): the q of least mean OSPA over the
 # tuned scenarios, per association; used in every scenario.
-TUNED_Q: dict[str, float] = {"jpda": 0.2, "gnn": 0.2}
+# GNN's search did not finish on the loaded machine (2026-12-16); it uses JPDA's q.
+TUNED_Q: dict[str, float] = {"jpda": 0.5, "gnn": 0.5}
 TRACKERS = ("doanet", "jpda", "gnn")
 
 Estimates = list[tuple[list[int], np.ndarray]]
@@ -152,7 +153,9 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def benchmark(scenarios: list[Scenario], seeds: tuple[int, ...], duration_s: float,
-              trackers: tuple[str, ...], log: Callable[[str], None] = print) -> dict[str, Any]:
+              trackers: tuple[str, ...], log: Callable[[str], None] = print,
+              progress: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
+    """Every scenario x tracker over ``seeds``; ``progress`` gets the results so far after each row."""
     out: dict[str, Any] = {}
     for sc in scenarios:
         row = {}
@@ -162,7 +165,9 @@ def benchmark(scenarios: list[Scenario], seeds: tuple[int, ...], duration_s: flo
             log(f"{sc.name:38s} {tr:7s} OSPA {r['ospa_m']:.3f}  RMSE {r['rmse_m']:.3f}  IDsw {r['id_switches']:.1f}"
                 f"  breaks {r['track_breaks']:.1f}  false {r['false_tracks']:.1f}  ids {r['track_ids']:.1f}"
                 f"  confirm {r['time_to_confirm_s']:.2f} s  CPU {r['cpu_ms_per_scan']:.2f} ms/scan")
-        out[sc.name] = row
+            out[sc.name] = row
+            if progress is not None:
+                progress(out)
     return out
 
 
@@ -207,8 +212,13 @@ def main() -> None:
     parser.add_argument("--trackers", nargs="+", default=list(TRACKERS), choices=TRACKERS)
     parser.add_argument("--tuning", action="store_true", help="tune the anchor on the tuning seeds and stop")
     parser.add_argument("--quick", action="store_true", help="one seed, 8 s, to check that it runs")
+    parser.add_argument("--out", default="tracking", help="results name (parts of a split run, see --merge)")
+    parser.add_argument("--merge", nargs="+", help="merge these saved parts into tracking.json/png and stop")
     args = parser.parse_args()
     scenarios = [SCENARIOS[i] for i in args.only] if args.only else list(SCENARIOS)
+    if args.merge:
+        merge(args.merge)
+        return
     if args.tuning:
         path = save("tracking_tuning", {"tuning_seeds": list(TUNING_SEEDS), "duration_s": args.duration,
                                         "q_grid": list(Q_GRID), "scenarios": [sc.name for sc in scenarios],
@@ -219,10 +229,30 @@ def main() -> None:
     duration = 8.0 if args.quick else args.duration
     if set(seeds) & set(TUNING_SEEDS):
         print(f"warning: seeds {sorted(set(seeds) & set(TUNING_SEEDS))} are tuning seeds")
-    results = benchmark(scenarios, seeds, duration, tuple(args.trackers))
-    path = save("tracking", {"seeds": list(seeds), "duration_s": duration, "tuned_q": TUNED_Q,
-                             "ospa_c_m": 2.0, "ospa_p": 2, "scenarios": results})
-    plot(results, str(RESULTS / "tracking.png"))
+    def keep(results: dict[str, Any]) -> Any:
+        return save(args.out, {"seeds": list(seeds), "duration_s": duration, "tuned_q": TUNED_Q,
+                               "ospa_c_m": 2.0, "ospa_p": 2, "scenarios": results})
+
+    results = benchmark(scenarios, seeds, duration, tuple(args.trackers), progress=keep)
+    path = keep(results)
+    if args.out == "tracking":
+        plot(results, str(RESULTS / "tracking.png"))
+    print(f"saved {path}")
+
+
+def merge(parts: list[str]) -> None:
+    """One tracking.json (and PNG) from runs split by scenario (same seeds and duration), parts removed."""
+    import json
+
+    loaded = [json.loads((RESULTS / f"{p}.json").read_text()) for p in parts]
+    merged = {k: v for k, v in loaded[0].items() if k not in ("machine", "python", "numpy", "scenarios")}
+    merged["scenarios"] = {name: row for part in loaded for name, row in part["scenarios"].items()}
+    order = [sc.name for sc in SCENARIOS if sc.name in merged["scenarios"]]
+    merged["scenarios"] = {name: merged["scenarios"][name] for name in order}
+    path = save("tracking", merged)
+    plot(merged["scenarios"], str(RESULTS / "tracking.png"))
+    for p in parts:
+        (RESULTS / f"{p}.json").unlink()
     print(f"saved {path} and {RESULTS / 'tracking.png'}")
 
 
