@@ -21,7 +21,9 @@ FULL: list[list[str]] = [
     ["localization_multi"],
     ["doa_speed"],
     ["doa_accuracy"],
+    ["doa_conditions"],
     ["pose_speed"],
+    ["pose_detect"],
     ["pipeline"],
     ["cli_startup"],
 ]
@@ -31,7 +33,9 @@ QUICK: dict[str, list[str]] = {
     "localization_multi": ["--scenes", "20", "--sim6-trials", "3"],
     "doa_speed": ["--rounds", "3"],
     "doa_accuracy": ["--trials", "3", "--rt60", "0.4", "--snr", "20"],
+    "doa_conditions": ["--trials", "1", "--signals", "noise"],
     "pose_speed": ["--frames", "30"],
+    "pose_detect": ["--frames", "1"],
     "pipeline": ["--sensors", "50", "--duration", "5"],
     "cli_startup": ["--rounds", "2"],
 }

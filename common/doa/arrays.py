@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 FloatArray = NDArray[np.float64]
-Ambiguity = Literal["none", "front_back"]
+Ambiguity = Literal["none", "front_back", "mirror"]
 
 #: Speed of sound used everywhere in doanet (dry air at about 20 degrees C), m/s.
 SPEED_OF_SOUND_M_S = 343.0
@@ -58,9 +58,11 @@ class MicArray:
     measures_elevation : bool
         True when the geometry resolves elevation (mics not all on one line or one plane through the
         sources' plane).
-    ambiguity : {"none", "front_back"}
+    ambiguity : {"none", "front_back", "mirror"}
         ``front_back`` when all mics lie in the sensor y-z plane: azimuth ``a`` and ``pi - a`` are
-        indistinguishable, so only the front half-plane ``[-pi/2, pi/2]`` is searched.
+        indistinguishable, so only the front half-plane ``[-pi/2, pi/2]`` is searched. ``mirror`` for any
+        other planar array: a direction and its reflection in the mics' plane are indistinguishable; only
+        the ``half_space`` side is searched and frames carry the plane's normal (:attr:`mirror_normal`).
     groups : tuple of tuple of int
         Coherent groups of channel indices (default: one group with every mic).
     half_space : tuple of 3 float, optional
@@ -82,7 +84,7 @@ class MicArray:
             raise ValueError(f"array {self.name!r}: positions_m must have shape (n_mics>=2, 3), got {pos.shape}")
         if not np.all(np.isfinite(pos)):
             raise ValueError(f"array {self.name!r}: positions_m must be finite")
-        if self.ambiguity not in ("none", "front_back"):
+        if self.ambiguity not in ("none", "front_back", "mirror"):
             raise ValueError(f"array {self.name!r}: unknown ambiguity {self.ambiguity!r}")
         pos.setflags(write=False)
         object.__setattr__(self, "positions_m", pos)
@@ -91,6 +93,8 @@ class MicArray:
         if flat != list(range(pos.shape[0])) or any(len(g) < 2 for g in groups):
             raise ValueError(f"array {self.name!r}: groups must partition the mics into sets of >= 2")
         object.__setattr__(self, "groups", tuple(tuple(int(i) for i in g) for g in groups))
+        if self.ambiguity == "mirror" and self.half_space is None:
+            raise ValueError(f"array {self.name!r}: a 'mirror' array needs half_space (its plane's normal)")
         if self.ambiguity == "front_back" and self.half_space is None:
             object.__setattr__(self, "half_space", (1.0, 0.0, 0.0))
         if self.half_space is not None:
@@ -98,6 +102,11 @@ class MicArray:
             if h.shape != (3,) or not np.isclose(np.linalg.norm(h), 1.0, atol=1e-6):
                 raise ValueError(f"array {self.name!r}: half_space must be a unit 3-vector, got {self.half_space}")
             object.__setattr__(self, "half_space", (float(h[0]), float(h[1]), float(h[2])))
+
+    @property
+    def mirror_normal(self) -> tuple[float, float, float] | None:
+        """The unit normal (sensor frame) of the plane a ``mirror`` array cannot see through, else None."""
+        return self.half_space if self.ambiguity == "mirror" else None
 
     @property
     def n_mics(self) -> int:
@@ -156,7 +165,7 @@ def nao_v4() -> MicArray:
     ~15 degrees off, "especially with the elevation", for this reason.)
     """
     pos = np.array(NAO_V4_MICS_M)
-    return MicArray("nao_v4", pos, measures_elevation=True, ambiguity="none", half_space=_plane_normal_up(pos))
+    return MicArray("nao_v4", pos, measures_elevation=True, ambiguity="mirror", half_space=_plane_normal_up(pos))
 
 
 def composite_3d() -> MicArray:

@@ -20,12 +20,14 @@ def test_capabilities_of_builtin_arrays() -> None:
         "kinect": (False, "front_back", 4),
         "respeaker_4mic": (False, "none", 4),
         "respeaker_6mic": (False, "none", 6),
-        "nao_v4": (True, "none", 4),
+        "nao_v4": (True, "mirror", 4),
         "composite_3d": (True, "front_back", 8),
     }
     assert np.allclose(np.linalg.norm(get_array("respeaker_6mic").positions_m, axis=1), 0.0463)
     assert get_array("composite_3d").groups == ((0, 1, 2, 3), (4, 5, 6, 7))
     assert get_array("nao_v4").half_space is not None and get_array("nao_v4").half_space[2] > 0  # type: ignore[index]
+    assert get_array("nao_v4").mirror_normal == get_array("nao_v4").half_space  # what its frames carry
+    assert get_array("kinect").mirror_normal is None
 
 
 def test_custom_infers_capabilities() -> None:
@@ -37,3 +39,15 @@ def test_custom_infers_capabilities() -> None:
     assert line.ambiguity == "front_back" and not line.measures_elevation
     wall = custom([[0, -0.1, 0], [0, 0.1, 0], [0, 0, 0.1]])
     assert wall.ambiguity == "front_back" and wall.measures_elevation
+
+
+def test_the_agent_publishes_the_nao_mirror_with_its_plane_normal_once_the_schema_knows_it() -> None:
+    from doanet.common.messages import AMBIGUITIES
+    from doanet.services.doa_agent.detectors import published_ambiguity
+
+    nao = get_array("nao_v4")
+    assert published_ambiguity(get_array("kinect")) == ("front_back", None)
+    if "mirror" in AMBIGUITIES:
+        assert published_ambiguity(nao) == ("mirror", nao.half_space)
+    else:  # a schema before the fusion handles mirrors: frames say what they always said
+        assert published_ambiguity(nao) == ("none", None)
