@@ -27,6 +27,7 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -125,8 +126,10 @@ def pair_error_deg(est: list[float], truth: list[float]) -> tuple[float, bool]:
     return float(np.mean(errs)), max(errs) <= 10.0
 
 
-def run(trials: int, seed: int, conditions: list[str], kinds: list[str]) -> list[dict[str, object]]:
-    rows = []
+def run(trials: int, seed: int, conditions: list[str], kinds: list[str],
+        save: Callable[[list[dict[str, object]]], None]) -> list[dict[str, object]]:
+    """Every condition in turn; ``save`` is called with the rows so far after each (a long run keeps them)."""
+    rows: list[dict[str, object]] = []
     for cond in conditions:
         n_src = 2 if cond == "two_sources" else 1
         config = DoaConfig(max_sources=n_src)
@@ -146,6 +149,7 @@ def run(trials: int, seed: int, conditions: list[str], kinds: list[str]) -> list
             row = {"condition": cond, "signal": kind,
                    "methods": {m: {**summarise(errs[m]), "all_within_10deg": float(np.mean(both[m]))} for m in methods}}
             rows.append(row)
+            save(rows)
             print(f"{cond:12s} {kind:6s} " + "  ".join(f"{m}={v['mean_deg']:5.2f}"  # type: ignore[index]
                                                        for m, v in row["methods"].items()), flush=True)
     return rows
@@ -167,12 +171,17 @@ def main() -> None:
     parser.add_argument("--signals", nargs="+", default=["noise", "speech"])
     parser.add_argument("--out-dir", type=Path, default=Path("benchmarks/results"))
     args = parser.parse_args()
-    rows = run(args.trials, args.seed, args.conditions, args.signals)
-    result = {"setup": {"trials": args.trials, "seed": args.seed, "rt60_s": RT60_S, "snr_db": SNR_DB,
-                        "room_m": ROOM_M, "array": "kinect"}, "conditions": rows, "targets": targets(rows)}
     args.out_dir.mkdir(parents=True, exist_ok=True)
-    (args.out_dir / "doa_conditions.json").write_text(json.dumps(result, indent=1) + "\n")
-    print(json.dumps(result["targets"], indent=1))
+
+    def save(rows: list[dict[str, object]]) -> None:
+        result = {"setup": {"trials": args.trials, "seed": args.seed, "rt60_s": RT60_S, "snr_db": SNR_DB,
+                            "room_m": ROOM_M, "array": "kinect", "conditions_run": args.conditions,
+                            "complete": len(rows) == len(args.conditions) * len(args.signals)},
+                  "conditions": rows, "targets": targets(rows)}
+        (args.out_dir / "doa_conditions.json").write_text(json.dumps(result, indent=1) + "\n")
+
+    rows = run(args.trials, args.seed, args.conditions, args.signals, save)
+    print(json.dumps(targets(rows), indent=1))
 
 
 if __name__ == "__main__":

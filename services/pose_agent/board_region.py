@@ -31,6 +31,12 @@ MAX_SADDLES = 600
 LINK_FACTOR = 2.6
 #: A cluster needs this share of the board's inner corners (the rim's L-corners add more saddles than it misses).
 MIN_SHARE = 0.9
+#: A cluster with more than this share of the board's corners is texture or noise, not a board (a board gives
+#: 1.4-2 times its inner-corner count: the rim's L-corners and edge responses add to the X-junctions).
+MAX_SHARE = 2.5
+#: A board's X-junctions are evenly spaced: the nearest-neighbour distances of a cluster vary by less than
+#: this coefficient of variation (boards 0.05-0.33 in benchmarks/pose_detect.py frames, grey noise 0.68).
+MAX_SPACING_CV = 0.45
 #: Clusters with a saddle point this close to the image edge (px) are a board cut by the edge.
 EDGE_PX = 3.0
 
@@ -84,7 +90,8 @@ def board_candidates(gray: NDArray[np.uint8], n_corners: int, max_regions: int =
     """Regions (largest cluster first) holding a board's worth of X-junctions, none at the image's edge.
 
     A board cut by the image edge cannot be detected whole, and the sector-based detector takes longest to
-    say so: such clusters, and clusters with fewer than :data:`MIN_SHARE` of the board's corners, are skipped.
+    say so: such clusters, and clusters with fewer than :data:`MIN_SHARE` or more than :data:`MAX_SHARE` of
+    the board's corners or unevenly spaced (texture, noise), are skipped.
 
     Saddle points are linked when closer than LINK_FACTOR times their typical nearest-neighbour distance (the corner
     spacing of a board); each linked cluster with enough points gives the region around it.
@@ -102,8 +109,10 @@ def board_candidates(gray: NDArray[np.uint8], n_corners: int, max_regions: int =
         members = labels == label
         lo, hi = pts[members].min(axis=0), pts[members].max(axis=0)
         inside = lo.min() > EDGE_PX and hi[0] < w - EDGE_PX and hi[1] < h - EDGE_PX
-        if members.sum() >= MIN_SHARE * n_corners and inside:
-            spacing = float(np.median(nearest[members]))
+        gaps = nearest[members]
+        even = float(np.std(gaps)) <= MAX_SPACING_CV * float(np.mean(gaps))
+        if MIN_SHARE * n_corners <= members.sum() <= MAX_SHARE * n_corners and inside and even:
+            spacing = float(np.median(gaps))
             out.append((int(members.sum()), region_around(pts[members], spacing, (w, h), 2.5)))
     return [r for _, r in sorted(out, key=lambda item: -item[0])[:max_regions]]
 

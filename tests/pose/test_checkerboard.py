@@ -160,6 +160,8 @@ def test_x_junction_clusters_point_at_the_board_and_not_at_a_plain_frame() -> No
     assert region.x0 < 320 < region.x1 and region.y0 < 240 < region.y1
     assert region.x1 - region.x0 < 200 and 2.0 < region.spacing_px < 8.0
     assert board_candidates(np.full((480, 640), 128, np.uint8), 54) == []
+    noise = np.clip(np.random.default_rng(1).normal(128, 20, (480, 640)), 0, 255).astype(np.uint8)
+    assert board_candidates(noise, 54) == []  # unevenly spaced saddles: not a board, not worth the SB detector
 
 
 def test_uneven_light_ramps_the_brightness_across_the_image() -> None:
