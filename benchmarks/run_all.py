@@ -25,6 +25,7 @@ FULL: list[list[str]] = [
     ["pose_speed"],
     ["pose_detect"],
     ["pipeline"],
+    ["tracking"],
     ["cli_startup"],
 ]
 QUICK: dict[str, list[str]] = {
@@ -37,6 +38,7 @@ QUICK: dict[str, list[str]] = {
     "pose_speed": ["--frames", "30"],
     "pose_detect": ["--frames", "1"],
     "pipeline": ["--sensors", "50", "--duration", "5"],
+    "tracking": ["--quick"],
     "cli_startup": ["--rounds", "2"],
 }
 

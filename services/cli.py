@@ -45,6 +45,8 @@ COMMANDS: tuple[Command, ...] = (
             _S + "calibrate.config:SigmaConfig", _S + "calibrate.sigma:main"),
     Command("ros2", "bridge doanet and ROS 2 (rmw_zenoh): estimates, markers and tf out, a robot pose in",
             _S + "ros2.config:Ros2Config", _S + "ros2.service:main"),
+    Command("foxglove", "serve a site live to Foxglove (WebSocket, 3-D scene and raw messages)",
+            _S + "clients.config:FoxgloveConfig", _S + "clients.foxglove_live:main"),
 )
 
 

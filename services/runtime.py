@@ -14,6 +14,7 @@ import queue
 import re
 import signal
 import socket
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -26,9 +27,20 @@ import zenoh
 from doanet.common import keys
 from doanet.common.config import ServiceConfig
 from doanet.common.counters import Counters
+from doanet.common.messages import MAX_PAYLOAD_BYTES
 from doanet.common.zenoh_session import open_session
 
 INBOX_SIZE = 200_000
+# Bytes, not only count, bound the inbox: 200,000 maximal payloads would be 13 GB. 64 MiB holds seconds
+# of a 500-sensor site (each DOA frame is ~100 B) and is what a flood can cost at most.
+INBOX_BYTES = 64 * 1024 * 1024
+# SIGTERM must end a service within 2 s whatever it is doing (a long computation, a session close that
+# hangs): after this grace the process exits without waiting for its loop.
+STOP_GRACE_S = 1.0
+# zenoh runs callbacks on its own threads, which need the GIL: with the default 5 ms switch interval a
+# loop busy localizing lets a callback in only every 5 ms, so a flood of small samples queues up inside
+# zenoh, out of sight of the inbox's bounds. A shorter interval lets callbacks keep up.
+SWITCH_INTERVAL_S = 0.0005
 C = TypeVar("C", bound=ServiceConfig)
 R = TypeVar("R")
 
@@ -37,24 +49,63 @@ def setup_logging(level: str) -> None:
     logging.basicConfig(level=level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s")
 
 
-def stop_event() -> threading.Event:
-    """An event set by SIGINT or SIGTERM, so loops end and sessions close cleanly."""
+def stop_event(grace_s: float | None = STOP_GRACE_S) -> threading.Event:
+    """An event set by SIGINT or SIGTERM, so loops end and sessions close cleanly.
+
+    If the process is still running ``grace_s`` after the signal, a watchdog thread ends it with status 0
+    (the stop was asked for; the log says it was forced); None: no watchdog.
+    """
     stop = threading.Event()
 
     def _handler(signum: int, frame: FrameType | None) -> None:
         stop.set()
+        if grace_s is not None:
+            threading.Thread(target=_force_exit, args=(grace_s, 0), name="stop-watchdog",
+                             daemon=True).start()
 
     signal.signal(signal.SIGINT, _handler)
     signal.signal(signal.SIGTERM, _handler)
     return stop
 
 
+def _force_exit(grace_s: float, code: int) -> None:
+    time.sleep(grace_s)
+    logging.getLogger("doanet").warning("still running %.1f s after the stop signal: exiting now", grace_s)
+    logging.shutdown()
+    os._exit(code)
+
+
+def guarded(counters: Counters, name: str, fn: Callable[..., R], *args: Any) -> R | None:
+    """``fn(*args)``, or None if it raised: a service never dies of its input.
+
+    The exception is counted as ``errors_{name}`` and its first one per handler is logged with its
+    traceback, so a bug shows without a flood of logs.
+    """
+    try:
+        return fn(*args)
+    except Exception:
+        counters.inc(f"errors_{name}")
+        if counters.get(f"errors_{name}") == 1:
+            logging.getLogger("doanet").exception("handler %s raised; the service goes on (further errors "
+                                                  "are only counted as errors_%s)", name, name)
+        return None
+
+
 def serve(cfg: C, run: Callable[[zenoh.Session, C, threading.Event], R]) -> R:
     """A service's life: logging, SIGINT/SIGTERM, one zenoh session (always closed), its ``run`` loop."""
     setup_logging(cfg.log_level)
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
     stop = stop_event()
     with open_session(cfg) as session:
-        return run(session, cfg, stop)
+        result = run(session, cfg, stop)
+    if stop.is_set() and threading.current_thread() is threading.main_thread():
+        # Stopped by a signal and the session is closed: skip the interpreter's teardown of every module
+        # (seconds on a loaded machine, during which the stop watchdog is frozen like any daemon thread).
+        logging.shutdown()
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(0)
+    return result
 
 
 @dataclass(frozen=True)
@@ -69,18 +120,48 @@ class Envelope:
 
 
 class Inbox:
-    """A bounded queue that zenoh callbacks fill and the service loop drains."""
+    """A queue that zenoh callbacks fill and the service loop drains, bounded by count and by bytes.
 
-    def __init__(self, counters: Counters, maxsize: int = INBOX_SIZE) -> None:
+    A payload larger than ``max_payload`` is dropped in the callback, before it is copied or queued
+    (counted ``too_large``), so a huge message costs no more than a good one.
+    """
+
+    def __init__(self, counters: Counters, maxsize: int = INBOX_SIZE, max_bytes: int = INBOX_BYTES,
+                 max_payload: int = MAX_PAYLOAD_BYTES) -> None:
         self._queue: queue.Queue[Envelope] = queue.Queue(maxsize)
         self._counters = counters
         self._declared: list[Any] = []
+        self._max_bytes = max_bytes
+        self._max_payload = max_payload
+        self._bytes = 0
+        self._lock = threading.Lock()
 
-    def subscribe(self, session: zenoh.Session, key_expr: str, tag: str) -> None:
+    @property
+    def queued_bytes(self) -> int:
+        return self._bytes
+
+    def subscribe(self, session: zenoh.Session, key_expr: str, tag: str,
+                  admit: Callable[[str], str | None] | None = None) -> Any:
+        """Queue every sample on ``key_expr`` as ``tag``; ``admit(key)``, run in the callback, may name a
+        reason to drop a sample before it is copied or queued (e.g. an unknown sensor on a full site)."""
         def _on_sample(sample: zenoh.Sample) -> None:
-            self._put(Envelope(tag, str(sample.key_expr), sample.payload.to_bytes(), time.time_ns()))
+            key, size = str(sample.key_expr), len(sample.payload)
+            if size > self._max_payload:
+                self._counters.reject("too_large", key, f"{size} bytes, more than {self._max_payload}; dropped unread")
+                return
+            reason = admit(key) if admit is not None else None
+            if reason is not None:
+                self._counters.reject(reason, key, "dropped on arrival")
+                return
+            self._put(Envelope(tag, key, sample.payload.to_bytes(), time.time_ns()))
 
-        self._declared.append(session.declare_subscriber(key_expr, _on_sample))
+        subscriber = session.declare_subscriber(key_expr, _on_sample)
+        self._declared.append(subscriber)
+        return subscriber
+
+    def unsubscribe(self, subscriber: Any) -> None:
+        self._declared.remove(subscriber)
+        subscriber.undeclare()
 
     def serve_queries(self, session: zenoh.Session, key_expr: str, tag: str = "status") -> None:
         def _on_query(query: zenoh.Query) -> None:
@@ -90,9 +171,12 @@ class Inbox:
 
     def get(self, timeout_s: float) -> Envelope | None:
         try:
-            return self._queue.get(timeout=timeout_s)
+            envelope = self._queue.get(timeout=timeout_s)
         except queue.Empty:
             return None
+        with self._lock:
+            self._bytes -= len(envelope.payload)
+        return envelope
 
     def close(self) -> None:
         for entity in self._declared:
@@ -100,9 +184,19 @@ class Inbox:
         self._declared.clear()
 
     def _put(self, envelope: Envelope) -> None:
+        size = len(envelope.payload)
+        with self._lock:
+            full = self._bytes + size > self._max_bytes
+            if not full:
+                self._bytes += size
         try:
+            if full:
+                raise queue.Full
             self._queue.put_nowait(envelope)
         except queue.Full:
+            if not full:
+                with self._lock:
+                    self._bytes -= size
             self._counters.reject("inbox_full", envelope.key, "service loop is behind; input dropped")
 
 
@@ -128,9 +222,8 @@ def startup_line(cfg: ServiceConfig, role: str, service_id: str) -> str:
     endpoints = ", ".join([*(f"connect {e}" for e in cfg.connect), *(f"listen {e}" for e in cfg.listen)])
     if cfg.zenoh_config:
         endpoints = ", ".join(filter(None, [endpoints, f"config {cfg.zenoh_config}"]))
-    details = [f"{name}={getattr(cfg, name)}" for name in _DESCRIBED
-               if name != "robot_id" or "sensor_id" not in vars(cfg)
-               if getattr(cfg, name, "") not in ("", None)]
+    shown = [n for n in _DESCRIBED if not (n == "robot_id" and hasattr(cfg, "sensor_id"))]  # the id says it
+    details = [f"{n}={getattr(cfg, n)}" for n in shown if getattr(cfg, n, "") not in ("", None)]
     return (f"{role} {service_id} started: site {cfg.site}, {cfg.mode} ({endpoints or 'no endpoints'})"
             + (f", {' '.join(details)}" if details else ""))
 

@@ -115,7 +115,7 @@ def test_channel_map_errors_name_the_channel() -> None:
     with pytest.raises(AudioError, match=r"channel 7 of the channel map 0,1,2,7 does not exist: 'x.wav' has 4 "
                                          r"channels, numbered 0 to 3"):
         channel_map([0, 1, 2, 7], 4, 4, "'x.wav'")
-    with pytest.raises(AudioError, match="the array has 4 mics but the channel map 0,1 lists 2 channels"):
+    with pytest.raises(AudioError, match=r"the array has 4 mics but the channel map lists 2 channels \(0,1\)"):
         channel_map([0, 1], 4, 4, "'x.wav'")
 
 
@@ -128,3 +128,18 @@ def test_demo_prints_why_a_child_exited(tmp_path: Path, capsys: pytest.CaptureFi
         group.stop()
     err = capsys.readouterr().err
     assert "demo: fusion exited early" in err and "config key 'dims': must be 2 or 3" in err
+
+
+def test_a_robot_needs_no_extra() -> None:
+    """The agents, the fusion and the router import with every optional dependency made unimportable."""
+    code = ("import sys\n"
+            "for name in ('pyroomacoustics', 'matplotlib', 'mcap', 'rosbags', 'xxhash'):\n"
+            "    sys.modules[name] = None\n"
+            "import doanet.services.doa_agent.service, doanet.services.pose_agent.service\n"
+            "import doanet.services.fusion.service, doanet.services.router.service, doanet.services.clients.watch\n"
+            "from doanet.services.cli import main\n"
+            "sys.exit(main(['doa-agent', '--source', 'sim', '--scene', 'deploy/scenes/default.toml',\n"
+            "               '--sensor-id', 'kinect-sw']))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2, out.stderr  # only the simulated source asks for its extra, at start-up
+    assert out.stderr.strip().endswith("pip install 'doanet[sim]'") and len(out.stderr.splitlines()) == 1
