@@ -12,7 +12,6 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import asdict
-from typing import Any
 
 from doanet.common.config import ConfigError
 from doanet.common.doa.processor import DoaProcessor
@@ -31,10 +30,10 @@ def main(cfg: AnalyzeConfig) -> int:
         raise ConfigError(str(exc)) from None
     processor = DoaProcessor(array, cfg.processing())
     ambiguity, normal = published_ambiguity(array)
-    mirror: dict[str, Any] = {} if normal is None else {"mirror_normal": normal}
     for seq, block in enumerate(source.blocks(), start=1):
         analysis = processor.process(block.samples)
-        frame = DoaFrame(cfg.sensor_id, seq, block.t_ns, tuple(), math.radians(cfg.sigma_deg), ambiguity, **mirror)
+        frame = DoaFrame(cfg.sensor_id, seq, block.t_ns, tuple(), math.radians(cfg.sigma_deg), ambiguity,
+                         normal)
         line = asdict(frame)
         line["detections"] = [asdict(d) for d in analysis.detections]
         line.update(power_db=analysis.power_db, active_frames=analysis.active_frames, n_frames=analysis.n_frames,

@@ -6,14 +6,13 @@ import math
 import threading
 from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import cast
 
 from doanet.common.config import ConfigError
 from doanet.common.counters import Counters
 from doanet.common.doa.arrays import MicArray
 from doanet.common.doa.processor import DoaProcessor
 from doanet.common.extras import require_extra
-from doanet.common.messages import AMBIGUITIES, Ambiguity, Detection
+from doanet.common.messages import Ambiguity, Detection
 from doanet.common.scene import Scene, load_scene
 from doanet.services.doa_agent.audio import (
     AudioError,
@@ -71,13 +70,8 @@ def sensor_and_array(cfg: DoaAgentConfig) -> tuple[Sensor, MicArray, Scene | Non
 
 
 def published_ambiguity(array: MicArray) -> tuple[Ambiguity, tuple[float, float, float] | None]:
-    """The array's ambiguity as the message schema knows it, and the mirror plane's normal with "mirror".
-
-    A schema without "mirror" (before fusion handles it) gets "none", as NAO frames always said before.
-    """
-    if array.ambiguity not in AMBIGUITIES:
-        return "none", None
-    return cast(Ambiguity, array.ambiguity), array.mirror_normal
+    """The array's ambiguity for its frames, and the mirror plane's normal (sensor frame) with "mirror"."""
+    return array.ambiguity, array.mirror_normal
 
 
 def check_audio(cfg: DoaAgentConfig, array: MicArray) -> None:

@@ -13,7 +13,6 @@ import queue
 import threading
 import time
 from collections.abc import Iterator
-from typing import Any
 
 import zenoh
 
@@ -49,10 +48,8 @@ class DoaAgent:
         self._seq += 1
         self._counters.inc("frames")
         self._counters.inc("detections", len(detections))
-        normal = self.sensor.mirror_normal
-        mirror: dict[str, Any] = {} if normal is None else {"mirror_normal": normal}
         return DoaFrame(self.sensor.sensor_id, self._seq, t_ns, detections, self.sensor.sigma_rad,
-                        self.sensor.ambiguity, **mirror)
+                        self.sensor.ambiguity, self.sensor.mirror_normal)
 
 
 def timed_bearings(cfg: DoaAgentConfig, stop: threading.Event) -> Iterator[tuple[int, tuple[Detection, ...]]]:

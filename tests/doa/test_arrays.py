@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import logging
+
 import numpy as np
+import pytest
 
 from doanet.common.doa import ARRAYS, custom, get_array
 
@@ -41,13 +44,17 @@ def test_custom_infers_capabilities() -> None:
     assert wall.ambiguity == "front_back" and wall.measures_elevation
 
 
-def test_the_agent_publishes_the_nao_mirror_with_its_plane_normal_once_the_schema_knows_it() -> None:
-    from doanet.common.messages import AMBIGUITIES
-    from doanet.services.doa_agent.detectors import published_ambiguity
+def test_the_agent_publishes_the_nao_mirror_with_its_plane_normal() -> None:
+    from doanet.common.codec import decode, encode
+    from doanet.common.counters import Counters
+    from doanet.common.messages import DoaFrame
+    from doanet.services.doa_agent.detectors import Sensor, published_ambiguity
+    from doanet.services.doa_agent.service import DoaAgent
 
     nao = get_array("nao_v4")
     assert published_ambiguity(get_array("kinect")) == ("front_back", None)
-    if "mirror" in AMBIGUITIES:
-        assert published_ambiguity(nao) == ("mirror", nao.half_space)
-    else:  # a schema before the fusion handles mirrors: frames say what they always said
-        assert published_ambiguity(nao) == ("none", None)
+    assert published_ambiguity(nao) == ("mirror", nao.half_space)
+    counters = Counters(logging.getLogger("test"))
+    frame = DoaAgent(Sensor("nao1", 0.05, *published_ambiguity(nao)), counters).frame(1, ())
+    sent = decode(encode(frame), DoaFrame)
+    assert sent.ambiguity == "mirror" and sent.mirror_normal == pytest.approx(nao.half_space)
