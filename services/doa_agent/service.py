@@ -49,7 +49,7 @@ class DoaAgent:
         self._counters.inc("frames")
         self._counters.inc("detections", len(detections))
         return DoaFrame(self.sensor.sensor_id, self._seq, t_ns, detections, self.sensor.sigma_rad,
-                        self.sensor.ambiguity)
+                        self.sensor.ambiguity, self.sensor.mirror_normal)
 
 
 def timed_bearings(cfg: DoaAgentConfig, stop: threading.Event) -> Iterator[tuple[int, tuple[Detection, ...]]]:
