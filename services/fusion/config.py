@@ -27,7 +27,7 @@ class FusionConfig(ServiceConfig):
     pose_tolerance_s: float = setting(0.2, "max distance in time from a DOA to its sensor's nearest pose")
     sensor_timeout_s: float = setting(2.0, "a sensor silent this long (message time) is not waited for")
     future_s: float = setting(1.0, "DOAs and poses stamped further than this ahead of their arrival are rejected")
-    max_age_s: float = setting(60.0, "DOAs and poses stamped further than this behind their arrival are rejected; "
+    max_age_s: float = setting(300.0, "DOAs and poses stamped further than this behind their arrival are rejected; "
                                      "0: no bound (replaying an older recording)")
     max_sensors: int = setting(64, "most sensors one site's fusion keeps state for; further new ids are refused")
     max_detections: int = setting(4, "strongest detections of a DOA frame kept for association (bounds its cost)")

@@ -39,7 +39,7 @@ class IntakeSettings:
     """
 
     future_ns: int = 1 * S
-    max_age_ns: int = 60 * S
+    max_age_ns: int = 300 * S
     max_sensors: int = 64
     max_detections: int = 4
     expiry_ns: int = 10 * S
