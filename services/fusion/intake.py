@@ -23,6 +23,7 @@ from doanet.common.messages import DoaFrame, SensorPose
 from doanet.services.fusion.clocks import Clocks, ClockSettings
 from doanet.services.fusion.core import Fusion
 from doanet.services.fusion.limits import SensorTable
+from doanet.services.fusion.seq_watch import SeqWatch
 
 if TYPE_CHECKING:  # the shell's envelope type; this handler never imports zenoh
     from doanet.services.runtime import Envelope
@@ -62,6 +63,7 @@ class Intake:
         self.fusion = fusion
         self.settings = settings or IntakeSettings()
         self.counters = fusion.counters
+        self.seqs: SeqWatch | None = None  # the service counts frames that never arrived (seq gaps)
         self.clocks = Clocks(self.settings.clocks)
         self.sensors = SensorTable(self.settings.max_sensors, self.settings.expiry_ns)
 
@@ -78,6 +80,8 @@ class Intake:
             if (reason := self.admit(envelope.key)) is not None:  # the table may have filled since arrival
                 raise DecodeError(reason, f"{len(self.sensors)} sensors known, the most allowed")
             msg = decode_input(envelope)
+            if self.seqs is not None and isinstance(msg, DoaFrame):  # arrived, even if refused below
+                self.seqs.see(msg.sensor_id, msg.seq)
             self._check_time(msg, envelope.t_recv_ns)
             self.sensors.admit(msg.sensor_id, envelope.t_recv_ns)
             if isinstance(msg, DoaFrame):

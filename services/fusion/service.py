@@ -6,6 +6,7 @@ import collections
 import logging
 import threading
 import time
+from collections.abc import Callable
 from typing import Any
 
 import zenoh
@@ -13,13 +14,16 @@ import zenoh
 from doanet.common import keys
 from doanet.common.codec import DecodeError, encode
 from doanet.common.counters import Counters
-from doanet.common.messages import DoaFrame
+from doanet.common.messages import DoaFrame, SourceEstimates
 from doanet.services.fusion.config import FusionConfig
 from doanet.services.fusion.core import Emission, Fusion
 from doanet.services.fusion.intake import Intake, decode_input
 from doanet.services.fusion.metrics import Percentiles
+from doanet.services.fusion.replica import Replica
+from doanet.services.fusion.seq_watch import SeqWatch
 from doanet.services.fusion.silence import Silence
 from doanet.services.fusion.subscriptions import Subscriptions
+from doanet.services.fusion.track_ids import TrackIds
 from doanet.services.runtime import Envelope, Inbox, Presence, guarded, serve
 
 log = logging.getLogger("doanet.fusion")
@@ -72,11 +76,18 @@ class Loop:
     """
 
     def __init__(self, fusion: Fusion, cfg: FusionConfig, inbox: Inbox, presence: Presence,
-                 publish: Any, stop: threading.Event | None = None, intake: Intake | None = None) -> None:
+                 publish: Any, stop: threading.Event | None = None, intake: Intake | None = None,
+                 replica: Replica | None = None) -> None:
         self.fusion, self.cfg, self.inbox, self.presence, self.publish = fusion, cfg, inbox, presence, publish
         self.intake = intake or Intake(fusion, cfg.intake())
         self.stop = stop or threading.Event()
         self._expired_at_ns = 0
+        self.replica = replica
+        self.seqs = SeqWatch(fusion.counters)
+        self.intake.seqs = self.seqs
+        # Published ids are unique across restarts (track_ids.py); a replica also hands them over.
+        self.gate: Callable[[SourceEstimates], SourceEstimates | None] = (
+            replica.gate if replica is not None else TrackIds().relabel)
         self.latency_ms = Percentiles()
         self.age_ms = Percentiles()
         self.silence = Silence(cfg.min_sensors, cfg.dims)
@@ -86,7 +97,8 @@ class Loop:
                 "age_ms": self.age_ms.summary(), "live_sensors": len(self.fusion.grouper.live_sensors()),
                 "pending": len(self.fusion.grouper), "tracks": len(self.fusion.tracker.tracks),
                 "silent_because": self.silence.reason, "inbox_bytes": self.inbox.queued_bytes,
-                **self.intake.status()}
+                **self.intake.status(), "seq": self.seqs.per_sensor(),
+                **({"replica": self.replica.state.status()} if self.replica is not None else {})}
 
     def look_at_silence(self) -> None:
         """Log once why nothing is published, when that is the case (see :mod:`.silence`)."""
@@ -116,7 +128,9 @@ class Loop:
 
     def emit(self, emissions: list[Emission]) -> None:
         for e in emissions:
-            self.publish(encode(e.estimates))
+            published = self.gate(e.estimates)
+            if published is not None:
+                self.publish(encode(published))
             now = time.time_ns()
             self.latency_ms.add((now - e.last_arrival_ns) / 1e6)
             self.age_ms.add((now - e.estimates.t_ns) / 1e6)
@@ -131,12 +145,15 @@ def run(session: zenoh.Session, cfg: FusionConfig, stop: threading.Event) -> Non
     intake = Intake(fusion, cfg.intake())
     subscriptions = Subscriptions(session, cfg.site, inbox, intake)
     presence = Presence(session, cfg, "fusion", inbox)  # alive only once it listens
-    loop = Loop(fusion, cfg, inbox, presence, publisher.put, stop, intake)
+    replica = Replica(session, cfg.site, cfg.service_id) if cfg.replica else None
+    loop = Loop(fusion, cfg, inbox, presence, publisher.put, stop, intake, replica)
     log.info("fusing %s and %s with %s in %dD", keys.doa(cfg.site), keys.pose(cfg.site), cfg.method, cfg.dims)
     next_look = time.monotonic()
     try:
         while not stop.is_set():
             loop.once(0.01)
+            if replica is not None:
+                replica.poll()
             guarded(counters, "subscriptions", subscriptions.update)
             if time.monotonic() >= next_look:
                 next_look = time.monotonic() + SILENCE_LOOK_S
@@ -145,6 +162,8 @@ def run(session: zenoh.Session, cfg: FusionConfig, stop: threading.Event) -> Non
                 log.info("sensor %s left (liveliness token gone)", sensor_id)
                 fusion.sensor_gone(sensor_id)
     finally:
+        if replica is not None:
+            replica.close()
         departures.close()
         publisher.undeclare()
         presence.close()
