@@ -18,7 +18,6 @@ from doanet.common.doa.processor import DoaProcessor
 from doanet.common.messages import DoaFrame
 from doanet.services.doa_agent.audio import AudioError, FileSource
 from doanet.services.doa_agent.config import AnalyzeConfig
-from doanet.services.doa_agent.detectors import published_ambiguity
 
 
 def main(cfg: AnalyzeConfig) -> int:
@@ -29,11 +28,10 @@ def main(cfg: AnalyzeConfig) -> int:
     except AudioError as exc:
         raise ConfigError(str(exc)) from None
     processor = DoaProcessor(array, cfg.processing())
-    ambiguity, normal = published_ambiguity(array)
     for seq, block in enumerate(source.blocks(), start=1):
         analysis = processor.process(block.samples)
-        frame = DoaFrame(cfg.sensor_id, seq, block.t_ns, tuple(), math.radians(cfg.sigma_deg), ambiguity,
-                         normal)
+        frame = DoaFrame(cfg.sensor_id, seq, block.t_ns, tuple(), math.radians(cfg.sigma_deg),
+                         array.ambiguity, array.mirror_normal)
         line = asdict(frame)
         line["detections"] = [asdict(d) for d in analysis.detections]
         line.update(power_db=analysis.power_db, active_frames=analysis.active_frames, n_frames=analysis.n_frames,
