@@ -14,6 +14,7 @@ import re
 import subprocess
 import sys
 import sysconfig
+import time
 import venv
 from pathlib import Path
 
@@ -66,8 +67,13 @@ def test_wheel_installs_and_runs_outside_the_checkout(tmp_path: Path) -> None:
                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         wait_for_port(port, timeout_s=60)
-        status = _run([doanet, "status", "--connect", f"tcp/127.0.0.1:{port}", "--expect", "router"], empty, env,
-                      90)  # the compose health check
+        # The compose health check; the router listens a moment before it declares its liveliness token.
+        deadline = time.monotonic() + 60
+        while True:
+            status = _run([doanet, "status", "--connect", f"tcp/127.0.0.1:{port}", "--expect", "router"], empty,
+                          env, 90)
+            if status.returncode == 0 or time.monotonic() > deadline:
+                break
         assert status.returncode == 0 and '"doanet/lab/alive/router/' in status.stdout, status
         missing = _run([doanet, "status", "--connect", f"tcp/127.0.0.1:{port}", "--expect", "fusion"], empty, env, 90)
         assert missing.returncode == 1, missing  # no fusion there: unhealthy
