@@ -19,6 +19,8 @@ from doanet.services.command import Command
 _S = "doanet.services."
 COMMANDS: tuple[Command, ...] = (
     Command("router", "run a zenoh router", _S + "router.config:RouterConfig", _S + "router.service:main"),
+    Command("acl", "write a router config whose ACL binds each robot, fusion and client to its own keys",
+            _S + "router.acl:AclConfig", _S + "router.acl:main"),
     Command("pose-agent", "publish the poses of one robot's DOA sensors",
             _S + "pose_agent.config:PoseAgentConfig", _S + "pose_agent.service:main"),
     Command("doa-agent", "publish the DOAs one microphone array hears",

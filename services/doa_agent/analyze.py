@@ -30,7 +30,8 @@ def main(cfg: AnalyzeConfig) -> int:
     processor = DoaProcessor(array, cfg.processing())
     for seq, block in enumerate(source.blocks(), start=1):
         analysis = processor.process(block.samples)
-        frame = DoaFrame(cfg.sensor_id, seq, block.t_ns, tuple(), math.radians(cfg.sigma_deg), array.ambiguity)
+        frame = DoaFrame(cfg.sensor_id, seq, block.t_ns, tuple(), math.radians(cfg.sigma_deg),
+                         array.ambiguity, array.mirror_normal)
         line = asdict(frame)
         line["detections"] = [asdict(d) for d in analysis.detections]
         line.update(power_db=analysis.power_db, active_frames=analysis.active_frames, n_frames=analysis.n_frames,

@@ -36,6 +36,7 @@ class Sensor:
     sensor_id: str
     sigma_rad: float
     ambiguity: Ambiguity
+    mirror_normal: tuple[float, float, float] | None = None  # with ambiguity "mirror": the plane's normal
 
 
 def audio_detections(processor: DoaProcessor, source: AudioSource) -> Iterator[tuple[int, tuple[Detection, ...]]]:
@@ -65,7 +66,12 @@ def sensor_and_array(cfg: DoaAgentConfig) -> tuple[Sensor, MicArray, Scene | Non
         sigma = math.radians(cfg.sigma_deg)
     else:
         sigma = spec.sigma_rad if spec else math.radians(DEFAULT_SIGMA_DEG)
-    return Sensor(cfg.sensor_id, sigma, array.ambiguity), array, scene
+    return Sensor(cfg.sensor_id, sigma, *published_ambiguity(array)), array, scene
+
+
+def published_ambiguity(array: MicArray) -> tuple[Ambiguity, tuple[float, float, float] | None]:
+    """The array's ambiguity for its frames, and the mirror plane's normal (sensor frame) with "mirror"."""
+    return array.ambiguity, array.mirror_normal
 
 
 def check_audio(cfg: DoaAgentConfig, array: MicArray) -> None:
