@@ -80,7 +80,7 @@ class Table:
     @staticmethod
     def header(dims: int) -> str:
         z, true_z = (f" {'z_m':>6}", f" {'true_z':>6}") if dims == 3 else ("", "")
-        return (f"{'time':>12} {'track':>5} {'x_m':>6} {'y_m':>6}{z} {'sd_m':>5} {'n':>2} "
+        return (f"{'time':>12} {'track':>16} {'x_m':>6} {'y_m':>6}{z} {'sd_m':>5} {'n':>2} "
                 f"{'true_x':>6} {'true_y':>6}{true_z} {'err_m':>6} {'lat_ms':>6}")
 
     def add(self, msg: SourceEstimates, t_recv_ns: int) -> None:
@@ -95,7 +95,7 @@ class Table:
             sd = math.sqrt(max(0.0, (src.covariance_m2[0] + src.covariance_m2[4]) / 2))
             z = f" {p[2]:6.2f}" if dims == 3 else ""
             row = f"{time.strftime('%H:%M:%S', time.localtime(msg.t_ns / 1e9))}.{msg.t_ns // 1_000_000 % 1000:03d}" \
-                  f" {src.track_id:>5} {p[0]:6.2f} {p[1]:6.2f}{z} {sd:5.2f} {src.n_sensors:>2}"
+                  f" {src.track_id:>16} {p[0]:6.2f} {p[1]:6.2f}{z} {sd:5.2f} {src.n_sensors:>2}"
             self.tally.count += 1
             self.tally.latencies_ms.append(latency_ms)
             self.tally.sensors.update(src.sensor_ids)
