@@ -27,7 +27,7 @@ class FusionConfig(ServiceConfig):
     pose_tolerance_s: float = setting(0.2, "max distance in time from a DOA to its sensor's nearest pose")
     sensor_timeout_s: float = setting(2.0, "a sensor silent this long (message time) is not waited for")
     future_s: float = setting(1.0, "DOAs and poses stamped further than this ahead of their arrival are rejected")
-    max_age_s: float = setting(60.0, "DOAs and poses stamped further than this behind their arrival are rejected; "
+    max_age_s: float = setting(300.0, "DOAs and poses stamped further than this behind their arrival are rejected; "
                                      "0: no bound (replaying an older recording)")
     max_sensors: int = setting(64, "most sensors one site's fusion keeps state for; further new ids are refused")
     max_detections: int = setting(4, "strongest detections of a DOA frame kept for association (bounds its cost)")
@@ -50,6 +50,8 @@ class FusionConfig(ServiceConfig):
     detection_probability: float = setting(0.9, "tracker: chance a sensor hears a source in one scan")
     clutter_per_rad: float = setting(0.08, "tracker: false bearings per sensor and scan, per radian of azimuth")
     batch: int = setting(2000, "most inputs handled between two looks at the groups")
+    replica: bool = setting(False, "one of several fusion replicas of the site: only the senior live one "
+                                   "publishes, the others follow the same input (needs a distinct --service-id)")
 
     def validate(self) -> None:
         super().validate()
@@ -71,6 +73,7 @@ class FusionConfig(ServiceConfig):
         require(0 < self.detection_probability < 1, "detection_probability", "must be in (0, 1)")
         require(self.clutter_per_rad > 0, "clutter_per_rad", "must be > 0")
         require(self.batch >= 1, "batch", "must be >= 1")
+        require(not self.replica or bool(self.service_id), "service_id", "each replica needs its own id")
         require(self.max_age_s >= 0 and self.sensor_expiry_s > 0, "max_age_s/sensor_expiry_s", "must be >= 0, > 0")
         require(self.max_sensors >= 2 and self.max_detections >= 1, "max_sensors/max_detections", "must be >= 2, >= 1")
         require(0 <= self.clock_deadband_s < self.clock_max_offset_s, "clock_deadband_s/clock_max_offset_s",
