@@ -16,7 +16,6 @@ import os
 import queue
 import shutil
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -31,7 +30,7 @@ from doanet.common import keys
 from doanet.common.codec import decode
 from doanet.common.messages import DoaFrame, SourceEstimates
 from doanet.common.scene import load_scene
-from doanet.services.sim.launcher import ProcessSpec, scene_graph
+from doanet.services.sim.launcher import ProcessSpec, reap, scene_graph, wait_for_port
 from doanet.services.tools.link_proxy import LinkProxy
 from tests.conftest import zenoh_config
 from tests.e2e.test_failover import _scene
@@ -109,24 +108,7 @@ class Processes:
 
     def stop(self) -> None:
         self.signal("", signal.SIGTERM)
-        deadline = time.monotonic() + 5.0
-        for p in self.procs.values():
-            try:
-                p.wait(max(0.1, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                os.killpg(p.pid, signal.SIGKILL)
-                p.wait()
-
-
-def _wait_tcp(host: str, port: int, timeout_s: float = 60.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        with socket.socket() as s:
-            s.settimeout(0.5)
-            if s.connect_ex((host, port)) == 0:
-                return
-        time.sleep(0.1)
-    raise AssertionError(f"nothing listens on {host}:{port} after {timeout_s} s")
+        reap(self.procs.values(), 5.0)
 
 
 def _status(session: zenoh.Session, role: str, service_id: str = "*") -> list[dict[str, Any]]:
@@ -180,8 +162,8 @@ def test_estimates_cross_a_bad_link_and_every_doa_is_accounted_for(namespaces: N
         specs = scene_graph(load_scene(scene_file), str(scene_file), "lab", "tcp/127.0.0.1:7447", time.time_ns(),
                             {"doa-agent": {"DOANET_RATE_HZ": str(RATE_HZ)}}, doa_source="bearings")
         procs.start(ns.names["srv"], specs[-1])
-        _wait_tcp(ns.inside["rob"], 7447)
-        _wait_tcp(ns.inside["srv"], 7447)
+        wait_for_port(7447, 60.0, host=ns.inside["rob"])
+        wait_for_port(7447, 60.0, host=ns.inside["srv"])
         with zenoh.open(zenoh_config("client", connect=f"tcp/{ns.inside['rob']}:7447")) as robots, \
                 zenoh.open(zenoh_config("client", connect=f"tcp/{ns.inside['srv']}:7447")) as server:
             tap: dict[str, list[int]] = {}
