@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from benchmarks.tracking_scenes import CLUTTER_EL_RAD, SensorScan
+from doanet.common.geometry import unit_vector
 
 try:
     from stonesoup.dataassociator.neighbour import GNNWith2DAssignment
@@ -224,7 +225,7 @@ def _rays(unclaimed: list[tuple[SensorScan, int]], dims: int) -> tuple[FloatArra
         az = scan.world_azimuth_rad[j]
         el = 0.0 if scan.elevation_rad is None else scan.elevation_rad[j]
         origins.append(scan.position_m[:dims])
-        dirs.append(np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])[:dims])
+        dirs.append(np.array(unit_vector(float(az), float(el)))[:dims])
         who.append(scan.sensor_id)
     return np.array(origins).reshape(-1, dims), np.array(dirs).reshape(-1, dims), who
 

@@ -14,7 +14,6 @@ from dataclasses import dataclass
 from typing import Any, cast
 
 from doanet.common.config import ServiceConfig
-from doanet.common.extras import missing_extra
 
 
 def _load(ref: str) -> Any:
@@ -35,8 +34,6 @@ class Command:
         return cast(type[ServiceConfig], _load(self.config_ref))
 
     def main(self) -> Callable[[Any], int]:
-        """The command's ``main``; a ``MissingExtra`` when its module needs an optional dependency not installed."""
-        try:
-            return cast(Callable[[Any], int], _load(self.main_ref))
-        except ModuleNotFoundError as exc:
-            raise missing_extra(exc) or exc from None
+        """The command's ``main`` (a missing optional dependency surfaces as ``ModuleNotFoundError``, which the
+        CLI turns into the one line that names its extra)."""
+        return cast(Callable[[Any], int], _load(self.main_ref))

@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
 
-from doanet.common.geometry import Pose, direction_from_angles
+from doanet.common.geometry import Pose, bearing_to_world_ray
 from doanet.common.messages import DoaFrame, Message, SensorPose, SourceEstimate, SourceEstimates
 from doanet.common.scene import Scene
 from doanet.services.clients.site_state import SiteState
@@ -169,7 +169,7 @@ class SceneBuilder:
         pose = Pose(pose_msg.position_m, pose_msg.orientation_xyzw)
         points: list[Vec3] = []
         for det in msg.detections:
-            d = pose.rotation.apply(direction_from_angles(det.azimuth_rad, det.elevation_rad))
+            _, d = bearing_to_world_ray(pose, det.azimuth_rad, det.elevation_rad)
             points += [pose.position_m, _offset(pose.position_m, *(self.ray_m * d))]
         rays = (Lines(tuple(points), RAY, pairs=True, thickness_px=1.5),) if points else ()
         return SceneDelta(msg.t_ns, (Entity(f"rays/{msg.sensor_id}", msg.t_ns, (), rays, (), self.frame_id),))

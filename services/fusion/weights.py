@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from doanet.services.fusion.bearing_model import residual
 from doanet.services.fusion.observations import Bearings, FloatArray, IntArray
 
 MAX_EVENTS = 4096
@@ -86,8 +87,7 @@ def combined(beta_t: FloatArray, bearings: Bearings, measured_rad: FloatArray, p
     for o in np.unique(bearings.obs[beta_t > 1e-4]):
         rows = np.flatnonzero((bearings.obs == o) & (beta_t > 1e-4))
         b = beta_t[rows]
-        nu = measured_rad[rows] - predicted_rad[o]
-        nu[:, 0] = np.angle(np.exp(1j * nu[:, 0]))
+        nu = residual(measured_rad[rows], predicted_rad[o])
         mean = (b[:, None] * nu).sum(axis=0) / b.sum()
         obs.append(int(o))
         z.append(predicted_rad[o] + mean)

@@ -21,6 +21,9 @@ log = logging.getLogger("doanet.ros2")
 POSE_INPUTS = {"odom": rt.ODOMETRY, "pose": rt.POSE_COV_STAMPED, "tf": rt.TF_MESSAGE}
 
 
+_KINDS: dict[str, Any] = {"sources": SourceEstimates, "pose": SensorPose, "doa": DoaFrame}  # Any: one class per call
+
+
 @dataclass(frozen=True)
 class Topics:
     """The ROS 2 topics the bridge publishes, each with its message type."""
@@ -71,7 +74,7 @@ class Ros2Bridge:
 
     def on_doanet(self, tag: str, key: str, payload: bytes) -> list[Out]:
         """One ``sources`` / ``pose`` / ``doa`` sample (``tag``); the ROS 2 messages it becomes."""
-        kind = {"sources": SourceEstimates, "pose": SensorPose, "doa": DoaFrame}[tag]
+        kind = _KINDS[tag]
         try:
             msg: Any = decode(payload, kind)
         except DecodeError as exc:
