@@ -12,7 +12,8 @@ doanet runs exactly as the fusion service runs it: ``Fusion`` at its default set
 ``SensorPose`` and ``DoaFrame`` messages in message-time order (``on_pose`` / ``on_doa`` then ``poll``), and
 scored on the ``SourceEstimates`` it publishes (a scan without a message has no estimate). The anchor
 (``benchmarks/tracking_anchor.py``) gets one in-process call per scan. CPU per scan is process time of
-those calls alone (message construction excluded for both). The anchor's ``q`` per scenario is the best of
+those calls alone (doanet's message construction is outside its timer; the anchor's timer includes turning the
+bearings into Stone Soup ``Detection`` objects). The anchor's ``q`` per scenario is the best of
 a small grid on the TUNING seeds (``--tuning`` writes ``tracking_tuning.json``); evaluation seeds never tune.
 Metrics (``benchmarks/tracking_metrics.py``): OSPA (c = 2 m, p = 2) per scan, RMSE, ID switches, track
 breaks, false tracks, time to confirmation. Saves ``results/tracking.json`` and ``results/tracking.png``.
