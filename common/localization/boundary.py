@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 from scipy.special import erfcx
 
 from .model import FloatArray, Linearisation, Problem, covariance_from, information_from, linearise, wrap
+from .wls import directions
 
 IntArray = NDArray[np.intp]
 
@@ -96,14 +97,8 @@ def boundary_covariance(problem: Problem, k: IntArray, lin: Linearisation) -> tu
 
 
 def _bearing_unit(problem: Problem, k: IntArray) -> FloatArray:
-    """Unit vectors (B, d) of sensor k's measured bearing in each row."""
-    n = problem.sensors_m.shape[1]
-    b = np.arange(len(k))
-    az = problem.measured_rad[b, k]
-    if problem.dims == 2:
-        return np.stack([np.cos(az), np.sin(az)], axis=-1)
-    el = problem.measured_rad[b, n + k]
-    return np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], axis=-1)
+    """Unit vectors (B, d) of sensor k's measured bearing in each row (eq. 3.3's k_i, :func:`.wls.directions`)."""
+    return directions(problem)[np.arange(len(k)), k]
 
 
 # Points searched along a sensor's ray, as fractions of the search box side: the sensor itself, then
