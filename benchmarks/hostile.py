@@ -57,7 +57,7 @@ def client_config(endpoint: str) -> zenoh.Config:
 
 
 def fusion_status(session: zenoh.Session) -> dict[str, Any]:
-    for reply in session.get(keys.status(SITE, "fusion", "fusion"), timeout=5.0):
+    for reply in session.get(keys.status(SITE, "fusion"), timeout=5.0):
         if reply.ok is not None:
             status: dict[str, Any] = json.loads(reply.ok.payload.to_bytes())
             return status
