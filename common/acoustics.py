@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 import soundfile as sf
 from numpy.typing import ArrayLike, NDArray
-from scipy.signal import butter, lfilter, resample_poly, sosfilt
+from scipy.signal import butter, fftconvolve, lfilter, resample_poly, sosfilt
 from scipy.spatial.transform import Rotation
 
 from doanet.common.extras import require_extra
@@ -130,8 +130,8 @@ def simulate_array(
         seg = np.asarray(src.signal, dtype=float)[: max(0, n - start)]
         dry[start : start + seg.size] = seg
         active[start : start + seg.size] |= np.abs(seg) > 0
-        for m in range(mics.shape[0]):
-            out[m] += np.convolve(dry, rirs[m][j])[:n]
+        for m in range(mics.shape[0]):  # FFT convolution: ~100x faster than np.convolve on 1 s x 0.4 s RIRs
+            out[m] += fftconvolve(dry, rirs[m][j])[:n]
     if snr_db is None:
         return out
     return add_sensor_noise(out, snr_db, active, rng or np.random.default_rng())

@@ -59,7 +59,7 @@ def select_peaks(
     flat = local_maxima(spectrum, grid.wraps)
     flat = flat if every else flat[np.isfinite(values[flat])]
     order = flat[np.argsort(values[flat])[::-1]]
-    base = _median(values if every else spectrum[grid.valid])
+    base = median(values if every else spectrum[grid.valid])
     n_az = grid.shape[1]
     peaks = [divmod(i, n_az) for i in order.tolist()]  # (ie, ia)
     ranked = values[order].tolist()
@@ -83,7 +83,7 @@ def _unit(grid: DirectionGrid, ie: int, ia: int) -> tuple[float, float, float]:
     return unit_vector(float(grid.azimuth_rad[ia]), float(grid.elevation_rad[ie]))
 
 
-def _median(values: FloatArray) -> float:
+def median(values: FloatArray) -> float:
     """``np.median`` of a 1-D array by one partial sort (several times faster on small grids)."""
     n = values.size
     part = np.partition(values, (n // 2 - (n % 2 == 0), n // 2))

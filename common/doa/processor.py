@@ -20,8 +20,10 @@ from numpy.typing import NDArray
 from doanet.common.doa.arrays import MicArray
 from doanet.common.doa.events import detect_events, frame_power_db
 from doanet.common.doa.grid import fold_into_half_space, make_grid
-from doanet.common.doa.peaks import prefer_direct_path, refine_on_row, refine_peak, select_peaks
+from doanet.common.doa.multi import residual_weights
+from doanet.common.doa.peaks import median, prefer_direct_path, refine_on_row, refine_peak, select_peaks
 from doanet.common.doa.spectra import Scorer, SpatialSpectrum, music_spectrum_for, srp_spectrum_for
+from doanet.common.doa.srp import mic_pairs, pair_tdoa_s
 from doanet.common.doa.stft import as_slice, band_bins, bin_frequencies_hz, stft
 from doanet.common.doa.weighting import bin_power, noise_power, onset_weights
 from doanet.common.geometry import unit_vector, wrap_angle
@@ -31,6 +33,8 @@ Method = Literal["srp", "music"]
 Weighting = Literal["onset", "none"]
 #: Grid peaks refined per wanted source (plus one), then ranked by their refined scores.
 CANDIDATES_PER_SOURCE = 2
+#: The first source's grid candidates must rise above the median by this share of the top one's rise.
+FIRST_CANDIDATE_RELATIVE = 0.5
 #: Grid peaks closer than this are one candidate; a floor or ceiling image can lie 10-20 degrees from its source.
 CANDIDATE_SEPARATION_DEG = 5.0
 #: A linear array's peak this close in score, farther from broadside, is the direct path (:func:`prefer_direct_path`).
@@ -56,7 +60,11 @@ class DoaConfig:
         coarser grid, ``elevation_step_deg`` in both angles (refinement recovers sub-degree accuracy).
     max_sources : at most this many detections per block.
     min_separation_deg : minimum angle between two detections, degrees.
-    min_relative : a further peak must rise above the spectrum median by this share of the top peak's rise.
+    min_relative : a further source's peak, in the spectrum of the bins the sources found so far do not explain
+        (:mod:`common.doa.multi`), must rise above that spectrum's median by this share of the first peak's rise
+        above the full spectrum's median. 0.3 tuned on seeds 4 and 5 (two sources 30-90 degrees apart: both
+        found within 10 degrees in 85% of 1 s blocks; one source: a spurious second in 18% of 1 s and of 0.1 s
+        blocks, against 5% and 14% with the rule before, which found both in 20%).
     threshold_db, hysteresis_db : event gate on band power, dBFS (:mod:`common.doa.events`).
     onset_decay, onset_ratio, snr_ratio : onset weighting parameters (:func:`~common.doa.weighting.onset_weights`).
     noise_rise_db_s : over a stream the noise estimate follows a quieter block at once and a louder one by at
@@ -74,7 +82,7 @@ class DoaConfig:
     elevation_step_deg: float = 4.0
     max_sources: int = 1
     min_separation_deg: float = 20.0
-    min_relative: float = 0.5
+    min_relative: float = 0.3
     threshold_db: float = -60.0
     hysteresis_db: float = 6.0
     onset_decay: float = 0.7
@@ -162,6 +170,8 @@ class DoaProcessor:
         self.grid = make_grid(array, az_step, cfg.elevation_step_deg)
         build = srp_spectrum_for if cfg.method == "srp" else music_spectrum_for
         self.spectrum: SpatialSpectrum = build(array, self.grid, self.freqs_hz, self.bins, cfg)
+        self.directions = self.grid.directions()  # (n_dirs, 3), the order of the spectrum's values
+        self.pairs = mic_pairs(array)
         self.state = StreamState()
 
     def process(self, block: FloatArray) -> BlockAnalysis:
@@ -254,28 +264,52 @@ class DoaProcessor:
     def _detections(
         self, spec: NDArray[np.complexfloating[Any, Any]], weights: FloatArray, block_db: float
     ) -> tuple[DoaDetection, ...]:
-        """Peaks of the spectrum: grid candidates, each refined (:meth:`_refine`), then re-ranked."""
-        cfg = self.config
+        """The strongest peak of the spectrum (grid candidates refined, :meth:`_refine`, re-ranked), then each
+        further source in the spectrum of the bins the found ones do not explain (:meth:`_next_source`)."""
         values, scorer = self.spectrum.evaluate(spec, weights)
-        min_sep = math.radians(cfg.min_separation_deg)
-        candidates = select_peaks(values.reshape(self.grid.shape), self.grid,
-                                  CANDIDATES_PER_SOURCE * cfg.max_sources + 1, math.radians(CANDIDATE_SEPARATION_DEG),
-                                  cfg.min_relative)
+        candidates = select_peaks(values.reshape(self.grid.shape), self.grid, CANDIDATES_PER_SOURCE + 1,
+                                  math.radians(CANDIDATE_SEPARATION_DEG), FIRST_CANDIDATE_RELATIVE)
         peaks = self._refine(values, scorer, candidates) if candidates else []
         if self.array.ambiguity == "front_back" and not self.array.measures_elevation:
             peaks = prefer_direct_path(peaks, IMAGE_SCORE_RATIO)
-        out: list[DoaDetection] = []
-        kept: list[FloatArray] = []
-        for az_raw, el_raw, score in peaks:
-            if len(out) == cfg.max_sources:
+        if not peaks:
+            return ()
+        found = [(*self._direction(peaks[0][0], peaks[0][1]), peaks[0][2])]
+        rise = peaks[0][2] - median(values)
+        while len(found) < self.config.max_sources:
+            further = self._next_source(spec, weights, np.array([f[0] for f in found]), rise)
+            if further is None:
                 break
+            found.append(further)
+        return tuple(DoaDetection(az, el if self.array.measures_elevation else None, block_db,
+                                  min(1.0, max(0.0, score))) for _, az, el, score in found)
+
+    def _next_source(
+        self, spec: NDArray[np.complexfloating[Any, Any]], weights: FloatArray, found: FloatArray, rise: float
+    ) -> tuple[FloatArray, float, float, float] | None:
+        """Unit vector, azimuth, elevation and score of the next source, or None (:mod:`common.doa.multi`).
+
+        The bins the ``found`` (n, 3) directions explain are set aside; the remaining spectrum's best peak at
+        least ``min_separation_deg`` from every found direction is a source when it rises above that
+        spectrum's median by ``min_relative`` times the first peak's ``rise`` above the full spectrum's.
+        """
+        cfg = self.config
+        rest = residual_weights(spec, weights, self.pairs, self.freqs_hz, pair_tdoa_s(self.array, self.pairs, found))
+        if np.count_nonzero(rest) < MIN_ONSET_FRAMES * rest.shape[1]:
+            return None
+        values, scorer = self.spectrum.evaluate(spec, rest)
+        min_sep = math.radians(cfg.min_separation_deg)
+        far = np.arccos(np.clip(self.directions @ found.T, -1.0, 1.0)).min(axis=1) >= min_sep
+        candidates = select_peaks(np.where(far, values, -np.inf).reshape(self.grid.shape), self.grid,
+                                  CANDIDATES_PER_SOURCE + 1, math.radians(CANDIDATE_SEPARATION_DEG), 0.0)
+        base = median(values)
+        for az_raw, el_raw, score in self._refine(values, scorer, candidates) if candidates else []:
+            if score - base < cfg.min_relative * rise:
+                break  # best first: no later one rises enough
             u, az, el = self._direction(az_raw, el_raw)
-            if any(math.acos(max(-1.0, min(1.0, float(k @ u)))) < min_sep for k in kept):
-                continue
-            kept.append(u)
-            elevation = el if self.array.measures_elevation else None
-            out.append(DoaDetection(az, elevation, block_db, min(1.0, max(0.0, score))))
-        return tuple(out)
+            if float(np.arccos(np.clip(found @ u, -1.0, 1.0)).min()) >= min_sep:
+                return u, az, el, score
+        return None
 
 
 def _gated(gate: NDArray[np.bool_], power: FloatArray) -> FloatArray:

@@ -35,7 +35,7 @@ class ProcessingConfig(ServiceConfig):
     band: tuple[float, ...] = setting((300.0, 7800.0), "analysed band LO HI, Hz", nargs=2)
     hop: int = setting(0, "STFT frame advance, samples (0: a quarter frame; half a frame is faster, less accurate)")
     weighting: str = setting("onset", "time-frequency weighting: onset (direct-path bins) or none")
-    max_sources: int = setting(2, "at most this many DOAs per block (each further one 20 deg away, half as strong)")
+    max_sources: int = setting(2, "at most this many DOAs per block (each further one >= 20 deg from the others)")
     threshold_db: float = setting(-60.0, "sound-event gate on band power, dBFS (audio_signal_power_threshold)")
     hysteresis_db: float = setting(6.0, "the gate closes this far below the threshold")
     grid_step_deg: float = setting(1.0, "direction grid step")

@@ -8,7 +8,7 @@ import pytest
 from doanet.common.doa.arrays import get_array
 from doanet.common.doa.covariance import phat_normalise
 from doanet.common.doa.events import detect_events
-from doanet.common.doa.peaks import _median, refine_on_row
+from doanet.common.doa.peaks import median, refine_on_row
 from doanet.common.doa.srp import (
     cross_spectra,
     cubic_plan,
@@ -88,7 +88,7 @@ def test_partial_sorts_equal_numpy() -> None:
     assert np.allclose(noise_floor(power, 10.0, stride=2), np.percentile(power[::2], 10.0, axis=0) + 1e-20)
     assert np.array_equal(running_max(power), np.maximum.accumulate(power, axis=0))
     for n in (180, 181):
-        assert _median(power.ravel()[:n]) == pytest.approx(float(np.median(power.ravel()[:n])))
+        assert median(power.ravel()[:n]) == pytest.approx(float(np.median(power.ravel()[:n])))
 
 
 def test_vectorised_gate_equals_the_recursion() -> None:
