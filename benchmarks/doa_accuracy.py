@@ -147,9 +147,11 @@ def first_error_deg(estimates_rad: list[float], truth_rad: float) -> float:
 
 
 def summarise(errors: list[float]) -> dict[str, float]:
+    """Mean, its standard error (sample std / sqrt(n)), median, p90 and share within 5 degrees of errors (deg)."""
     e = np.asarray(errors)
-    return {"mean_deg": float(e.mean()), "median_deg": float(np.median(e)), "p90_deg": float(np.percentile(e, 90)),
-            "within_5deg": float(np.mean(e <= 5.0)), "n": int(e.size)}
+    sem = float(e.std(ddof=1) / np.sqrt(e.size)) if e.size > 1 else float("nan")
+    return {"mean_deg": float(e.mean()), "sem_deg": sem, "median_deg": float(np.median(e)),
+            "p90_deg": float(np.percentile(e, 90)), "within_5deg": float(np.mean(e <= 5.0)), "n": int(e.size)}
 
 
 def parse_overrides(items: list[str]) -> dict[str, object]:
@@ -202,7 +204,8 @@ def run(trials: int, rt60s: list[float], snrs: list[float], kinds: list[str], se
                 print(f"RT60 {rt60:.1f} s  SNR {snr:4.0f} dB  {kind:6s}  mean error: {means}  "
                       f"stream={stream['mean_deg']:5.2f} ({stream['doas_per_trial']:.1f} DOAs/trial)", flush=True)
     rtf = {m: n_blocks * BLOCK_S / max(s, 1e-12) for m, s in seconds.items()}
-    return {"setup": {"trials": trials, "seed": seed, "tuning_seeds": TUNING_SEEDS, "fs_hz": FS_HZ,
+    return {"setup": {"trials": trials, "trials_per_cell": trials, "seed": seed, "tuning_seeds": TUNING_SEEDS,
+                      "fs_hz": FS_HZ, "sem": "sem_deg: standard error of the mean, sample std / sqrt(n)",
                       "anchors": {"same_band": {"band_hz": config.band_hz, "nfft": PRA_NFFT, "hop": config.hop,
                                                 "frames": "active (oracle)"},
                                   "planning": {"band_hz": ANCHOR_BAND, "nfft": PRA_NFFT, "hop": ANCHOR_HOP,

@@ -12,12 +12,19 @@ starting at 0.1 s, white sensor noise at 20 dB unless the condition says otherwi
   5 and 0 dB below the source over its active samples, plus the 20 dB sensor noise;
 * ``two_sources``: two simultaneous sources of the same kind 30-90 degrees apart, both methods asked for two
   DOAs (doanet as the agent runs, ``max_sources=2``); the error is that of the best pairing, a missing DOA
-  scoring 90 degrees, and ``both_within_10deg`` the share of trials with both found.
+  scoring 90 degrees, and ``all_within_10deg`` the share of trials with both found.
+
+In the one-source conditions doanet is also run as the agent runs (``max_sources=2``) and
+``doanet_second_doa_rate`` is the share of trials in which it reported a second, spurious DOA (the cost of
+finding the second of two sources; the anchors are always asked for the given number). Every cell reports
+its mean error's standard error (``sem_deg``).
 
 Anchors as in :mod:`benchmarks.doa_accuracy` (same band and frame plan, active frames; and the planning
-setup). Evaluation seed only (:data:`~benchmarks.doa_accuracy.EVALUATION_SEED` + 1: tuning never saw it).
+setup). Evaluation seed only (:data:`~benchmarks.doa_accuracy.EVALUATION_SEED` + 1: tuning never saw it; the
+two-source rule of :mod:`common.doa.multi` was tuned on this benchmark's cases with seeds 4 and 5).
 
-    .venv/bin/python -m benchmarks.doa_conditions --trials 10
+    .venv/bin/python -m benchmarks.doa_conditions --trials 20     # the reported run (about 20 min on a busy machine)
+    .venv/bin/python -m benchmarks.doa_conditions --seed 4 --trials 15 --conditions two_sources   # tuning
 
 Writes ``benchmarks/results/doa_conditions.json``.
 """
@@ -136,18 +143,24 @@ def run(trials: int, seed: int, conditions: list[str], kinds: list[str],
         proc = DoaProcessor(get_array("kinect"), config)
         methods = {"doanet": lambda b, a, p=proc: [d.azimuth_rad for d in p.analyze(b).detections],
                    **anchors(config.band_hz, config.hop, n_src)}
+        agent = DoaProcessor(get_array("kinect"), DoaConfig(max_sources=2))  # the agent's default
         for kind in kinds:
             rng = np.random.default_rng([seed, CONDITIONS.index(cond), kinds.index(kind)])
             errs: dict[str, list[float]] = {m: [] for m in methods}
             both: dict[str, list[bool]] = {m: [] for m in methods}
+            second: list[bool] = []
             for _ in range(trials):
                 block, truth, active = make_case(rng, cond, kind)
+                if n_src == 1:
+                    second.append(len(agent.analyze(block).detections) > 1)
                 for name, est in methods.items():
                     e, ok = pair_error_deg(est(block, active)[:n_src], truth)
                     errs[name].append(e)
                     both[name].append(ok)
             row = {"condition": cond, "signal": kind,
                    "methods": {m: {**summarise(errs[m]), "all_within_10deg": float(np.mean(both[m]))} for m in methods}}
+            if second:
+                row["doanet_second_doa_rate"] = float(np.mean(second))
             rows.append(row)
             save(rows)
             print(f"{cond:12s} {kind:6s} " + "  ".join(f"{m}={v['mean_deg']:5.2f}"  # type: ignore[index]
@@ -174,7 +187,8 @@ def main() -> None:
     args.out_dir.mkdir(parents=True, exist_ok=True)
 
     def save(rows: list[dict[str, object]]) -> None:
-        result = {"setup": {"trials": args.trials, "seed": args.seed, "rt60_s": RT60_S, "snr_db": SNR_DB,
+        result = {"setup": {"trials": args.trials, "trials_per_cell": args.trials, "seed": args.seed,
+                            "tuning_seeds": [4, 5], "rt60_s": RT60_S, "snr_db": SNR_DB,
                             "room_m": ROOM_M, "array": "kinect", "conditions_run": args.conditions,
                             "complete": len(rows) == len(args.conditions) * len(args.signals)},
                   "conditions": rows, "targets": targets(rows)}
