@@ -70,6 +70,8 @@ class DoaConfig:
     noise_rise_db_s : over a stream the noise estimate follows a quieter block at once and a louder one by at
         most this many dB per second, so a long event does not pass for noise. Bins of digital silence (a muted
         device) tell nothing of the noise and leave the estimate as it was.
+    near_field_ranges_m : SRP-PHAT also steers spherical waves from these source ranges, m, and takes each
+        direction's best (:class:`~common.doa.spectra.SrpSpectrum`); empty: plane waves only. MUSIC ignores it.
     """
 
     fs_hz: int = 16000
@@ -89,6 +91,7 @@ class DoaConfig:
     onset_ratio: float = 2.5
     snr_ratio: float = 3.0
     noise_rise_db_s: float = 3.0
+    near_field_ranges_m: tuple[float, ...] = (0.35, 0.5, 0.8, 1.5)
 
     def __post_init__(self) -> None:
         checks = {
@@ -109,6 +112,7 @@ class DoaConfig:
             "onset_ratio": self.onset_ratio >= 1,
             "snr_ratio": self.snr_ratio >= 1,
             "noise_rise_db_s": self.noise_rise_db_s >= 0,
+            "near_field_ranges_m": all(np.isfinite(r) and r > 0 for r in self.near_field_ranges_m),
         }
         bad = [k for k, ok in checks.items() if not ok]
         if bad:

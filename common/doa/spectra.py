@@ -25,6 +25,7 @@ from doanet.common.doa.srp import (
     lag_table,
     mic_pairs,
     pair_tdoa_s,
+    point_tdoa_s,
     sparse_phat_cross_spectra,
     srp_from_gcc,
     srp_lookup,
@@ -46,6 +47,8 @@ class _Config(Protocol):
     def nfft(self) -> int: ...
     @property
     def max_sources(self) -> int: ...
+    @property
+    def near_field_ranges_m(self) -> tuple[float, ...]: ...
 
 
 class SpatialSpectrum(Protocol):
@@ -56,30 +59,59 @@ class SpatialSpectrum(Protocol):
         ...
 
 
+def range_resolvable(array: MicArray) -> bool:
+    """Whether every coherent group has more independent time differences (mics - 1) than a near source has
+    parameters (azimuth, elevation when measured, range): else some near point fits any plane wave's delays
+    exactly (measured: the NAO head, 3 differences for 3 parameters, put plane waves up to 6 degrees off)."""
+    parameters = 3 if array.measures_elevation else 2
+    return all(len(g) - 1 > parameters for g in array.groups)
+
+
 class SrpSpectrum:
-    """SRP-PHAT: sparse PHAT cross-spectra, GCC at the physical lags, looked up at precomputed grid TDOAs."""
+    """SRP-PHAT: sparse PHAT cross-spectra, GCC at the physical lags, looked up at precomputed grid TDOAs.
+
+    Each direction's value is the largest over a plane wave and spherical waves from the config's
+    ``near_field_ranges_m``: a 23 cm array's outer pairs see a source 0.5 m away about 40 us off the plane-wave
+    delays, several degrees of bearing (measured on the tuning seeds: ranges 0.35-1.5 m cut the Kinect's error
+    on sources 0.3-1 m away by two thirds and on sources 1-4 m away by a tenth). Only for arrays that can tell
+    range from bearing (:func:`range_resolvable`).
+    """
 
     def __init__(self, array: MicArray, grid: DirectionGrid, freqs_hz: FloatArray, bins: NDArray[np.intp],
                  cfg: _Config) -> None:
         self.array, self.bins, self.nfft, self.fs_hz = array, bins, cfg.nfft, cfg.fs_hz
         self.pairs = mic_pairs(array)
         self.lag_rate_hz = float(cfg.fs_hz * GCC_OVERSAMPLE)
-        self.lag_index = pair_tdoa_s(array, self.pairs, grid.directions()) * self.lag_rate_hz
+        self.ranges_m = tuple(cfg.near_field_ranges_m) if range_resolvable(array) else ()
+        directions = grid.directions()
+        self.lag_index = pair_tdoa_s(array, self.pairs, directions) * self.lag_rate_hz
         baselines = array.positions_m[self.pairs[:, 0]] - array.positions_m[self.pairs[:, 1]]
         max_lag = float(np.max(np.linalg.norm(baselines, axis=1))) / SPEED_OF_SOUND_M_S * self.lag_rate_hz
         self.table, self.first_lag = lag_table(freqs_hz, max_lag, self.lag_rate_hz)
         self.grid_plan = cubic_plan(self.lag_index - self.first_lag, self.table.shape[1])
+        self.near_plans = [cubic_plan(self._near_lags(r * directions), self.table.shape[1]) for r in self.ranges_m]
         #: (n_pairs, 3): a direction's lag index into the GCC window is ``lags_per_m @ u - first_lag``.
         self.lags_per_m = baselines * (self.lag_rate_hz / SPEED_OF_SOUND_M_S)
+
+    def _near_lags(self, points_m: FloatArray) -> FloatArray:
+        """Lag indices into the GCC window of spherical waves from points (n, 3) in the sensor frame (a source's
+        range and bearing are from the sensor's origin, as the bearings reported), shape (n_pairs, n)."""
+        return point_tdoa_s(self.array, self.pairs, points_m) * self.lag_rate_hz - self.first_lag
 
     def evaluate(self, spec: ComplexArray, weights: FloatArray) -> tuple[FloatArray, Scorer]:
         cross, bin_weight = sparse_phat_cross_spectra(spec, self.pairs, weights)
         gcc = gcc_window(cross, self.table, float(np.count_nonzero(bin_weight)))
 
         def scorer(directions: FloatArray) -> FloatArray:
-            return srp_from_gcc(gcc, self.lags_per_m @ directions.T - self.first_lag)
+            out = srp_from_gcc(gcc, self.lags_per_m @ directions.T - self.first_lag)
+            for r in self.ranges_m:
+                out = np.maximum(out, srp_from_gcc(gcc, self._near_lags(r * directions)))
+            return out
 
-        return srp_lookup(gcc, self.grid_plan), scorer
+        values = srp_lookup(gcc, self.grid_plan)
+        for plan in self.near_plans:
+            np.maximum(values, srp_lookup(gcc, plan), out=values)
+        return values, scorer
 
 
 class MusicSpectrum:

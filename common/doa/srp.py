@@ -39,6 +39,16 @@ def pair_tdoa_s(array: MicArray, pairs: IntArray, directions: FloatArray) -> Flo
     return np.asarray(baseline @ np.asarray(directions, float).T / SPEED_OF_SOUND_M_S)
 
 
+def point_tdoa_s(array: MicArray, pairs: IntArray, points_m: FloatArray) -> FloatArray:
+    """Time by which sound from each point reaches mic i before mic j, shape (n_pairs, n_points), s.
+
+    The near-field counterpart of :func:`pair_tdoa_s` (a spherical wave from ``points_m`` (n_points, 3) in the
+    sensor frame, m): ``(|p - m_j| - |p - m_i|) / c``, which tends to it as the points recede.
+    """
+    dist = np.linalg.norm(np.asarray(points_m, float)[None, :, :] - array.positions_m[:, None, :], axis=2)
+    return np.asarray((dist[pairs[:, 1]] - dist[pairs[:, 0]]) / SPEED_OF_SOUND_M_S)
+
+
 def cross_spectra(spec_phat: ComplexArray, pairs: IntArray, weights: FloatArray | None = None) -> ComplexArray:
     """Weighted mean PHAT cross-spectra ``C_ij(f) = sum_t w X_i X_j^* / sum_t w``, shape (n_pairs, n_bins).
 
