@@ -112,6 +112,30 @@ def rotation_matrices(xyzw: ArrayLike) -> FloatArray:
     ], axis=1)
 
 
+def covariance_ellipsoid(cov_m2: ArrayLike, n_sigma: float = 2.0, min_m: float = 0.02) -> tuple[
+        tuple[float, float, float], tuple[float, float, float, float]] | None:
+    """Full axis lengths (m) and orientation of the ``n_sigma`` ellipsoid of a 3x3 covariance.
+
+    Parameters
+    ----------
+    cov_m2 : (3, 3) or (9,) covariance in m^2, world frame.
+    n_sigma : how many standard deviations the ellipsoid reaches along each principal axis.
+    min_m : smallest axis drawn, so a 2-D estimate (no z variance) is a thin disc, not nothing.
+
+    Returns
+    -------
+    ((dx, dy, dz), quaternion xyzw) of the ellipsoid's axes, or None when the covariance is not finite.
+    """
+    cov = np.reshape(np.asarray(cov_m2, dtype=float), (3, 3))
+    if not np.all(np.isfinite(cov)):
+        return None
+    values, vectors = np.linalg.eigh(0.5 * (cov + cov.T))
+    if np.linalg.det(vectors) < 0:  # a rotation, not a reflection, so it has a quaternion
+        vectors[:, 0] = -vectors[:, 0]
+    axes = np.maximum(2.0 * n_sigma * np.sqrt(np.clip(values, 0.0, None)), min_m)
+    return (float(axes[0]), float(axes[1]), float(axes[2])), _quat_tuple(Rotation.from_matrix(vectors).as_quat())
+
+
 def angles_from_direction(direction: ArrayLike) -> tuple[FloatArray, FloatArray]:
     """Azimuth in (-pi, pi] and elevation in [-pi/2, pi/2] of direction vectors (..., 3)."""
     d = np.asarray(direction, dtype=float)

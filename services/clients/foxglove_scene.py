@@ -17,9 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.spatial.transform import Rotation
 
-from doanet.common.geometry import Pose, bearing_to_world_ray
+from doanet.common.geometry import Pose, bearing_to_world_ray, covariance_ellipsoid
 from doanet.common.messages import DoaFrame, Message, SensorPose, SourceEstimate, SourceEstimates
 from doanet.common.scene import Scene
 from doanet.services.clients.site_state import SiteState
@@ -100,30 +99,6 @@ class SceneDelta:
     entities: tuple[Entity, ...] = ()
     deleted: tuple[str, ...] = ()
     transforms: tuple[Transform, ...] = ()
-
-
-def covariance_ellipsoid(cov_m2: ArrayLike, n_sigma: float = 2.0, min_m: float = 0.02) -> tuple[Vec3, Quat] | None:
-    """Full axis lengths (m) and orientation of the ``n_sigma`` ellipsoid of a 3x3 covariance.
-
-    Parameters
-    ----------
-    cov_m2 : (3, 3) or (9,) covariance in m^2, world frame.
-    n_sigma : how many standard deviations the ellipsoid reaches along each principal axis.
-    min_m : smallest axis drawn, so a 2-D estimate (no z variance) is a thin disc, not nothing.
-
-    Returns
-    -------
-    ((dx, dy, dz), quaternion xyzw) of the ellipsoid's axes, or None when the covariance is not finite.
-    """
-    cov = np.reshape(np.asarray(cov_m2, dtype=float), (3, 3))
-    if not np.all(np.isfinite(cov)):
-        return None
-    values, vectors = np.linalg.eigh(0.5 * (cov + cov.T))
-    if np.linalg.det(vectors) < 0:  # a rotation, not a reflection
-        vectors[:, 0] = -vectors[:, 0]
-    axes = np.maximum(2.0 * n_sigma * np.sqrt(np.clip(values, 0.0, None)), min_m)
-    x, y, z, w = Rotation.from_matrix(vectors).as_quat()
-    return (float(axes[0]), float(axes[1]), float(axes[2])), (float(x), float(y), float(z), float(w))
 
 
 class SceneBuilder:

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from doanet.common.geometry import Pose, bearing_to_world_ray
+from doanet.common.geometry import Pose, bearing_to_world_ray, covariance_ellipsoid
 from doanet.common.messages import DoaFrame, SensorPose, SourceEstimate, SourceEstimates
 from doanet.services.ros2 import ros_types as rt
 
@@ -24,6 +24,7 @@ NS_SOURCE, NS_COVARIANCE, NS_LABEL, NS_BEARINGS = "doanet/sources", "doanet/cova
     "doanet/bearings"
 SPHERE_M = 0.15
 MIN_AXIS_M = 0.02  # a 2D estimate has no z variance: draw its ellipse as a thin disc
+IDENTITY_XYZW = (0.0, 0.0, 0.0, 1.0)
 SPHERE, TEXT, LINE_LIST = 2, 9, 5
 ADD, DELETE = 0, 2
 
@@ -75,21 +76,6 @@ def tf_message(poses: list[SensorPose], frame_id: str, child_prefix: str = "") -
         transforms.append(rt.default(rt.TRANSFORM_STAMPED, header=header(p.t_ns, frame_id),
                                      child_frame_id=child_prefix + p.sensor_id, transform=transform))
     return rt.default(rt.TF_MESSAGE, transforms=transforms)
-
-
-def ellipsoid(covariance_m2: tuple[float, ...],
-              n_sigma: float = 2.0) -> tuple[tuple[float, float, float], tuple[float, float, float, float]]:
-    """Diameters (3,) in metres and orientation (x, y, z, w) of the ``n_sigma`` ellipsoid of a 3x3 covariance."""
-    cov = np.asarray(covariance_m2, dtype=float).reshape(3, 3)
-    cov = 0.5 * (cov + cov.T)
-    eigval, eigvec = np.linalg.eigh(cov)
-    if np.linalg.det(eigvec) < 0:  # a proper rotation, so it has a quaternion
-        eigvec[:, 0] = -eigvec[:, 0]
-    axes = 2.0 * n_sigma * np.sqrt(np.clip(eigval, 0.0, None))
-    frame = np.eye(4)
-    frame[:3, :3] = eigvec
-    a = [float(max(v, MIN_AXIS_M)) for v in axes]
-    return (a[0], a[1], a[2]), Pose.from_matrix(frame).orientation_xyzw
 
 
 def _color(r: float, g: float, b: float, a: float) -> Any:
@@ -145,7 +131,8 @@ class MarkerMaker:
         return rt.default(rt.MARKER_ARRAY, markers=[marker])
 
     def _track_markers(self, t_ns: int, s: SourceEstimate) -> list[Any]:
-        axes, quat = ellipsoid(s.covariance_m2)
+        drawn = covariance_ellipsoid(s.covariance_m2, min_m=MIN_AXIS_M)  # None: a covariance with NaN
+        axes, quat = drawn if drawn is not None else ((MIN_AXIS_M,) * 3, IDENTITY_XYZW)
         label_at = (s.position_m[0], s.position_m[1], s.position_m[2] + 0.3)
         return [
             self._marker(t_ns, NS_SOURCE, s.track_id, SPHERE, pose=ros_pose(s.position_m),

@@ -4,11 +4,13 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from scipy.spatial.transform import Rotation
 
 from doanet.common.geometry import (
     Pose,
     angles_from_direction,
     bearing_to_world_ray,
+    covariance_ellipsoid,
     direction_from_angles,
     interpolate_pose,
     world_point_to_bearing,
@@ -78,3 +80,21 @@ def test_interpolation_is_linear_and_slerp_and_never_extrapolates() -> None:
 def test_from_matrix_rejects_bad_shape() -> None:
     with pytest.raises(ValueError, match="4x4"):
         Pose.from_matrix(np.eye(3))
+
+
+ELLIPSE_COV = (0.01, 0.0, 0.0, 0.0, 0.04, 0.0, 0.0, 0.0, 0.0)
+
+
+def test_ellipsoid_axes_are_four_sigma_long_and_follow_the_covariance() -> None:
+    axes, q = covariance_ellipsoid(ELLIPSE_COV)  # type: ignore[misc]
+    assert sorted(axes) == pytest.approx([0.02, 0.4, 0.8])  # 2 x 2 sigma; z variance 0: the thinnest drawn
+    rot = Rotation.from_quat(q).as_matrix()
+    long_axis = rot[:, int(np.argmax(axes))]
+    assert abs(long_axis[1]) == pytest.approx(1.0)  # the long axis is world y, where the variance is
+    c, s = math.cos(0.5), math.sin(0.5)
+    r = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    axes, q = covariance_ellipsoid(r @ np.diag([0.09, 0.01, 0.0]) @ r.T)  # type: ignore[misc]
+    long_axis = Rotation.from_quat(q).as_matrix()[:, int(np.argmax(axes))]
+    assert max(axes) == pytest.approx(1.2)
+    assert abs(float(long_axis @ [c, s, 0.0])) == pytest.approx(1.0)
+    assert covariance_ellipsoid([math.nan] * 9) is None

@@ -72,16 +72,6 @@ def test_markers_draw_each_track_and_delete_tracks_that_ended() -> None:
     assert deleted == {(ob.NS_SOURCE, 1), (ob.NS_COVARIANCE, 1), (ob.NS_LABEL, 1)}
 
 
-def test_the_covariance_ellipsoid_has_2_sigma_axes_along_the_eigenvectors() -> None:
-    yaw = math.radians(30)
-    rot = np.array([[math.cos(yaw), -math.sin(yaw), 0], [math.sin(yaw), math.cos(yaw), 0], [0, 0, 1]])
-    cov = rot @ np.diag([4.0, 1.0, 0.0]) @ rot.T
-    axes, quat = ob.ellipsoid(tuple(cov.reshape(9)))
-    assert sorted(axes) == pytest.approx(sorted([8.0, 4.0, ob.MIN_AXIS_M]))  # 2 sigma each side
-    major = Pose((0.0, 0.0, 0.0), quat).rotation.apply(np.eye(3)[int(np.argmax(axes))])
-    assert abs(float(np.dot(major, rot[:, 0]))) == pytest.approx(1.0)
-
-
 def test_bearing_rays_start_at_the_sensor_and_point_along_the_doa() -> None:
     pose = SensorPose(sensor_id="s", seq=1, t_ns=T_NS, position_m=(1.0, 2.0, 0.0),
                       orientation_xyzw=(0.0, 0.0, math.sin(math.pi / 4), math.cos(math.pi / 4)))  # facing +y

@@ -4,7 +4,6 @@ import json
 import math
 
 import jsonschema
-import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
@@ -15,7 +14,7 @@ from doanet.common.messages import Detection, DoaFrame, SensorPose, SourceEstima
 from doanet.common.resources import data_path
 from doanet.common.scene import load_scene
 from doanet.services.clients.foxglove_channels import SCENE_TOPIC
-from doanet.services.clients.foxglove_scene import WORLD_FRAME, SceneBuilder, covariance_ellipsoid
+from doanet.services.clients.foxglove_scene import WORLD_FRAME, SceneBuilder
 from doanet.services.clients.foxglove_schema import SCHEMAS, as_json, stream_of_message
 
 POSE = Pose.from_xy_yaw(1.0, 1.0, math.pi / 2, 1.0)  # faces +y (north)
@@ -27,21 +26,6 @@ COV = (0.01, 0.0, 0.0, 0.0, 0.04, 0.0, 0.0, 0.0, 0.0)
 def _estimates(seq: int, *tracks: tuple[int, float]) -> SourceEstimates:
     return SourceEstimates("lab", seq, 100 + seq, 2, "ml", tuple(
         SourceEstimate(tid, (x, 2.0, 1.0), COV, ("k1", "k2"), 2, 0.01, 1.0) for tid, x in tracks))
-
-
-def test_ellipsoid_axes_are_four_sigma_long_and_follow_the_covariance() -> None:
-    axes, q = covariance_ellipsoid(COV)  # type: ignore[misc]
-    assert sorted(axes) == pytest.approx([0.02, 0.4, 0.8])  # 2 x 2 sigma; z variance 0: the thinnest drawn
-    rot = Rotation.from_quat(q).as_matrix()
-    long_axis = rot[:, int(np.argmax(axes))]
-    assert abs(long_axis[1]) == pytest.approx(1.0)  # the long axis is world y, where the variance is
-    c, s = math.cos(0.5), math.sin(0.5)
-    r = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
-    axes, q = covariance_ellipsoid(r @ np.diag([0.09, 0.01, 0.0]) @ r.T)  # type: ignore[misc]
-    long_axis = Rotation.from_quat(q).as_matrix()[:, int(np.argmax(axes))]
-    assert max(axes) == pytest.approx(1.2)
-    assert abs(float(long_axis @ [c, s, 0.0])) == pytest.approx(1.0)
-    assert covariance_ellipsoid([math.nan] * 9) is None
 
 
 def test_a_pose_draws_the_array_with_its_heading_and_a_transform() -> None:
