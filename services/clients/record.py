@@ -17,16 +17,15 @@ import threading
 
 import zenoh
 
-from doanet.common.extras import MissingExtra
+from doanet.common.extras import missing_extra
 from doanet.common.scene import load_scene
 from doanet.services.clients.config import RecordConfig
 from doanet.services.runtime import serve
 
 try:
     import foxglove
-except ModuleNotFoundError:  # it comes with the record extra too: name that one here
-    raise MissingExtra("this needs foxglove-sdk, which is not installed; it comes with the 'record' extra: "
-                       "pip install 'doanet[record]'") from None
+except ModuleNotFoundError as exc:  # it comes with viz too: a recorder wants the record extra
+    raise missing_extra(exc, "record") or exc from None
 
 from doanet.services.clients.foxglove_channels import FoxgloveChannels
 from doanet.services.clients.foxglove_live import forward

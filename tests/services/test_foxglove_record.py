@@ -161,6 +161,6 @@ def test_without_foxglove_sdk_record_and_foxglove_name_the_extra_to_install(tmp_
     assert proc.stderr.strip().splitlines() == [
         "doanet record: this needs foxglove-sdk, which is not installed; it comes with the 'record' extra: "
         "pip install 'doanet[record]'",
-        "doanet foxglove: this needs foxglove, which is not installed; it comes with the 'viz' extra: "
+        "doanet foxglove: this needs foxglove-sdk, which is not installed; it comes with the 'viz' extra: "
         "pip install 'doanet[viz]'"]
     assert not file.exists()
