@@ -50,14 +50,14 @@ def robot_rules(site: str, robot_id: str, sensors: tuple[str, ...]) -> list[dict
     p = f"robot {robot_id}"
     return [_rule(f"{p} publishes", ["ingress"], PUBLISH, data + presence + status),
             _rule(f"{p} hears of readers", ["egress"], ["declare_subscriber"], [f"{keys.ROOT}/{site}/**"]),
-            _rule(f"{p} is asked", ["egress"], ["query"], [f"{keys.ROOT}/{site}/status/**"]),
+            _rule(f"{p} is asked", ["egress"], ["query"], [keys.status(site, "**")]),
             _rule(f"{p} slam", ["ingress", "egress"], ["put", "declare_subscriber"], slam)]
 
 
 def fusion_rules(site: str, fusion_id: str) -> list[dict[str, Any]]:
     """What fusion ``fusion_id`` may do: read the site's input, publish estimates, be present, be asked."""
     inputs = [keys.doa(site), keys.pose(site)]
-    alive = [f"{keys.ROOT}/{site}/alive/**"]
+    alive = [keys.alive(site, "**")]
     own = [keys.alive(site, "fusion", fusion_id), f"{keys.alive(site, 'fusion-replica')[:-1]}$*.{fusion_id}",
            keys.status(site, "fusion", fusion_id)]
     p = f"fusion {fusion_id}"
@@ -67,13 +67,13 @@ def fusion_rules(site: str, fusion_id: str) -> list[dict[str, Any]]:
             _rule(f"{p} sees presence", ["egress"], ["liveliness_token", "reply"], alive),
             _rule(f"{p} publishes", ["ingress"], PUBLISH, [keys.sources(site), *own]),
             _rule(f"{p} hears of readers", ["egress"], ["declare_subscriber"], [f"{keys.ROOT}/{site}/**"]),
-            _rule(f"{p} is asked", ["egress"], ["query"], [f"{keys.ROOT}/{site}/status/**"])]
+            _rule(f"{p} is asked", ["egress"], ["query"], [keys.status(site, "**")])]
 
 
 def client_rules(site: str, client_id: str) -> list[dict[str, Any]]:
     """What client ``client_id`` may do: read everything of the site, publish nothing."""
-    readable = [keys.sources(site), keys.doa(site), keys.pose(site), f"{keys.ROOT}/{site}/alive/**",
-                f"{keys.ROOT}/{site}/status/**"]
+    readable = [keys.sources(site), keys.doa(site), keys.pose(site), keys.alive(site, "**"),
+                keys.status(site, "**")]
     p = f"client {client_id}"
     return [_rule(f"{p} reads", ["ingress"], READ_IN, readable), _rule(f"{p} receives", ["egress"], READ_OUT, readable)]
 
