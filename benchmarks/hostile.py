@@ -36,8 +36,11 @@ import zenoh
 
 from doanet.common import keys
 from doanet.common.codec import decode, encode
+from doanet.common.config import ServiceConfig
 from doanet.common.messages import Detection, DoaFrame, SensorPose, SourceEstimates
 from doanet.common.scene import load_scene
+from doanet.common.zenoh_session import open_session
+from doanet.services.clients.status import query_status
 from doanet.services.sim.launcher import ProcessGroup, scene_graph
 
 REPO = Path(__file__).resolve().parents[1]
@@ -46,22 +49,6 @@ RESULTS = REPO / "benchmarks" / "results" / "hostile.json"
 SITE = "lab"
 PHASE_S = {"clean": 20.0, "huge_frame": 12.0, "future_pose": 12.0, "fast_sensor": 12.0, "fake_ids": 15.0}
 S = 1_000_000_000
-
-
-def client_config(endpoint: str) -> zenoh.Config:
-    conf = zenoh.Config()
-    conf.insert_json5("mode", '"client"')
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    conf.insert_json5("connect/endpoints", json.dumps([endpoint]))
-    return conf
-
-
-def fusion_status(session: zenoh.Session) -> dict[str, Any]:
-    for reply in session.get(keys.status(SITE, "fusion"), timeout=5.0):
-        if reply.ok is not None:
-            status: dict[str, Any] = json.loads(reply.ok.payload.to_bytes())
-            return status
-    return {}
 
 
 class Observer:
@@ -156,7 +143,7 @@ def attack_process(endpoint: str, victim: str, victim_position: tuple[float, flo
                    out: Any) -> None:
     """The hostile client in its own process and session (spawned), so its sending never delays the
     observer's clock readings; puts (phase spans, messages sent) its results on ``out``."""
-    with zenoh.open(client_config(endpoint)) as session:
+    with open_session(ServiceConfig(connect=(endpoint,))) as session:
         attacker = Attacker(session, victim, victim_position)
         spans = run_phases(attacker)
         out.put((spans, attacker.sent))
@@ -237,7 +224,7 @@ def main() -> None:
         for spec in scene_graph(scene, str(SCENE), SITE, endpoint, epoch, {"fusion": {"DOANET_LOG_LEVEL": "WARNING"}},
                                 doa_source="bearings"):
             group.start(spec)
-        with zenoh.open(client_config(endpoint)) as session:
+        with open_session(ServiceConfig(connect=(endpoint,))) as session:
             observer = Observer(session, group.procs["fusion"].pid)
             deadline = time.monotonic() + 60
             while not observer.items and time.monotonic() < deadline:
@@ -250,7 +237,7 @@ def main() -> None:
             spans, sent = results.get(timeout=sum(PHASE_S.values()) + 120)
             hostile.join(30)
             time.sleep(3.0)  # the fusion's backlog, if any, drains before its counters are read
-            status = fusion_status(session)
+            status = next(iter(query_status(session, SITE, "fusion")), {})
             observer.close()
         dead = group.dead()
         exits = stop_times(group)

@@ -40,6 +40,7 @@ from benchmarks.pipeline_motion import compare
 from doanet.common import keys
 from doanet.common.config import ServiceConfig
 from doanet.common.zenoh_session import open_session
+from doanet.services.clients.status import query_status
 from doanet.services.sim.launcher import ProcessGroup, ProcessSpec
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -52,14 +53,6 @@ def fusion_env(endpoint: str) -> dict[str, str]:
     """Default fusion settings, but static 1 Hz poses need a pose tolerance above a second."""
     return {"DOANET_SITE": SITE, "DOANET_CONNECT": endpoint, "DOANET_WINDOW_S": str(WINDOW_S),
             "DOANET_POSE_TOLERANCE_S": "1.5", "DOANET_LOG_LEVEL": "WARNING", "DOANET_SERVICE_ID": "bench"}
-
-
-def fusion_status(session: zenoh.Session) -> dict[str, Any]:
-    for reply in session.get(keys.status(SITE, "fusion", "bench"), timeout=5.0):
-        if reply.ok is not None:
-            status: dict[str, Any] = json.loads(reply.ok.payload.to_bytes())
-            return status
-    return {}
 
 
 def load(n_sensors: int, rate_hz: float, duration_s: float, publishers: int) -> dict[str, Any]:
@@ -78,7 +71,7 @@ def load(n_sensors: int, rate_hz: float, duration_s: float, publishers: int) -> 
             sent = run_publishers(endpoint, Layout(n_sensors), publishers, rate_hz, start_ns, duration_s, arrivals,
                                   PROBE_EVERY)
             time.sleep(1.5)  # the last groups close on the idle timeout
-            status = fusion_status(session)
+            status = next(iter(query_status(session, SITE, "fusion", "bench")), {})
             for sub in subs:
                 sub.undeclare()
         assert group.dead() == [], f"died: {group.dead()}"

@@ -12,6 +12,8 @@ from __future__ import annotations
 import json
 from typing import Any
 
+import zenoh
+
 from doanet.common import keys
 from doanet.common.zenoh_session import open_session
 from doanet.services.clients.config import StatusConfig
@@ -44,19 +46,26 @@ def parse_reply(key: str, payload: bytes, error: bool = False) -> dict[str, Any]
     return out
 
 
+def query_status(session: zenoh.Session, site: str, role: str = "**", service_id: str = "*",
+                 timeout_s: float = 5.0) -> list[dict[str, Any]]:
+    """Every reply on ``status/{role}/{service_id}`` of ``site``, each read by :func:`parse_reply`."""
+    replies = []
+    for r in session.get(keys.status(site, role, service_id), timeout=timeout_s):
+        sample = r.ok if r.ok is not None else r.err
+        if sample is None:
+            continue
+        key = str(getattr(sample, "key_expr", "?"))
+        replies.append(parse_reply(key, sample.payload.to_bytes(), error=r.ok is None))
+    return replies
+
+
 def main(cfg: StatusConfig) -> int:
     role, _, service_id = cfg.expect.partition("/")
     selector = keys.alive(cfg.site, role, service_id or "*") if cfg.expect else keys.alive(cfg.site, "**")
     with open_session(cfg) as session:
         alive = [str(r.ok.key_expr) for r in session.liveliness().get(selector, timeout=cfg.timeout_s)
                  if r.ok is not None]
-        replies = []
-        for r in session.get(keys.status(cfg.site, "**"), timeout=cfg.timeout_s):
-            sample = r.ok if r.ok is not None else r.err
-            if sample is None:
-                continue
-            key = str(getattr(sample, "key_expr", "?"))
-            replies.append(parse_reply(key, sample.payload.to_bytes(), error=r.ok is None))
+        replies = query_status(session, cfg.site, timeout_s=cfg.timeout_s)
     print(json.dumps({"alive": sorted(alive), "status": sorted(replies, key=lambda r: (r["role"], r["id"]))},
                      indent=2, default=str))
     return 0 if alive else 1
