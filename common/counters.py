@@ -5,6 +5,10 @@ from __future__ import annotations
 import logging
 import threading
 from collections import Counter
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+R = TypeVar("R")
 
 
 class Counters:
@@ -40,3 +44,19 @@ class Counters:
     def snapshot(self) -> dict[str, object]:
         with self._lock:
             return {**dict(self._counts), "rejected": dict(self._rejected)}
+
+
+def guarded(counters: Counters, name: str, fn: Callable[..., R], *args: Any) -> R | None:
+    """``fn(*args)``, or None if it raised: a service never dies of its input.
+
+    The exception is counted as ``errors_{name}`` and its first one per handler is logged with its
+    traceback, so a bug shows without a flood of logs.
+    """
+    try:
+        return fn(*args)
+    except Exception:
+        counters.inc(f"errors_{name}")
+        if counters.get(f"errors_{name}") == 1:
+            logging.getLogger("doanet").exception("handler %s raised; the service goes on (further errors "
+                                                  "are only counted as errors_%s)", name, name)
+        return None

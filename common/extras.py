@@ -29,8 +29,8 @@ def missing_extra(exc: ModuleNotFoundError, extra: str | None = None) -> Missing
     if top not in EXTRAS:
         return None
     extra = extra or EXTRAS[top]
-    return MissingExtra(f"this needs {DISTRIBUTIONS.get(top, top)}, which is not installed; it comes with the {extra!r} extra: "
-                        f"pip install 'doanet[{extra}]'")
+    return MissingExtra(f"this needs {DISTRIBUTIONS.get(top, top)}, which is not installed; it comes with the "
+                        f"{extra!r} extra: pip install 'doanet[{extra}]'")
 
 
 def require_extra(module: str, extra: str | None = None) -> ModuleType:

@@ -75,22 +75,6 @@ def _force_exit(grace_s: float, code: int) -> None:
     os._exit(code)
 
 
-def guarded(counters: Counters, name: str, fn: Callable[..., R], *args: Any) -> R | None:
-    """``fn(*args)``, or None if it raised: a service never dies of its input.
-
-    The exception is counted as ``errors_{name}`` and its first one per handler is logged with its
-    traceback, so a bug shows without a flood of logs.
-    """
-    try:
-        return fn(*args)
-    except Exception:
-        counters.inc(f"errors_{name}")
-        if counters.get(f"errors_{name}") == 1:
-            logging.getLogger("doanet").exception("handler %s raised; the service goes on (further errors "
-                                                  "are only counted as errors_%s)", name, name)
-        return None
-
-
 def serve(cfg: C, run: Callable[[zenoh.Session, C, threading.Event], R]) -> R:
     """A service's life: logging, SIGINT/SIGTERM, one zenoh session (always closed), its ``run`` loop."""
     setup_logging(cfg.log_level)

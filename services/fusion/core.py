@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from doanet.common.counters import Counters
+from doanet.common.counters import Counters, guarded
 from doanet.common.localization import Method
 from doanet.common.messages import DoaFrame, SensorPose, SourceEstimate, SourceEstimates
 from doanet.services.fusion.association import AssociationSettings, Located, associate
@@ -103,21 +103,10 @@ class Fusion:
         for group in groups:
             self.counters.inc("groups")
             self.counters.inc(f"closed_{group.closed_by}")
-            msg = self._fuse_guarded(group)
+            msg = guarded(self.counters, "fuse", self._fuse, group)  # skipped; the next groups still come out
             if msg is not None:
                 out.append(Emission(msg, group.last_arrival_ns, group.closed_by))
         return out
-
-    def _fuse_guarded(self, group: Group) -> SourceEstimates | None:
-        """A group whose processing raises is counted and skipped; the groups after it still come out."""
-        try:
-            return self._fuse(group)
-        except Exception:
-            self.counters.inc("errors_fuse")
-            if self.counters.get("errors_fuse") == 1:
-                log.exception("fusing the group at t=%d raised; it is skipped (further errors only counted)",
-                              group.t0_ns)
-            return None
 
     def _posed(self, frame: DoaFrame) -> tuple[DoaFrame, PoseAt] | None:
         if not frame.detections:

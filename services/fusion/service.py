@@ -13,7 +13,7 @@ import zenoh
 
 from doanet.common import keys
 from doanet.common.codec import DecodeError, encode
-from doanet.common.counters import Counters
+from doanet.common.counters import Counters, guarded
 from doanet.common.messages import DoaFrame, SourceEstimates
 from doanet.services.fusion.config import FusionConfig
 from doanet.services.fusion.core import Emission, Fusion
@@ -24,7 +24,7 @@ from doanet.services.fusion.seq_watch import SeqWatch
 from doanet.services.fusion.silence import Silence
 from doanet.services.fusion.subscriptions import Subscriptions
 from doanet.services.fusion.track_ids import TrackIds
-from doanet.services.runtime import Envelope, Inbox, Presence, guarded, serve
+from doanet.services.runtime import Envelope, Inbox, Presence, serve
 
 log = logging.getLogger("doanet.fusion")
 S = 1_000_000_000

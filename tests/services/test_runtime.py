@@ -7,8 +7,8 @@ import time
 
 import zenoh
 
-from doanet.common.counters import Counters
-from doanet.services.runtime import Inbox, guarded
+from doanet.common.counters import Counters, guarded
+from doanet.services.runtime import Inbox
 
 
 def _wait(predicate: object, timeout_s: float = 20.0) -> None:
