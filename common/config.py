@@ -173,7 +173,11 @@ def _coerce(cls: type[ServiceConfig], name: str, raw: Any, origin: str) -> Any:
             if origin.startswith("--"):  # flags: "0,1 2" and repeated flags all give one flat list
                 items = [part for item in items for part in str(item).split(",")]
             inner = typing.get_args(kind)[0]
-            return tuple(_scalar(inner, item) for item in items if not (isinstance(item, str) and not item))
+            values = tuple(_scalar(inner, item) for item in items if not (isinstance(item, str) and not item))
+            need = {f.name: f for f in dataclasses.fields(cls)}[name].metadata.get("nargs")
+            if need is not None and len(values) != need:
+                raise ValueError(f"needs {need} values, got {len(values)}: {raw!r}")
+            return values
         return _scalar(kind, raw)
     except (TypeError, ValueError) as exc:
         raise ConfigError(f"config key {name!r} from {origin}: {exc}") from None

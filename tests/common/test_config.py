@@ -104,3 +104,12 @@ def test_fixed_count_tuple_flag() -> None:
     add_arguments(parser, BandSettings)
     assert load_config(BandSettings, parser.parse_args(["--band-hz", "1000", "6000"]), env={}).band_hz == (1000, 6000)
     assert load_config(BandSettings, parser.parse_args([]), env={"DOANET_BAND_HZ": "50,60"}).band_hz == (50, 60)
+
+
+def test_a_fixed_count_setting_with_another_count_names_its_key() -> None:
+    parser = argparse.ArgumentParser()
+    add_arguments(parser, BandSettings)
+    with pytest.raises(ConfigError, match="'band_hz' from --band-hz: needs 2 values, got 3"):
+        load_config(BandSettings, parser.parse_args(["--band-hz", "1000", "6000", "7000"]), env={})
+    with pytest.raises(ConfigError, match="'band_hz' from DOANET_BAND_HZ: needs 2 values, got 1"):
+        load_config(BandSettings, parser.parse_args([]), env={"DOANET_BAND_HZ": "50"})
