@@ -30,9 +30,9 @@ from scipy.signal import butter, lfilter, resample_poly, sosfilt
 from scipy.spatial.transform import Rotation
 
 from doanet.common.extras import require_extra
+from doanet.common.scene import AUDIO_SUFFIXES, SIGNAL_KINDS
 
 FloatArray = NDArray[np.float64]
-SIGNAL_KINDS = ("noise", "clap", "speech")
 SPEECH_TEXTS = (
     "the robot heard a sound near the door",
     "please come to the kitchen now",
@@ -214,7 +214,10 @@ def espeak_speech(text: str, fs_hz: int, speed_wpm: int = 160, pitch: int = 50) 
 
 
 def make_signal(kind: str, fs_hz: int, duration_s: float, rng: np.random.Generator) -> FloatArray:
-    """A dry source signal of ``kind`` in :data:`SIGNAL_KINDS` (speech: espeak-ng, else the fallback)."""
+    """A dry source signal of ``kind`` in :data:`SIGNAL_KINDS` (speech: espeak-ng, else the fallback), or
+    the first ``duration_s`` of an audio file when ``kind`` is its path (looped if the file is shorter)."""
+    if Path(kind).suffix.lower() in AUDIO_SUFFIXES:
+        return np.resize(load_signal(kind, fs_hz), round(duration_s * fs_hz))
     if kind == "noise":
         return noise_burst(fs_hz, duration_s, rng)
     if kind == "clap":
@@ -225,7 +228,7 @@ def make_signal(kind: str, fs_hz: int, duration_s: float, rng: np.random.Generat
         if speech is None:
             return synthetic_speech(fs_hz, duration_s, rng)
         return speech[: round(duration_s * fs_hz)]
-    raise ValueError(f"unknown signal kind {kind!r}; choose one of {SIGNAL_KINDS} or load a file")
+    raise ValueError(f"unknown signal kind {kind!r}; choose one of {SIGNAL_KINDS} or an audio file's path")
 
 
 def load_signal(path: str | Path, fs_hz: int) -> FloatArray:

@@ -79,12 +79,18 @@ class RobotSpec:
         return Pose.from_xy_yaw(p[0], p[1], self.trajectory.yaw_at(t_s), p[2])
 
 
+#: What a scene source may play: a generated kind (:func:`doanet.common.acoustics.make_signal`), or a mono
+#: audio file given by its path (relative to the scene file's folder).
+SIGNAL_KINDS = ("noise", "clap", "speech")
+AUDIO_SUFFIXES = (".wav", ".flac")
+
+
 @dataclass(frozen=True)
 class SourceSpec:
     source_id: str
     trajectory: Trajectory
     active: tuple[tuple[float, float], ...]  # scene-time intervals [start, end) when it sounds
-    signal: str = "noise"
+    signal: str = "noise"  # one of SIGNAL_KINDS or an audio file's absolute path
 
     def is_active(self, t_s: float) -> bool:
         return not self.active or any(a <= t_s < b for a, b in self.active)
@@ -148,7 +154,7 @@ def load_scene(path: str | Path, epoch_ns: int = 0) -> Scene:
     path = user_path(path)
     data = read_toml(path, "scene file")
     try:
-        return _parse_scene(data, path.stem, epoch_ns)
+        return _parse_scene(data, path.stem, epoch_ns, path.parent)
     except KeyError as exc:
         raise ConfigError(f"scene file {str(path)!r}: missing key {exc}") from None
     except (TypeError, ValueError) as exc:
@@ -196,7 +202,7 @@ def check_arrays(scene: Scene) -> None:
                                   f"array {s.array!r}; known arrays: {', '.join(sorted(ARRAYS))}")
 
 
-def _parse_scene(data: dict[str, Any], default_name: str, epoch_ns: int) -> Scene:
+def _parse_scene(data: dict[str, Any], default_name: str, epoch_ns: int, folder: Path) -> Scene:
     _check_tables(data)
     room = _vec(data["room_m"], "room_m")
     scene = Scene(
@@ -204,7 +210,7 @@ def _parse_scene(data: dict[str, Any], default_name: str, epoch_ns: int) -> Scen
         room_m=room,
         period_s=float(data.get("period_s", 60.0)),
         rt60_s=float(data.get("rt60_s", 0.3)),
-        sources=tuple(_parse_source(s) for s in data.get("sources", [])),
+        sources=tuple(_parse_source(s, folder) for s in data.get("sources", [])),
         robots=tuple(_parse_robot(r) for r in data.get("robots", [])),
         epoch_ns=epoch_ns,
     )
@@ -248,11 +254,24 @@ def _parse_robot(data: dict[str, Any]) -> RobotSpec:
     return RobotSpec(robot_id, _parse_trajectory(data, f"robot {robot_id}"), sensors)
 
 
-def _parse_source(data: dict[str, Any]) -> SourceSpec:
+def _parse_source(data: dict[str, Any], folder: Path) -> SourceSpec:
     source_id = _ident(data["id"], "sources.id")
     active = tuple((float(a), float(b)) for a, b in data.get("active", []))
     return SourceSpec(source_id, _parse_trajectory(data, f"source {source_id}"), active,
-                      str(data.get("signal", "noise")))
+                      _signal(str(data.get("signal", "noise")), folder, source_id))
+
+
+def _signal(value: str, folder: Path, source_id: str) -> str:
+    """A generated kind as it is; an audio file as its absolute path, which must exist."""
+    if value in SIGNAL_KINDS:
+        return value
+    if Path(value).suffix.lower() not in AUDIO_SUFFIXES:
+        raise ValueError(f"sources.signal of {source_id!r} is {value!r}: give one of {', '.join(SIGNAL_KINDS)} "
+                         f"or a {'/'.join(AUDIO_SUFFIXES)} file")
+    path = (folder / value).resolve()
+    if not path.is_file():
+        raise ValueError(f"sources.signal of {source_id!r}: audio file {str(path)!r} does not exist")
+    return str(path)
 
 
 def _vec(value: Any, name: str) -> tuple[float, float, float]:

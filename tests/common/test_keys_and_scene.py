@@ -67,3 +67,24 @@ def test_bad_scenes_name_the_problem(tmp_path: Path) -> None:
     scene = load_scene(DEFAULT)
     with pytest.raises(ConfigError, match="not in scene"):
         scene.sensor("ghost")
+
+
+def test_a_source_plays_an_audio_file_beside_the_scene(tmp_path: Path) -> None:
+    import soundfile as sf
+
+    from doanet.common.acoustics import make_signal
+
+    ramp = np.linspace(-0.5, 0.5, 800)
+    sf.write(tmp_path / "voice.wav", ramp, 8000)
+    scene_text = ('room_m = [5, 4, 3]\n[[sources]]\nid = "talker"\nposition_m = [1, 1, 1]\nsignal = "SIGNAL"\n'
+                  '[[robots]]\nid = "r"\nposition_m = [2, 2, 1]\n')
+    (tmp_path / "s.toml").write_text(scene_text.replace("SIGNAL", "voice.wav"))
+    signal = load_scene(tmp_path / "s.toml").sources[0].signal
+    assert signal == str((tmp_path / "voice.wav").resolve())
+    dry = make_signal(signal, 16000, 0.25, np.random.default_rng(0))  # 0.1 s file, resampled, looped
+    assert dry.shape == (4000,)
+    np.testing.assert_allclose(dry[:1600], dry[1600:3200])
+    for value, message in (("missing.wav", "audio file .* does not exist"), ("whistle", "give one of noise")):
+        (tmp_path / "s.toml").write_text(scene_text.replace("SIGNAL", value))
+        with pytest.raises(ConfigError, match=f"sources.signal of 'talker'.*{message}"):
+            load_scene(tmp_path / "s.toml")
