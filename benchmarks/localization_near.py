@@ -1,6 +1,6 @@
 """A source beside a sensor: how often ``localize`` refuses, and how far off it is, against the CRB reference.
 
-    python -m benchmarks.localization_near [--trials 1000] [--seed 11]
+    python -m benchmarks.localization_near [--trials 1000] [--seed 23]
 
 Scenes (issue 11): the 10 m room of Table 5.1 (benchmarks/localization_common.py), N sensors uniform in it,
 the source at distance ``d`` from sensor 0 in a uniformly random direction, Gaussian bearing noise sigma =
@@ -9,6 +9,9 @@ the source at distance ``d`` from sensor 0 in a uniformly random direction, Gaus
 best-effort position, or with the room's diagonal when it has none; ``ratio`` is that mean over the mean of
 the CRB reference (E|x| of N(0, CRB) at the true source, as in localization_accuracy). Targets: refused <=
 0.5% and ratio <= 1.10 for d in 0.1-1 m and N in 3-10. Saves ``results/localization_near.json``.
+
+Seeds: the refusals were studied (and the solver changed) on seed 7; seed 23, which that work never ran, is
+the one reported (the default).
 """
 
 from __future__ import annotations
@@ -71,7 +74,7 @@ def targets(rows: list[dict[str, Any]]) -> list[str]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--trials", type=int, default=1000)
-    parser.add_argument("--seed", type=int, default=11)
+    parser.add_argument("--seed", type=int, default=23)
     args = parser.parse_args()
     rng = np.random.default_rng(args.seed)
     t0 = time.perf_counter()

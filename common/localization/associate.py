@@ -201,5 +201,5 @@ def associate(
         return [], state[2]
     positions, _, assignment = _recover(tab, pts, z2, state, n_sources, min_sensors, gate_sigma, false_alarm)
     keep = np.sum(assignment >= 0, axis=1) >= min_sensors  # a source may lose its support to another
-    return [finish(tab.problem(a), r, "ml", max_range_m=max_range_m) for r, a in
+    return [finish(tab.problem(a), r, "ml", max_range_m=max_range_m, refuse_vague=True) for r, a in
             zip(positions[keep], assignment[keep], strict=True)], assignment[keep]

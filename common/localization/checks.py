@@ -13,16 +13,21 @@ BEHIND_RAD = 0.5 * np.pi
 
 
 def finish(
-    problem: Problem, r_m: FloatArray, method: str, *, max_range_m: float, converged: bool = True
+    problem: Problem, r_m: FloatArray, method: str, *, max_range_m: float, converged: bool = True,
+    refuse_vague: bool = False,
 ) -> Estimate:
     """Estimate for the batch-of-one ``problem`` at position ``r_m`` (d,), with ok/reason filled in.
 
     An estimate on a sensor (the likelihood's supremum at the edge of its domain, see :mod:`.boundary`) is
     put exactly on it and judged by the other sensors' bearings.
     ``ok`` is False (with the best-effort position kept) when the Fisher information is singular, when a
-    residual exceeds 90 degrees (the point is behind a sensor), when the 1-sigma uncertainty along the worst
-    direction exceeds the mean sensor range (nothing is really known), or when the solver did not converge.
+    residual exceeds 90 degrees (the point is behind a sensor), or when the solver did not converge.
     The position is NaN when none was found or it lies more than ``max_range_m`` from the sensor centroid.
+
+    A vague estimate (1-sigma along the worst direction beyond the mean sensor range: short baselines,
+    near-parallel bearings) is still what the bearings say, so ``localize`` returns it with ok=True and its
+    covariance, as ``localize_batch`` does. The multi-source search passes ``refuse_vague``: among many
+    bearings such a candidate is no evidence of a source.
     """
     n, d = problem.sensors_m.shape[1:]
     if not np.isfinite(r_m).all():
@@ -37,7 +42,7 @@ def finish(
     lin = boundary_linearisation(problem, r_m[None, :], k)
     res = lin[0][0]
     cov, eig = boundary_covariance(problem, k, lin)
-    reason = _reason(ranges, res[:n], cov[0], eig[0], converged)
+    reason = _reason(ranges, res[:n], cov[0], eig[0], converged, refuse_vague)
     return Estimate(
         position_m=r_m,
         covariance_m2=cov[0],
@@ -50,7 +55,8 @@ def finish(
     )
 
 
-def _reason(ranges: FloatArray, az_res: FloatArray, cov: FloatArray, info_eig: FloatArray, converged: bool) -> str:
+def _reason(ranges: FloatArray, az_res: FloatArray, cov: FloatArray, info_eig: FloatArray, converged: bool,
+            refuse_vague: bool) -> str:
     if not np.isfinite(cov[0, 0]):
         return "unobservable: Fisher information is singular (parallel bearings or source on a baseline)"
     behind = np.flatnonzero(np.abs(az_res) > BEHIND_RAD)
@@ -58,7 +64,7 @@ def _reason(ranges: FloatArray, az_res: FloatArray, cov: FloatArray, info_eig: F
         return f"estimate lies behind sensor(s) {behind.tolist()}: bearings point away from it"
     worst_sd = float(1.0 / np.sqrt(info_eig[0]))
     mean_range = float(ranges.sum() / len(ranges))
-    if worst_sd > mean_range:
+    if refuse_vague and worst_sd > mean_range:
         return f"poorly constrained: 1-sigma uncertainty {worst_sd:.3g} m exceeds mean range {mean_range:.3g} m"
     if not converged:
         return "solver did not converge"

@@ -65,7 +65,7 @@ def algorithm1(tab: DetectionTable, *, max_range_m: float = 1000.0) -> tuple[lis
         if not alive.any():
             break
         best = int(np.flatnonzero(alive)[np.argmin(score[alive])])
-        estimates.append(finish(tab.problem(combos[best]), r[best], "ml", max_range_m=max_range_m))
+        estimates.append(finish(tab.problem(combos[best]), r[best], "ml", max_range_m=max_range_m, refuse_vague=True))
         rows.append(combos[best])
         alive &= ~np.any(combos == combos[best][None, :], axis=1)
     return estimates, np.stack(rows) if rows else np.zeros((0, n), dtype=np.intp)

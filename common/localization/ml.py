@@ -112,7 +112,10 @@ def levenberg_marquardt(
         lin_t = linearise(problem, trial)
         cost_t = (lin_t[0] ** 2 * lin_t[1]).sum(axis=1)
         better = active & (cost_t <= cost)
-        small = (delta * delta).sum(axis=1) <= tol_m**2 * (1.0 + (trial * trial).sum(axis=1))
+        # Judged on the move actually made: at the box's wall the projected step is zero there (a
+        # constrained optimum) while the unprojected one keeps pointing outwards.
+        move = trial - r
+        small = (move * move).sum(axis=1) <= tol_m**2 * (1.0 + (trial * trial).sum(axis=1))
         done = better & (small | (cost - cost_t <= 1e-12 * (1.0 + cost)))
         if better.all():
             r, lin, cost = trial, lin_t, cost_t

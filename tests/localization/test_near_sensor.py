@@ -77,3 +77,17 @@ def test_source_on_the_line_of_collinear_sensors_is_still_refused() -> None:
     az, _ = true_bearings(sensors, np.array([10.0, 0.0]))
     est = localize(sensors, az, SIGMA5)
     assert not est.ok and est.reason
+
+
+def test_a_vague_but_determined_estimate_is_given_with_its_covariance() -> None:
+    # Sensors 1 and 2 are 0.37 m apart and 4 m from the source beside sensor 0: their bearings nearly agree, so
+    # the range along them is poorly known (1-sigma beyond the mean sensor range) but the bearings fit a point.
+    sensors = np.array([[3.83, 6.92], [7.06, 4.34], [7.32, 4.61]])
+    az = np.radians([145.7, 142.7, 147.4])
+    est = localize(sensors, az, SIGMA5)
+    assert est.ok, est.reason
+    worst_sd = float(np.sqrt(np.linalg.eigvalsh(est.covariance_m2)[-1]))
+    assert worst_sd > np.linalg.norm(sensors - est.position_m, axis=1).mean()
+    batch = localize_batch(sensors[None], az[None], SIGMA5)
+    assert bool(batch.ok[0])
+    np.testing.assert_allclose(batch.position_m[0], est.position_m, atol=1e-3)
