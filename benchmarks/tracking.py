@@ -40,7 +40,7 @@ from doanet.services.fusion.core import Fusion, FusionSettings
 T0_NS = 1_800_000_000_000_000_000
 EVALUATION_SEEDS = (100, 101, 102, 103, 104)
 TUNING_SEEDS = (0, 1, 2)
-Q_GRID = (0.05, 0.2, 0.5)
+Q_GRID = (0.05, 0.2, 0.5, 1.0, 2.0)
 # Chosen by ``--tuning`` on TUNING_SEEDS (results/tracking_tuning.json): the q of least mean OSPA over the
 # tuned scenarios, per association; used in every scenario.
 # GNN's search did not finish on the loaded machine (2026-12-16); it uses JPDA's q.

@@ -36,13 +36,9 @@ def marginals(bearings: Bearings, cost: FloatArray, gated: np.ndarray) -> FloatA
 
 def _sensor(rows: IntArray, dets: IntArray, ratio: FloatArray, beta: FloatArray) -> bool:
     columns = np.unique(dets)
-    best = np.zeros((ratio.shape[0], len(columns)), dtype=np.intp)
     lik = np.zeros((ratio.shape[0], len(columns)))
     for j, c in enumerate(columns):
-        hyp = rows[dets == c]
-        k = np.argmax(ratio[:, hyp], axis=1)
-        best[:, j] = hyp[k]
-        lik[:, j] = ratio[:, hyp].max(axis=1)
+        lik[:, j] = ratio[:, rows[dets == c]].sum(axis=1)
     tracks = [t for t in range(lik.shape[0]) if np.any(lik[t] > 0)]
     if not tracks:
         return True
@@ -52,9 +48,10 @@ def _sensor(rows: IntArray, dets: IntArray, ratio: FloatArray, beta: FloatArray)
     acc = np.zeros((len(tracks), len(columns)))
     total = _enumerate(tracks, options, lik, 0, 1.0, set(), [], acc)
     for i, t in enumerate(tracks):
-        for j in range(len(columns)):
+        for j, c in enumerate(columns):
             if acc[i, j] > 0:
-                beta[t, best[t, j]] = acc[i, j] / total
+                hyp = rows[dets == c]
+                beta[t, hyp] = acc[i, j] / total * ratio[t, hyp] / lik[t, j]
     return True
 
 
