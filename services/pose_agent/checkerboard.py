@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from doanet.common.geometry import Pose
+from doanet.services.pose_agent import corners as saddle
 from doanet.services.pose_agent.board import Board
 from doanet.services.pose_agent.board_region import Region, board_candidates, region_around
 from doanet.services.pose_agent.camera import CameraModel
@@ -141,6 +142,10 @@ def find_corners(gray: NDArray[np.uint8], board: Board, hint: Region | None = No
     spacing = _min_spacing_px(corners, board)
     if spacing < MIN_SPACING_PX:
         raise BoardNotFound(f"board too small in the image (corner spacing {spacing:.1f} px < {MIN_SPACING_PX} px)")
+    if spacing >= saddle.MIN_SPACING_PX:
+        flat = corners.reshape(-1, 2).astype(float)
+        refined = saddle.refine_saddles(gray, flat, saddle.grid_axes(flat, board.rows, board.cols))
+        corners = np.ascontiguousarray(refined.reshape(-1, 1, 2), dtype=np.float32)
     if _first_square_is_white(gray, corners, board):
         corners = np.ascontiguousarray(corners[::-1])  # OpenCV began at the opposite corner: restore the reference
     return corners

@@ -20,7 +20,12 @@ from doanet.common.geometry import Pose
 from doanet.services.pose_agent.board import Board
 from doanet.services.pose_agent.camera import CameraModel
 
-SUPERSAMPLE = 4
+#: Fill resolution (fine pixels per image pixel, each way) of the board's bounding box. The fill places an
+#: edge to one fine pixel, so the rendered corners are off their true projection by up to half of one: 0.05-0.065
+#: px RMS at 4 (the corner error every detector then showed, whatever its method), 0.015-0.017 px at 16.
+SUPERSAMPLE = 16
+#: The fine canvas is kept below this many pixels (a board filling the frame is filled at a lower resolution).
+MAX_FINE_PIXELS = 8_000_000
 EDGE_STEPS = 4
 BACKGROUND, WHITE, BLACK = 110.0, 225.0, 30.0
 
@@ -43,17 +48,22 @@ def render_board(board: Board, camera: CameraModel, T_cam_board: Pose, noise: Re
     camera are not drawn (a board the camera cannot see gives an image without it).
     """
     width, height = camera.size_px
-    canvas = np.full((height * SUPERSAMPLE, width * SUPERSAMPLE), BACKGROUND, dtype=np.uint8)
-    s = board.square_m
-    margin = s  # the white rim around the outer squares, which the detector needs
-    lo, hi_x, hi_y = -s - margin, board.cols * s + margin, board.rows * s + margin
-    _fill(canvas, camera, T_cam_board, [(lo, lo), (hi_x, lo), (hi_x, hi_y), (lo, hi_y)], WHITE)
-    for a in range(board.cols + 1):
-        for b in range(board.rows + 1):
-            if board.is_black(a, b):
-                x0, y0 = (a - 1) * s, (b - 1) * s
-                _fill(canvas, camera, T_cam_board, [(x0, y0), (x0 + s, y0), (x0 + s, y0 + s), (x0, y0 + s)], BLACK)
-    image = np.asarray(cv2.resize(canvas, (width, height), interpolation=cv2.INTER_AREA), dtype=np.float32)
+    outlines = _board_outlines(board)
+    uv, usable = _project(camera, T_cam_board, outlines)
+    x0, y0, x1, y1 = _bounding_box(uv[0], camera.size_px) if usable[0] else (0, 0, width, height)
+    ss = int(np.clip(np.sqrt(MAX_FINE_PIXELS / max((x1 - x0) * (y1 - y0), 1)), 1, SUPERSAMPLE))
+    canvas = np.full(((y1 - y0) * ss, (x1 - x0) * ss), BACKGROUND, dtype=np.uint8)
+    # pixel centres sit at integer coordinates at both resolutions: full-res u is fine-res (u + 0.5) S - 0.5
+    fine = (uv - np.array([x0, y0]) + 0.5) * ss - 0.5
+    shift = 4
+    polys = [np.rint(f * (1 << shift)).astype(np.int32).reshape(-1, 1, 2) for f in fine]
+    if usable[0]:
+        cv2.fillPoly(canvas, [polys[0]], color=WHITE, lineType=cv2.LINE_8, shift=shift)
+    black = [poly for poly, ok in zip(polys[1:], usable[1:], strict=True) if ok]
+    if black:  # the squares only touch at corners, so one call fills them all
+        cv2.fillPoly(canvas, black, color=BLACK, lineType=cv2.LINE_8, shift=shift)
+    image = np.full((height, width), BACKGROUND, dtype=np.float32)
+    image[y0:y1, x0:x1] = cv2.resize(canvas, (x1 - x0, y1 - y0), interpolation=cv2.INTER_AREA)
     if noise.light_gradient > 0:
         image *= _light_ramp(width, height, noise.light_gradient, rng)
     if noise.blur_px > 0:
@@ -71,30 +81,41 @@ def _light_ramp(width: int, height: int, amplitude: float, rng: np.random.Genera
     return (1.0 + amplitude * ramp / np.abs(ramp).max()).astype(np.float32)
 
 
-def _fill(canvas: NDArray[np.uint8], camera: CameraModel, T_cam_board: Pose,
-          corners_xy: list[tuple[float, float]], value: float) -> None:
-    """Fill the board-plane polygon ``corners_xy`` (metres) on the supersampled canvas."""
-    outline = _subdivide(np.asarray(corners_xy, dtype=float))
-    board_pts = np.column_stack([outline, np.zeros(len(outline))])
-    if np.any(T_cam_board.transform_points(board_pts)[:, 2] <= 1e-3):
-        return  # crosses the camera plane: a real camera would not see it whole either
+def _board_outlines(board: Board) -> NDArray[np.float64]:
+    """Polygons (P, 4 EDGE_STEPS, 2) in the board plane (m): the white rim, then every black square."""
+    s = board.square_m
+    lo, hi_x, hi_y = -2 * s, (board.cols + 1) * s, (board.rows + 1) * s  # one square of white rim
+    squares = [[(lo, lo), (hi_x, lo), (hi_x, hi_y), (lo, hi_y)]]
+    for a in range(board.cols + 1):
+        for b in range(board.rows + 1):
+            if board.is_black(a, b):
+                xa, yb = (a - 1) * s, (b - 1) * s
+                squares.append([(xa, yb), (xa + s, yb), (xa + s, yb + s), (xa, yb + s)])
+    corners = np.asarray(squares, dtype=float)  # (P, 4, 2)
+    u = np.arange(EDGE_STEPS) / EDGE_STEPS
+    nxt = np.roll(corners, -1, axis=1)
+    edges = corners[:, :, None, :] + u[None, None, :, None] * (nxt - corners)[:, :, None, :]
+    return edges.reshape(len(squares), -1, 2)
+
+
+def _project(camera: CameraModel, T_cam_board: Pose,
+             outlines: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """Image points (P, V, 2) px of the outlines and whether each polygon can be drawn: one crossing the
+    camera plane is not (a real camera would not see it whole either), nor one projecting absurdly far."""
+    n_poly, n_vert = outlines.shape[:2]
+    pts = np.column_stack([outlines.reshape(-1, 2), np.zeros(n_poly * n_vert)])
     m = T_cam_board.matrix()
-    rvec, _ = cv2.Rodrigues(m[:3, :3])
-    img, _ = cv2.projectPoints(board_pts, rvec, m[:3, 3], camera.matrix, camera.distortion)
-    # pixel centres sit at integer coordinates at both resolutions: full-res u is fine-res (u + 0.5) S - 0.5
-    fine = (img.reshape(-1, 2) + 0.5) * SUPERSAMPLE - 0.5
-    if not np.all(np.isfinite(fine)) or np.abs(fine).max() > 1e6:
-        return
-    shift = 4
-    poly = np.rint(fine * (1 << shift)).astype(np.int32).reshape(-1, 1, 2)
-    cv2.fillPoly(canvas, [poly], color=float(value), lineType=cv2.LINE_8, shift=shift)
+    z = (pts @ m[2, :3] + m[2, 3]).reshape(n_poly, n_vert)
+    img, _ = cv2.projectPoints(pts, cv2.Rodrigues(m[:3, :3])[0], m[:3, 3], camera.matrix, camera.distortion)
+    uv = np.asarray(img, dtype=float).reshape(n_poly, n_vert, 2)
+    usable = np.all(z > 1e-3, axis=1) & np.all(np.isfinite(uv), axis=(1, 2)) & (np.abs(uv).max(axis=(1, 2)) < 1e5)
+    return np.where(usable[:, None, None], uv, 0.0), usable
 
 
-def _subdivide(polygon: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Insert ``EDGE_STEPS - 1`` points on every edge so a distorting lens can bend it."""
-    out = []
-    for k in range(len(polygon)):
-        a, b = polygon[k], polygon[(k + 1) % len(polygon)]
-        for u in np.arange(EDGE_STEPS) / EDGE_STEPS:
-            out.append(a + u * (b - a))
-    return np.asarray(out)
+def _bounding_box(uv: NDArray[np.float64], size_px: tuple[int, int]) -> tuple[int, int, int, int]:
+    """Image pixels ``[x0, x1) x [y0, y1)`` holding the points ``uv`` (V, 2), grown 2 px, clipped."""
+    width, height = size_px
+    lo, hi = np.floor(uv.min(axis=0)) - 2, np.ceil(uv.max(axis=0)) + 3
+    x0, y0 = int(np.clip(lo[0], 0, width - 1)), int(np.clip(lo[1], 0, height - 1))
+    x1, y1 = int(np.clip(hi[0], x0 + 1, width)), int(np.clip(hi[1], y0 + 1, height))
+    return x0, y0, x1, y1
