@@ -39,8 +39,9 @@ from scipy.spatial.transform import Rotation
 
 from doanet.common.geometry import Pose
 from doanet.services.pose_agent.board import Board
+from doanet.services.pose_agent.board_tracker import BoardTracker
 from doanet.services.pose_agent.camera import kinect_rgb_camera
-from doanet.services.pose_agent.checkerboard import FIND_FLAGS, SB_FLAGS, BoardNotFound, BoardTracker, detect_board
+from doanet.services.pose_agent.checkerboard import FIND_FLAGS, SB_FLAGS, BoardNotFound, detect_board
 from doanet.services.pose_agent.render import RenderNoise, render_board
 
 CAMERA = kinect_rgb_camera()

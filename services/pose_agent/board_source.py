@@ -11,9 +11,10 @@ import logging
 from doanet.common.counters import Counters
 from doanet.common.geometry import Pose
 from doanet.services.pose_agent.board import Board
+from doanet.services.pose_agent.board_tracker import BoardTracker
 from doanet.services.pose_agent.camera import CameraModel
 from doanet.services.pose_agent.chain import board_chain
-from doanet.services.pose_agent.checkerboard import BoardNotFound, BoardTracker
+from doanet.services.pose_agent.checkerboard import BoardNotFound
 from doanet.services.pose_agent.frames import FrameError, FrameSource
 from doanet.services.pose_agent.sources import MeasuredPose
 

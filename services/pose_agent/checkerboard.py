@@ -1,11 +1,13 @@
 """Camera pose from one image of a checkerboard: find corners, refine them, solve the PnP problem.
 
-Corners are searched, cheapest first: in the region of the previous frame's board when tracking
-(:class:`BoardTracker`); on the whole frame with ``findChessboardCorners`` and ``CALIB_CB_FAST_CHECK`` (a large
-board in about 10 ms, a frame without one rejected in a few); then in the clusters of X-junctions of
+Corners are searched, cheapest first: where the previous frame's corners moved to, and then in the region of
+the previous frame's board, when tracking (:class:`~services.pose_agent.board_tracker.BoardTracker`); on
+the whole frame with ``findChessboardCorners`` and ``CALIB_CB_FAST_CHECK`` (a large board in about 10 ms, a
+frame without one rejected in a few); then in the clusters of X-junctions of
 :func:`~services.pose_agent.board_region.board_candidates`, each cropped and enlarged so squares are ~16 px
 wide, with the classic detector and then the sector-based ``findChessboardCornersSB`` (which finds small,
-tilted and blurred boards the classic one misses). Then ``cornerSubPix`` -> the reference-corner check of
+tilted and blurred boards the classic one misses). Then the saddle-point refinement of
+:mod:`~services.pose_agent.corners` on the original image -> the reference-corner check of
 ``services.pose_agent.board`` -> ``solvePnP`` (IPPE for the planar start, then Levenberg-Marquardt).
 The covariance of the pose comes from the reprojection residual: with r the 2N residuals and J their
 Jacobian with respect to (rvec, tvec), ``cov = s² (JᵀJ)⁻¹`` with ``s² = |r|² / (2N - 6)``.
@@ -13,7 +15,6 @@ Jacobian with respect to (rvec, tvec), ``cov = s² (JᵀJ)⁻¹`` with ``s² = |
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import cv2
@@ -23,7 +24,7 @@ from numpy.typing import NDArray
 from doanet.common.geometry import Pose
 from doanet.services.pose_agent import corners as saddle
 from doanet.services.pose_agent.board import Board
-from doanet.services.pose_agent.board_region import Region, board_candidates, region_around
+from doanet.services.pose_agent.board_region import Region, board_candidates
 from doanet.services.pose_agent.camera import CameraModel
 
 FloatArray = NDArray[np.float64]
@@ -81,11 +82,20 @@ def detect_board(image: NDArray[np.uint8], board: Board, camera: CameraModel,
     BoardNotFound
         No complete board in view, or a degenerate detection (the reason says which).
     """
+    return pose_from_corners(find_corners(checked_gray(image, camera), board, hint), board, camera)
+
+
+def checked_gray(image: NDArray[np.uint8], camera: CameraModel) -> NDArray[np.uint8]:
+    """The grey image, refused (:class:`BoardNotFound`) unless it has the camera's size."""
     gray = to_gray(image)
     if (gray.shape[1], gray.shape[0]) != camera.size_px:
         raise BoardNotFound(f"image is {gray.shape[1]}x{gray.shape[0]} px but the camera intrinsics are for "
                             f"{camera.size_px[0]}x{camera.size_px[1]} px")
-    corners = find_corners(gray, board, hint)
+    return gray
+
+
+def pose_from_corners(corners: NDArray[np.float32], board: Board, camera: CameraModel) -> BoardPose:
+    """The board's pose from its refined corners (N, 1, 2) px in reference order: IPPE, then LM."""
     obj = board.object_points()
     ok, rvec0, tvec0 = cv2.solvePnP(obj, corners, camera.matrix, camera.distortion, flags=cv2.SOLVEPNP_IPPE)
     if not ok:
@@ -101,29 +111,6 @@ def detect_board(image: NDArray[np.uint8], board: Board, camera: CameraModel,
     m[:3, :3], m[:3, 3] = cv2.Rodrigues(rvec)[0], tvec
     rms = float(np.sqrt(np.mean(np.sum(residual.reshape(-1, 2) ** 2, axis=1))))
     return BoardPose(Pose.from_matrix(m), rvec, tvec, covariance, points, rms)
-
-
-class BoardTracker:
-    """:func:`detect_board` over a stream of frames, searching first where the board was in the last frame.
-
-    The region is forgotten as soon as the board is not found in it, so a lost board is searched for on the
-    whole frame in the same call.
-    """
-
-    def __init__(self, board: Board, camera: CameraModel) -> None:
-        self.board = board
-        self.camera = camera
-        self.region: Region | None = None
-
-    def detect(self, image: NDArray[np.uint8]) -> BoardPose:
-        """The board's pose in ``image``; raises :class:`BoardNotFound` (and forgets the region) if absent."""
-        try:
-            pose = detect_board(image, self.board, self.camera, self.region)
-        except BoardNotFound:
-            self.region = None
-            raise
-        self.region = board_region(pose.corners_px.astype(np.float32), self.board, self.camera.size_px)
-        return pose
 
 
 def find_corners(gray: NDArray[np.uint8], board: Board, hint: Region | None = None) -> NDArray[np.float32]:
@@ -149,15 +136,6 @@ def find_corners(gray: NDArray[np.uint8], board: Board, hint: Region | None = No
     if _first_square_is_white(gray, corners, board):
         corners = np.ascontiguousarray(corners[::-1])  # OpenCV began at the opposite corner: restore the reference
     return corners
-
-
-def board_region(corners: NDArray[np.float32], board: Board, size_px: tuple[int, int]) -> Region:
-    """The region to search next frame for a board whose corners were ``corners`` (N, 1, 2)."""
-    grid = corners.reshape(board.rows, board.cols, 2).astype(float)
-    along = float(np.median(np.linalg.norm(np.diff(grid, axis=1), axis=2)))
-    across = float(np.median(np.linalg.norm(np.diff(grid, axis=0), axis=2)))
-    # the geometric mean: a tilted board's short spacing alone would enlarge the crop more than it needs
-    return region_around(grid.reshape(-1, 2), math.sqrt(along * across), size_px, 2.5)
 
 
 def _refine(gray: NDArray[np.uint8], corners: NDArray[np.float32], board: Board) -> NDArray[np.float32]:

@@ -133,7 +133,7 @@ def test_small_tilted_blurred_boards_the_fast_classic_check_misses_are_found(
 
 
 def test_the_tracker_searches_last_frames_region_and_forgets_it_when_the_board_is_gone() -> None:
-    from doanet.services.pose_agent.checkerboard import BoardTracker
+    from doanet.services.pose_agent.board_tracker import BoardTracker
 
     board, truth, image = _hard_case(0.05, 2.0, 30.0, seed=1)
     tracker = BoardTracker(board, CAMERA)
@@ -150,6 +150,27 @@ def test_the_tracker_searches_last_frames_region_and_forgets_it_when_the_board_i
         tracker.detect(np.full((480, 640), 128, np.uint8))
     assert tracker.region is None
     assert np.linalg.norm(tracker.detect(image).tvec - truth.position_m) < 0.03  # found again from cold
+
+
+def test_the_tracker_follows_a_moving_board_without_a_detector_and_refuses_a_grid_one_square_off() -> None:
+    from doanet.services.pose_agent.board_tracker import BoardTracker
+
+    board, truth, image = _hard_case(0.025, 2.0, 30.0, seed=1)
+    step = np.eye(4)
+    step[:3, 3] = [0.01, -0.004, 0.005]  # the camera moved 1 cm between frames: the board shifts ~3 px
+    moved = Pose.from_matrix(step @ truth.matrix())
+    noise = RenderNoise(blur_px=1.5, noise_gray=3.0, light_gradient=0.35)
+    second = render_board(board, CAMERA, moved, noise, np.random.default_rng(7))
+    tracker = BoardTracker(board, CAMERA)
+    tracker.detect(image)
+    followed = tracker.detect(second)
+    assert (tracker.followed, tracker.searched) == (1, 1)
+    assert np.linalg.norm(followed.tvec - moved.position_m) < 0.01
+    # last frame's corners one column off: the saddles twist the other way, so the detectors search again
+    tracker._corners = tracker._corners + (tracker._corners[1] - tracker._corners[0])
+    again = tracker.detect(second)
+    assert (tracker.followed, tracker.searched) == (1, 2)
+    assert np.linalg.norm(again.tvec - moved.position_m) < 0.01
 
 
 def test_x_junction_clusters_point_at_the_board_and_not_at_a_plain_frame() -> None:

@@ -51,3 +51,5 @@ def test_a_corner_whose_window_leaves_the_image_or_sees_no_saddle_keeps_its_esti
     start = np.array([[1.2, 20.0], [20.0, 20.0]])
     axes = np.tile(np.eye(2) * 6.0, (2, 1, 1))
     assert np.array_equal(refine_saddles(image, start, axes), start)  # outside; flat (no saddle)
+    far = np.array([[500.0, -300.0], [-50.0, 20.0]])
+    assert np.array_equal(refine_saddles(image, far, axes), far)  # wholly off the image
