@@ -8,18 +8,25 @@ image) and noisy (2-4 grey levels). Every frame sees the whole board. Per frame 
 * ``classic``: ``findChessboardCorners`` with ``CALIB_CB_FAST_CHECK`` on the whole frame (the previous code);
 * ``sb``: OpenCV's sector-based ``findChessboardCornersSB`` (``CALIB_CB_NORMALIZE_IMAGE``) on the whole frame,
   the strongest stock detector, as the reference of what can be found;
-* ``doanet``: :func:`detect_board` cold (no previous region), and :class:`BoardTracker` on the next frame of
-  a camera that moved 1 cm and 0.5 degrees (the agent's steady state: searching last frame's region first).
+* ``doanet``: :func:`detect_board` cold (no previous frame), and :class:`BoardTracker` on the next frame of
+  a camera that moved 1 cm and 0.5 degrees (the agent's steady state: following last frame's corners, then
+  searching last frame's region); ``tracking_frames_followed`` is the share of those frames that needed no
+  detector.
 
-Error: camera position (m) and rotation angle (deg) of ``T_cam_board`` against the truth. Time: one core
-(``cv2.setNumThreads(1)``, process pinned), wall clock; the machine is shared, so the load average is saved.
-The detector's constants were chosen on frames of seed 0 (``--seed 0``, tuning); the reported run uses seed
-1 (evaluation), frames tuning never saw.
+Error: camera position (m) and rotation angle (deg) of ``T_cam_board`` against the truth, and the corners'
+RMS distance (px) from their exact projections. The physical limit beside them: the Cramer-Rao bound of the
+camera position and rotation for the cell's true poses when each corner coordinate has independent noise of
+``CRLB_SIGMA_PX`` (0.05 px). Time: CPU time on one core (``cv2.setNumThreads(1)``, process pinned); the
+machine is shared, so the load average is saved, and the tracked frame's time is also given as a ratio to the
+stock classic detector's on the same frames (the ratio moves far less with the load than the times do). The
+constants (detectors, saddle windows) were chosen on frames of seed 0 (``--seed 0``, tuning); the reported
+runs use seeds 1 and 2 (evaluation), frames tuning never saw.
 
     .venv/bin/python -m benchmarks.pose_detect                 # evaluation, 12 frames per cell (a few minutes)
+    .venv/bin/python -m benchmarks.pose_detect --seed 2        # second evaluation seed
     .venv/bin/python -m benchmarks.pose_detect --seed 0 --frames 4 --out-dir /tmp/tuning
 
-Writes ``benchmarks/results/pose_detect.json``.
+Writes ``benchmarks/results/pose_detect.json`` (seed 1) or ``pose_detect_seed{N}.json``.
 """
 
 from __future__ import annotations
@@ -30,7 +37,9 @@ import math
 import os
 import time
 from collections.abc import Callable
+from functools import partial
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -47,7 +56,9 @@ from doanet.services.pose_agent.render import RenderNoise, render_board
 CAMERA = kinect_rgb_camera()
 SQUARES_M = (0.025, 0.05)
 DISTANCES_M = ((1.0, 2.0), (2.0, 3.0), (3.0, 4.0))
-Result = tuple[bool, float, float, float]  # found, position error m, rotation error deg, seconds
+Result = tuple[bool, float, float, float, float]  # found, position error m, rotation error deg, seconds, corner RMS px
+#: Corner noise (px, per coordinate) of the Cramer-Rao reference figures.
+CRLB_SIGMA_PX = 0.05
 
 
 def cam_board_pose(board: Board, dist_m: float, tilt_deg: float, rng: np.random.Generator) -> Pose:
@@ -92,7 +103,8 @@ def errors(rvec: NDArray[np.float64], tvec: NDArray[np.float64], truth: Pose) ->
     return float(np.linalg.norm(centre_est - centre_true)), math.degrees(angle)
 
 
-def timed(fn: Callable[[], tuple[NDArray[np.float64], NDArray[np.float64]] | None], truth: Pose) -> Result:
+def timed(fn: Callable[[], object], board: Board, truth: Pose) -> Result:
+    """Run a doanet detector (returning a :class:`BoardPose`) and score it against the truth."""
     t0 = time.process_time()
     try:
         out = fn()
@@ -100,8 +112,39 @@ def timed(fn: Callable[[], tuple[NDArray[np.float64], NDArray[np.float64]] | Non
         out = None
     dt = time.process_time() - t0
     if out is None:
-        return False, math.nan, math.nan, dt
-    return (True, *errors(*out, truth), dt)
+        return False, math.nan, math.nan, dt, math.nan
+    det: Any = out
+    return (True, *errors(det.rvec, det.tvec, truth), dt, corner_rms(det.corners_px, board, truth))
+
+
+def true_corners(board: Board, truth: Pose) -> NDArray[np.float64]:
+    """The exact projections (N, 2) px of the board's inner corners."""
+    m = truth.matrix()
+    uv, _ = cv2.projectPoints(board.object_points(), cv2.Rodrigues(m[:3, :3])[0], m[:3, 3], CAMERA.matrix,
+                              CAMERA.distortion)
+    return np.asarray(uv, dtype=float).reshape(-1, 2)
+
+
+def corner_rms(corners: NDArray[np.float64], board: Board, truth: Pose) -> float:
+    """RMS distance (px) of detected corners from the true ones (either end of the board first)."""
+    pts, ref = np.asarray(corners, dtype=float).reshape(-1, 2), true_corners(board, truth)
+    return min(float(np.sqrt(np.mean(np.sum((c - ref) ** 2, axis=1)))) for c in (pts, pts[::-1]))
+
+
+def crlb(board: Board, truth: Pose, sigma_px: float = CRLB_SIGMA_PX) -> tuple[float, float]:
+    """Cramer-Rao bound of the camera-centre (m, RMS of the 3-D error) and rotation (deg) of ``T_cam_board``
+    when every corner coordinate carries independent noise of ``sigma_px``: cov = sigma² (JᵀJ)⁻¹ of (rvec,
+    tvec), propagated to the centre -Rᵀt with a numerical Jacobian."""
+    m = truth.matrix()
+    x0 = np.concatenate([cv2.Rodrigues(m[:3, :3])[0].reshape(3), m[:3, 3]])
+    _, jac = cv2.projectPoints(board.object_points(), x0[:3], x0[3:], CAMERA.matrix, CAMERA.distortion)
+    cov = sigma_px ** 2 * np.linalg.inv(jac[:, :6].T @ jac[:, :6])
+
+    def centre(x: NDArray[np.float64]) -> NDArray[np.float64]:
+        return np.asarray(-cv2.Rodrigues(x[:3])[0].T @ x[3:], dtype=float)
+
+    g = np.column_stack([(centre(x0 + h) - centre(x0 - h)) / 2e-7 for h in np.eye(6) * 1e-7])
+    return float(np.sqrt(np.trace(g @ cov @ g.T))), math.degrees(float(np.sqrt(np.trace(cov[:3, :3]))))
 
 
 def opencv_only(gray: NDArray[np.uint8], board: Board, sb: bool, truth: Pose) -> Result:
@@ -116,14 +159,15 @@ def opencv_only(gray: NDArray[np.uint8], board: Board, sb: bool, truth: Pose) ->
         found, corners = cv2.findChessboardCorners(gray, board.pattern_size, flags=FIND_FLAGS)
     dt = time.process_time() - t0
     if not found:
-        return False, math.nan, math.nan, dt
+        return False, math.nan, math.nan, dt, math.nan
     obj = board.object_points()
     scores = []
     for c in (corners, np.ascontiguousarray(corners[::-1])):
         _, rvec, tvec = cv2.solvePnP(obj, c, CAMERA.matrix, CAMERA.distortion, flags=cv2.SOLVEPNP_IPPE)
-        scores.append(errors(rvec.reshape(3), tvec.reshape(3), truth))
+        scores.append(errors(np.asarray(rvec, dtype=float).reshape(3), np.asarray(tvec, dtype=float).reshape(3),
+                             truth))
     pos, rot = min(scores)
-    return True, pos, rot, dt
+    return True, pos, rot, dt, corner_rms(np.asarray(corners, dtype=float), board, truth)
 
 
 def frame_pair(board: Board, dist: tuple[float, float],
@@ -143,23 +187,26 @@ def run_cell(square_m: float, dist: tuple[float, float], frames: int, seed: int)
     board = Board(9, 6, square_m)
     rng = np.random.default_rng([seed, round(square_m * 1000), round(dist[0] * 10)])
     rows: dict[str, list[Result]] = {"classic": [], "sb": [], "doanet_cold": [], "doanet_tracking": []}
+    bounds, followed = [], 0
     for _ in range(frames):
         (p1, p2), (im1, im2) = frame_pair(board, dist, rng)
         rows["classic"].append(opencv_only(im1, board, False, p1))
         rows["sb"].append(opencv_only(im1, board, True, p1))
-        rows["doanet_cold"].append(timed(lambda im=im1: _pose(detect_board(im, board, CAMERA)), p1))
+        rows["doanet_cold"].append(timed(partial(detect_board, im1, board, CAMERA), board, p1))
         tracker = BoardTracker(board, CAMERA)
         try:
             tracker.detect(im1)
         except BoardNotFound:
             pass
-        rows["doanet_tracking"].append(timed(lambda tr=tracker, im=im2: _pose(tr.detect(im)), p2))
+        rows["doanet_tracking"].append(timed(partial(tracker.detect, im2), board, p2))
+        followed += tracker.followed
+        bounds.append(crlb(board, p1))
+    b = np.asarray(bounds)
     return {"square_m": square_m, "distance_m": list(dist), "frames": frames,
-            "detectors": {name: summarise(r) for name, r in rows.items()}}
-
-
-def _pose(det: object) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    return det.rvec, det.tvec  # type: ignore[attr-defined]
+            "detectors": {name: summarise(r) for name, r in rows.items()},
+            "tracking_frames_followed": followed / frames,
+            "crlb_at_sigma_px": CRLB_SIGMA_PX, "crlb_position_median_mm": 1e3 * float(np.median(b[:, 0])),
+            "crlb_rotation_median_deg": float(np.median(b[:, 1]))}
 
 
 def summarise(results: list[Result]) -> dict[str, float]:
@@ -170,6 +217,7 @@ def summarise(results: list[Result]) -> dict[str, float]:
     return {"found": len(found) / len(results),
             "position_error_median_mm": 1e3 * float(np.median(pos)) if pos else math.nan,
             "rotation_error_median_deg": float(np.median(rot)) if rot else math.nan,
+            "corner_rms_median_px": float(np.median([r[4] for r in found])) if found else math.nan,
             "ms_median": 1e3 * float(np.median(times)), "ms_p95": 1e3 * float(np.percentile(times, 95)),
             "fps_median": 1.0 / float(np.median(times))}
 
@@ -181,10 +229,10 @@ def no_board_ms(rng: np.random.Generator) -> dict[str, float]:
     clutter = cv2.GaussianBlur(rng.integers(0, 255, (48, 64)).astype(np.uint8), (0, 0), 0.7)
     clutter = cv2.resize(clutter, (640, 480), interpolation=cv2.INTER_NEAREST)
     out = {}
-    for name, image in (("noise", noise), ("blocks", clutter)):
+    for name, image in (("noise", noise), ("blocks", np.asarray(clutter, dtype=np.uint8))):
         times = []
         for _ in range(10):
-            times.append(timed(lambda im=image: _pose(detect_board(im, board, CAMERA)), Pose.from_matrix(np.eye(4)))[3])
+            times.append(timed(partial(detect_board, image, board, CAMERA), board, Pose.from_matrix(np.eye(4)))[3])
         out[name] = 1e3 * float(np.median(times))
     return out
 
@@ -192,7 +240,7 @@ def no_board_ms(rng: np.random.Generator) -> dict[str, float]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--frames", type=int, default=12, help="frames per (square, distance) cell")
-    parser.add_argument("--seed", type=int, default=1, help="1: evaluation (0 was used for tuning)")
+    parser.add_argument("--seed", type=int, default=1, help="1 and 2: evaluation (0 was used for tuning)")
     parser.add_argument("--core", type=int, default=0, help="pin to this core (-1: no pinning)")
     parser.add_argument("--out-dir", type=Path, default=Path("benchmarks/results"))
     args = parser.parse_args()
@@ -217,7 +265,8 @@ def main() -> None:
               "targets": targets(cells)}
     print(json.dumps(result["targets"], indent=1))
     args.out_dir.mkdir(parents=True, exist_ok=True)
-    (args.out_dir / "pose_detect.json").write_text(json.dumps(result, indent=1) + "\n")
+    name = "pose_detect.json" if args.seed == 1 else f"pose_detect_seed{args.seed}.json"
+    (args.out_dir / name).write_text(json.dumps(result, indent=1) + "\n")
 
 
 def targets(cells: list[dict]) -> dict[str, object]:
@@ -233,7 +282,13 @@ def targets(cells: list[dict]) -> dict[str, object]:
             "worst_cell_position_error_median_mm": pos, "position_within_10mm": pos <= 10.0,
             "worst_cell_rotation_error_median_deg": rot, "rotation_within_0.3deg": rot <= 0.3,
             "worst_cell_fps_tracking": fps, "fps_ge_30": fps >= 30.0,
-            "worst_cell_fps_cold": min(d["fps_median"] for d in cold)}
+            "worst_cell_fps_cold": min(d["fps_median"] for d in cold),
+            # load-independent: a tracked frame's CPU time over the stock classic detector's on the same frames
+            "worst_cell_tracking_over_classic_ms": max(c["detectors"]["doanet_tracking"]["ms_median"]
+                                                       / c["detectors"]["classic"]["ms_median"]
+                                                       for c in cells if c["distance_m"][1] <= 3.0),
+            "worst_cell_crlb_position_mm": max(c["crlb_position_median_mm"] for c in cells
+                                               if c["distance_m"][1] <= 3.0)}
 
 
 if __name__ == "__main__":
