@@ -1,8 +1,10 @@
 """Checkerboard pose speed and accuracy on simulated 640x480 frames (targets of issue 5).
 
 Renders the 9x6 board (0.1 m squares) from random Kinect poses 1-3 m away that see the whole board, then
-times ``detect_board`` (findChessboardCorners + cornerSubPix + solvePnP + covariance) alone on one core,
-and also frames without a board. Prints and saves benchmarks/results/pose_speed.json.
+times ``detect_board`` (findChessboardCorners + saddle refinement + solvePnP + covariance, cold: no previous
+frame) and the agent's :class:`BoardTracker` on the next frame of a camera that moved 1 cm and 0.5 degrees,
+each on one core (wall clock, ``cv2.setNumThreads(1)``; the load average is saved), and also frames without a
+board. Prints and saves benchmarks/results/pose_speed.json.
 
     OMP_NUM_THREADS=1 python benchmarks/pose_speed.py [--frames 200]
 """
@@ -23,8 +25,11 @@ sys.path.insert(0, str(ROOT))
 
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
+from numpy.typing import NDArray  # noqa: E402
 
-from doanet.common.geometry import wrap_angle  # noqa: E402
+from benchmarks.pose_detect import nudged  # noqa: E402
+from doanet.common.geometry import Pose, wrap_angle  # noqa: E402
+from doanet.services.pose_agent.board_tracker import BoardTracker  # noqa: E402
 from doanet.services.pose_agent.chain import board_chain  # noqa: E402
 from doanet.services.pose_agent.checkerboard import detect_board  # noqa: E402
 from doanet.services.pose_agent.extrinsics import HARK_TO_RGB  # noqa: E402
@@ -36,7 +41,10 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=200)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--core", type=int, default=0, help="pin to this core (-1: no pinning)")
     args = parser.parse_args()
+    if args.core >= 0:
+        os.sched_setaffinity(0, {args.core})
     cv2.setNumThreads(1)
     rng = np.random.default_rng(args.seed)
     truths = random_visible_sensor_poses(args.frames, args.seed)
@@ -51,6 +59,7 @@ def main() -> int:
         pos_err.append(math.dist(m.pose.position_m, truth.position_m))
         yaw_err.append(abs(math.degrees(float(wrap_angle(m.pose.yaw_rad - truth.yaw_rad)))))
         sigma.append(m.position_sigma_m)
+    tracked, followed = _tracking_times(truths, images, args.seed)
     blank = np.clip(rng.normal(128, 20, (480, 640)), 0, 255).astype(np.uint8)
     empty = []
     for _ in range(50):
@@ -65,6 +74,10 @@ def main() -> int:
         "fps_one_core_median": round(1.0 / float(np.median(times)), 1),
         "fps_one_core_mean": round(len(times) / float(np.sum(times)), 1),
         "ms_p95": round(1e3 * float(np.percentile(times, 95)), 2),
+        "fps_tracking_median": round(1.0 / float(np.median(tracked)), 1),
+        "tracking_ms_p95": round(1e3 * float(np.percentile(tracked, 95)), 2),
+        "tracking_frames_followed": round(followed / len(truths), 3),
+        "load_average_1min": os.getloadavg()[0],
         "fps_no_board": round(1.0 / float(np.median(empty)), 1),
         "position_error_median_mm": round(1e3 * float(np.median(pos_err)), 3),
         "position_error_p95_mm": round(1e3 * float(np.percentile(pos_err, 95)), 3),
@@ -78,6 +91,22 @@ def main() -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=2) + "\n")
     return 0
+
+
+def _tracking_times(truths: list[Pose], images: list[NDArray[np.uint8]], seed: int) -> tuple[list[float], int]:
+    """Seconds per tracked frame (the frame after each of ``images``) and how many needed no detector."""
+    rng = np.random.default_rng([seed, 1])
+    times, followed = [], 0
+    for truth, image in zip(truths, images, strict=True):
+        second = nudged(camera_of(truth).inverse().compose(T_WORLD_BOARD), rng)
+        after = render_board(BOARD, CAMERA, second, RenderNoise(), rng)
+        tracker = BoardTracker(BOARD, CAMERA)
+        tracker.detect(image)
+        start = time.perf_counter()
+        tracker.detect(after)
+        times.append(time.perf_counter() - start)
+        followed += tracker.followed
+    return times, followed
 
 
 if __name__ == "__main__":

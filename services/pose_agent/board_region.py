@@ -11,7 +11,7 @@ negative where two dark and two light squares meet, and near zero on straight ed
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -43,27 +43,68 @@ EDGE_PX = 3.0
 
 @dataclass(frozen=True)
 class Region:
-    """An axis-aligned image region ``[x0, x1) x [y0, y1)`` (px) and the board's corner spacing in it (px)."""
+    """An axis-aligned image region ``[x0, x1) x [y0, y1)`` (px) and the board's corner spacing in it (px).
+
+    ``lattice_px``, when known, holds the board's two grid steps (px) as rows of a (2, 2) array, so that
+    a crop can be rectified (its squares made square) for the detectors.
+    """
 
     x0: int
     y0: int
     x1: int
     y1: int
     spacing_px: float
+    lattice_px: FloatArray | None = field(default=None, compare=False)
 
     def scale(self) -> float:
         """Enlargement that brings the spacing to :data:`TARGET_SPACING_PX` (never a reduction)."""
         return float(np.clip(TARGET_SPACING_PX / max(self.spacing_px, 1e-3), 1.0, MAX_SCALE))
 
 
-def region_around(points_px: FloatArray, spacing_px: float, size_px: tuple[int, int], pad: float) -> Region:
+def region_around(points_px: FloatArray, spacing_px: float, size_px: tuple[int, int], pad: float,
+                  lattice_px: FloatArray | None = None) -> Region:
     """The bounding box of ``points_px`` (N, 2) grown by ``pad`` corner spacings, clipped to the image."""
     w, h = size_px
     lo = points_px.min(axis=0) - pad * spacing_px
     hi = points_px.max(axis=0) + pad * spacing_px
     x0, y0 = int(max(0, np.floor(lo[0]))), int(max(0, np.floor(lo[1])))
     x1, y1 = int(min(w, np.ceil(hi[0]) + 1)), int(min(h, np.ceil(hi[1]) + 1))
-    return Region(x0, y0, x1, y1, spacing_px)
+    return Region(x0, y0, x1, y1, spacing_px, lattice_px)
+
+
+def lattice_steps(points_px: FloatArray) -> FloatArray | None:
+    """The two grid steps (2, 2) px of a cluster of X-junctions (N, 2), right-handed in image axes
+    (``det > 0``), from their vectors to their four nearest neighbours; None if they show no two directions.
+    """
+    if len(points_px) < 6:
+        return None
+    d = np.linalg.norm(points_px[:, None, :] - points_px[None, :, :], axis=2)
+    near = np.argsort(d, axis=1)[:, 1:5]
+    vectors = (points_px[near] - points_px[:, None, :]).reshape(-1, 2)
+    angle = np.mod(np.arctan2(vectors[:, 1], vectors[:, 0]), np.pi)  # a step and its opposite fold together
+    first = _mode_angle(angle[::4])  # each point's nearest neighbour lies along the shorter step
+    apart = np.abs(np.sin(angle - first)) > 0.5
+    if apart.sum() < 4:
+        return None
+    second = _mode_angle(angle[apart])
+    steps = []
+    for theta in (first, second):
+        axis = np.array([np.cos(theta), np.sin(theta)])
+        along = vectors @ axis
+        close = np.abs(np.sin(angle - theta)) < 0.26  # within 15 degrees
+        steps.append(float(np.median(np.abs(along[close]))) * axis)
+    lattice = np.asarray(steps)
+    if np.linalg.det(lattice) < 0:
+        lattice[1] = -lattice[1]
+    return lattice
+
+
+def _mode_angle(angle: FloatArray) -> float:
+    """The most frequent direction (rad, mod pi) of ``angle``, to 5 degrees, refined by a local mean."""
+    bins = np.histogram(angle, bins=36, range=(0.0, np.pi))[0]
+    peak = (np.argmax(bins) + 0.5) * np.pi / 36
+    diff = np.angle(np.exp(2j * (angle - peak))) / 2  # wrapped to (-pi/2, pi/2]
+    return float(peak + np.mean(diff[np.abs(diff) < np.pi / 18]))
 
 
 def saddle_points(gray: NDArray[np.uint8]) -> tuple[FloatArray, FloatArray]:
@@ -113,7 +154,8 @@ def board_candidates(gray: NDArray[np.uint8], n_corners: int, max_regions: int =
         even = float(np.std(gaps)) <= MAX_SPACING_CV * float(np.mean(gaps))
         if MIN_SHARE * n_corners <= members.sum() <= MAX_SHARE * n_corners and inside and even:
             spacing = float(np.median(gaps))
-            out.append((int(members.sum()), region_around(pts[members], spacing, (w, h), 2.5)))
+            out.append((int(members.sum()),
+                        region_around(pts[members], spacing, (w, h), 2.5, lattice_steps(pts[members]))))
     return [r for _, r in sorted(out, key=lambda item: -item[0])[:max_regions]]
 
 

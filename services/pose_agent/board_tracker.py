@@ -110,7 +110,11 @@ def board_region(corners: NDArray[np.float32], board: Board, size_px: tuple[int,
     along = float(np.median(np.linalg.norm(np.diff(grid, axis=1), axis=2)))
     across = float(np.median(np.linalg.norm(np.diff(grid, axis=0), axis=2)))
     # the geometric mean: a tilted board's short spacing alone would enlarge the crop more than it needs
-    return region_around(grid.reshape(-1, 2), math.sqrt(along * across), size_px, 2.5)
+    lattice = np.array([np.median(np.diff(grid, axis=1).reshape(-1, 2), axis=0),
+                        np.median(np.diff(grid, axis=0).reshape(-1, 2), axis=0)])
+    if np.linalg.det(lattice) < 0:
+        lattice[1] = -lattice[1]
+    return region_around(grid.reshape(-1, 2), math.sqrt(along * across), size_px, 2.5, lattice)
 
 
 def _parity(board: Board) -> NDArray[np.int64]:

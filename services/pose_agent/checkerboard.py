@@ -36,6 +36,10 @@ SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.005
 MIN_SPACING_PX = 2.0
 #: Second enlargement of a crop, relative to its first (see :func:`_find_in_region`).
 RETRY_SCALE = 1.5
+#: Square width (px) of a rectified crop, and its unsharp mask (sigma in squares, amount); see
+#: :func:`_find_rectified` (chosen on seed 0 frames of benchmarks/pose_detect.py).
+RECTIFIED_PX = 12.0
+UNSHARP_SIGMA, UNSHARP_AMOUNT = 0.3, 2.0
 
 
 class BoardNotFound(Exception):
@@ -169,7 +173,33 @@ def _find_in_region(gray: NDArray[np.uint8], region: Region, board: Board) -> ND
             # pixel centres sit at integer coordinates at both scales: u = (u_big + 0.5) / scale - 0.5
             out = (fine + 0.5) / scale - 0.5 + np.array([region.x0, region.y0], dtype=np.float32)
             return np.ascontiguousarray(out, dtype=np.float32)
-    return None
+    return _find_rectified(gray, region, board) if region.scale() > 1 else None
+
+
+def _find_rectified(gray: NDArray[np.uint8], region: Region, board: Board) -> NDArray[np.float32] | None:
+    """Corners (N, 1, 2) px found in a crop warped so the board's squares are square and RECTIFIED_PX wide.
+
+    A board turned 50-60 degrees with 3 px squares and 1.5-2 px of blur defeats both detectors on an evenly
+    enlarged crop: its squares are slivers. The affine warp that maps the region's lattice steps to
+    ``RECTIFIED_PX`` (x, y) makes it look frontal, and an unsharp mask restores the squares' contrast the
+    blur took (the warp stretches the blur too). The detector's corners are mapped back through the inverse
+    warp; their accuracy comes from the saddle refinement on the original image afterwards.
+    """
+    if region.lattice_px is None:
+        return None
+    to_rect = RECTIFIED_PX * np.linalg.inv(np.asarray(region.lattice_px, dtype=float).T)
+    side = int(RECTIFIED_PX * (max(board.cols, board.rows) + 5))
+    centre = np.array([(region.x0 + region.x1 - 1) / 2.0, (region.y0 + region.y1 - 1) / 2.0])
+    warp = np.hstack([to_rect, ((side - 1) / 2.0 - to_rect @ centre)[:, None]])
+    rect = np.asarray(cv2.warpAffine(gray, warp, (side, side), flags=cv2.INTER_CUBIC,
+                                     borderMode=cv2.BORDER_REPLICATE), dtype=np.float32)
+    soft = cv2.GaussianBlur(rect, (0, 0), UNSHARP_SIGMA * RECTIFIED_PX)
+    sharp = np.clip(rect + UNSHARP_AMOUNT * (rect - soft), 0, 255).astype(np.uint8)
+    fine = _sector_corners(sharp, board)
+    if fine is None:
+        return None
+    back = cv2.transform(fine.reshape(-1, 1, 2), cv2.invertAffineTransform(warp))
+    return np.ascontiguousarray(back, dtype=np.float32)
 
 
 def _sector_corners(image: NDArray[np.uint8], board: Board) -> NDArray[np.float32] | None:

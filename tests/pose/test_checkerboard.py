@@ -185,6 +185,35 @@ def test_x_junction_clusters_point_at_the_board_and_not_at_a_plain_frame() -> No
     assert board_candidates(noise, 54) == []  # unevenly spaced saddles: not a board, not worth the SB detector
 
 
+def test_a_board_turned_60_degrees_with_3_px_squares_is_found_in_a_rectified_crop() -> None:
+    import cv2
+
+    from doanet.services.pose_agent.board_region import board_candidates
+    from doanet.services.pose_agent.checkerboard import _classic_corners, _find_rectified, _sector_corners
+
+    board, truth, image = _hard_case(0.025, 2.5, 60.0, seed=0)
+    [region] = board_candidates(image, board.cols * board.rows)
+    crop = image[region.y0:region.y1, region.x0:region.x1]
+    for scale in (region.scale(), 1.5 * region.scale()):  # evenly enlarged, the squares stay slivers
+        big = np.asarray(cv2.resize(crop, None, fx=scale, fy=scale, interpolation=cv2.INTER_LINEAR), np.uint8)
+        assert _sector_corners(big, board) is None and _classic_corners(big, board) is None
+    assert _find_rectified(image, region, board) is not None
+    det = detect_board(image, board, CAMERA)
+    assert np.linalg.norm(det.T_cam_board.inverse().position_m - np.asarray(truth.inverse().position_m)) < 0.05
+
+
+def test_lattice_steps_of_a_sheared_grid_are_its_two_steps_right_handed() -> None:
+    from doanet.services.pose_agent.board_region import lattice_steps
+
+    g1, g2 = np.array([3.0, 0.4]), np.array([-0.8, 5.0])
+    i, j = np.meshgrid(np.arange(9), np.arange(6))
+    points = 100.0 + i.reshape(-1, 1) * g1 + j.reshape(-1, 1) * g2
+    steps = lattice_steps(points)
+    assert steps is not None and np.linalg.det(steps) > 0
+    assert min(np.linalg.norm(steps[0] - s * g1) for s in (1, -1)) < 0.05
+    assert min(np.linalg.norm(steps[1] - s * g2) for s in (1, -1)) < 0.05
+
+
 def test_uneven_light_ramps_the_brightness_across_the_image() -> None:
     board, truth, _ = _hard_case(0.05, 6.0, 0.0, seed=0)
     lit = render_board(board, CAMERA, truth, RenderNoise(0.0, 0.0, light_gradient=0.4), np.random.default_rng(0))
