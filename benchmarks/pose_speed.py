@@ -3,7 +3,8 @@
 Renders the 9x6 board (0.1 m squares) from random Kinect poses 1-3 m away that see the whole board, then
 times ``detect_board`` (findChessboardCorners + saddle refinement + solvePnP + covariance, cold: no previous
 frame) and the agent's :class:`BoardTracker` on the next frame of a camera that moved 1 cm and 0.5 degrees,
-each on one core (wall clock, ``cv2.setNumThreads(1)``; the load average is saved), and also frames without a
+each on one core (CPU time of the pinned process, ``cv2.setNumThreads(1)``: wall clock on a shared machine
+measures the other users too; the load average is saved), and also frames without a
 board. Prints and saves benchmarks/results/pose_speed.json.
 
     OMP_NUM_THREADS=1 python benchmarks/pose_speed.py [--frames 200]
@@ -52,10 +53,10 @@ def main() -> int:
               for t in truths]
     times, pos_err, yaw_err, sigma = [], [], [], []
     for truth, image in zip(truths, images, strict=True):
-        start = time.perf_counter()
+        start = time.process_time()
         det = detect_board(image, BOARD, CAMERA)
         [m] = board_chain(0, det.rvec, det.tvec, det.covariance, T_WORLD_BOARD, {"k": HARK_TO_RGB})
-        times.append(time.perf_counter() - start)
+        times.append(time.process_time() - start)
         pos_err.append(math.dist(m.pose.position_m, truth.position_m))
         yaw_err.append(abs(math.degrees(float(wrap_angle(m.pose.yaw_rad - truth.yaw_rad)))))
         sigma.append(m.position_sigma_m)
@@ -63,12 +64,12 @@ def main() -> int:
     blank = np.clip(rng.normal(128, 20, (480, 640)), 0, 255).astype(np.uint8)
     empty = []
     for _ in range(50):
-        start = time.perf_counter()
+        start = time.process_time()
         try:
             detect_board(blank, BOARD, CAMERA)
         except Exception:  # the expected BoardNotFound
             pass
-        empty.append(time.perf_counter() - start)
+        empty.append(time.process_time() - start)
     result = {
         "frames": args.frames, "image_px": list(CAMERA.size_px), "board": "9x6 x 0.1 m", "distance_m": [1.0, 3.0],
         "fps_one_core_median": round(1.0 / float(np.median(times)), 1),
@@ -102,9 +103,9 @@ def _tracking_times(truths: list[Pose], images: list[NDArray[np.uint8]], seed: i
         after = render_board(BOARD, CAMERA, second, RenderNoise(), rng)
         tracker = BoardTracker(BOARD, CAMERA)
         tracker.detect(image)
-        start = time.perf_counter()
+        start = time.process_time()
         tracker.detect(after)
-        times.append(time.perf_counter() - start)
+        times.append(time.process_time() - start)
         followed += tracker.followed
     return times, followed
 

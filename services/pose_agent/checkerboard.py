@@ -152,9 +152,10 @@ def _find_in_region(gray: NDArray[np.uint8], region: Region, board: Board) -> ND
 
     A strongly tilted board has its two corner spacings up to 2:1 apart, and the region's scale follows the
     smaller one; the detectors then sometimes merge the longer squares' blobs, so a second, larger scale is
-    tried before giving up (for enlarged crops only: large boards are found at full resolution). Enlarged
-    (small) boards go to the sector-based detector first, for its accuracy; full-resolution crops to the
-    classic one first, for its speed (its ``cornerSubPix`` corners are fine on large squares).
+    tried before giving up (for enlarged crops only: large boards are found at full resolution), then the
+    rectified crop of :func:`_find_rectified`. Enlarged (small) boards go to the sector-based detector first,
+    which finds more of them; full-resolution crops to the classic one first, for its speed. Either's corners
+    are only a start: :func:`find_corners` refines them on the original image.
     """
     crop = gray[region.y0:region.y1, region.x0:region.x1]
     if min(crop.shape) < 8:
@@ -203,8 +204,8 @@ def _find_rectified(gray: NDArray[np.uint8], region: Region, board: Board) -> ND
 
 
 def _sector_corners(image: NDArray[np.uint8], board: Board) -> NDArray[np.float32] | None:
-    """``findChessboardCornersSB``'s corners, already sub-pixel (on small enlarged boards they are 2-4 times
-    more accurate than ``cornerSubPix`` on the classic detector's, measured in benchmarks/pose_detect.py)."""
+    """``findChessboardCornersSB``'s corners (sub-pixel, but 0.15-0.2 px RMS off on enlarged crops of small
+    boards, against 0.03-0.05 px after the saddle refinement: benchmarks/pose_detect.py)."""
     found, corners = cv2.findChessboardCornersSB(image, board.pattern_size, flags=SB_FLAGS)
     return np.asarray(corners, dtype=np.float32) if found and corners is not None else None
 
