@@ -29,7 +29,7 @@ from doanet.services.fusion.bearing_model import predict_bearings
 from doanet.services.fusion.births import Birth, find_births
 from doanet.services.fusion.claims import ClaimModel, Claims, claim, measured_angles, scan_llr, sensor_arrays
 from doanet.services.fusion.observations import Bearings, FloatArray
-from doanet.services.fusion.weights import combined, marginals
+from doanet.services.fusion.weights import combined, marginals, resplit_twins
 
 
 @dataclass(frozen=True)
@@ -167,6 +167,7 @@ class Tracker:
             obs, z, weight, spread = bearings.obs[tr.rows], measured[tr.rows], None, None
         else:
             predicted, _, _ = predict_bearings(tr.position_m[None, :], sensors)
+            beta = resplit_twins(beta, bearings, measured, tr.x, tr.p, sensors, sigma, pos_sigma)
             obs, z, weight, spread = combined(beta, bearings, measured, predicted[0])
         if len(obs):
             tr.x, tr.p, res = iterated_update(tr.x, tr.p, z, sensors[obs], sigma[obs], pos_sigma[obs],

@@ -5,13 +5,20 @@ velocity is spoilt by it: the ids swap after the encounter. Per sensor, every jo
 one of its gated detections or none, a detection goes to one track at most) is weighed by the product of its
 pairs' likelihood ratios ``exp(-c)`` (``claims``); the marginal ``beta[t, j]`` of each pair is what the
 update uses. Events are enumerated exactly; a sensor with too many is left to the hard assignment.
+
+A front/back or mirror detection is one event ("track t took detection j") whose ratio is the sum over its
+two hypotheses, and its probability is shared between them by their ratios. Near a linear array's axis both
+hypotheses fit; taking the better one alone let a track lean to the mirror side, scan after scan, until it
+followed the mirror off the source (issue 11). Shared, they combine near the axis with their spread added
+to the noise (``combined``), and the other sensors decide.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from doanet.services.fusion.bearing_model import residual
+from doanet.services.fusion.bearing_filter import iterated_update
+from doanet.services.fusion.bearing_model import bearing_noise, predict_bearings, residual
 from doanet.services.fusion.observations import Bearings, FloatArray, IntArray
 
 MAX_EVENTS = 4096
@@ -20,8 +27,9 @@ MAX_EVENTS = 4096
 def marginals(bearings: Bearings, cost: FloatArray, gated: np.ndarray) -> FloatArray | None:
     """``beta`` (T, H): probability that track t's bearing at a sensor is hypothesis row h.
 
-    cost, gated : (T, H) pair costs and whether each pair is inside the gate. Each detection offers its
-    best hypothesis for a track. None where a sensor's events exceed ``MAX_EVENTS`` (caller falls back).
+    cost, gated : (T, H) pair costs and whether each pair is inside the gate. A detection's probability
+    is split between its hypotheses by their ratios. None where a sensor's events exceed ``MAX_EVENTS``
+    (caller falls back).
     """
     beta = np.zeros_like(cost)
     ratio = np.where(gated, np.exp(-np.clip(cost, -50.0, 50.0)), 0.0)
@@ -93,3 +101,35 @@ def combined(beta_t: FloatArray, bearings: Bearings, measured_rad: FloatArray, p
     m = measured_rad.shape[1]
     return (np.array(obs, dtype=np.intp), np.array(z, dtype=float).reshape(-1, m), np.array(w, dtype=float),
             np.array(spread, dtype=float).reshape(-1, m))
+
+
+def resplit_twins(beta_t: FloatArray, bearings: Bearings, measured_rad: FloatArray, x: FloatArray, p: FloatArray,
+                  sensors_m: FloatArray, sigma_rad: FloatArray, position_sigma_m: FloatArray) -> FloatArray:
+    """One track's marginals with each contested twin pair re-split by what the other sensors say.
+
+    Per sensor the two hypotheses of a detection are weighed against the track's prediction alone, which
+    near the array's axis cannot tell them apart. Here the track is first updated from every other sensor's
+    bearings (the PDA measurement, ``combined``); the pair's share is then split by each hypothesis'
+    likelihood under that posterior's predicted bearing. beta_t : (H,); measured_rad : (H, m); x (2d,), p :
+    the predicted state; sensors_m (N, 3), sigma_rad, position_sigma_m (N,): the group's sensors.
+    """
+    out = beta_t.copy()
+    live = beta_t > 1e-4
+    for o, det in {(int(bearings.obs[r]), int(bearings.det[r])) for r in np.flatnonzero(live)}:
+        hyp = np.flatnonzero((bearings.obs == o) & (bearings.det == det) & live)
+        others = np.where(bearings.obs == o, 0.0, beta_t)
+        if len(hyp) < 2 or len(np.unique(bearings.obs[others > 1e-4])) < 2:
+            continue
+        x_pred = x[: x.shape[0] // 2][None, :]
+        predicted, _, _ = predict_bearings(x_pred, sensors_m)
+        obs, z, w, spread = combined(others, bearings, measured_rad, predicted[0])
+        x_o, p_o, _ = iterated_update(x, p, z, sensors_m[obs], sigma_rad[obs], position_sigma_m[obs], 3, w, spread)
+        d = x.shape[0] // 2
+        z_hat, jac, rng = predict_bearings(x_o[None, :d], sensors_m[o:o + 1])
+        s = jac[0, 0] @ p_o[:d, :d] @ jac[0, 0].T + bearing_noise(sigma_rad[o:o + 1], position_sigma_m[o:o + 1],
+                                                                     rng)[0, 0] * np.eye(jac.shape[2])
+        nu = residual(measured_rad[hyp], z_hat[0, 0][None, :])
+        lik = np.exp(-0.5 * np.einsum("ha,ha->h", nu, np.linalg.solve(s, nu.T).T))
+        if lik.sum() > 0:
+            out[hyp] = beta_t[hyp].sum() * lik / lik.sum()
+    return out
