@@ -40,10 +40,10 @@ from doanet.services.fusion.core import Fusion, FusionSettings
 T0_NS = 1_800_000_000_000_000_000
 EVALUATION_SEEDS = (100, 101, 102, 103, 104)
 TUNING_SEEDS = (0, 1, 2)
-Q_GRID = (0.05, 0.2, 0.5, 1.0, 2.0)
+Q_GRID = (0.05, 0.2, 0.5, 1.0)
 # Chosen by ``--tuning`` on TUNING_SEEDS (results/tracking_tuning.json): the q of least mean OSPA over the
-# tuned scenarios, per association; used in every scenario.
-# GNN's search did not finish on the loaded machine (2026-12-16); it uses JPDA's q.
+# tuned scenarios, per association; used in every scenario. JPDA: 0.5 of 0.05-1.0 (1.0 is worse, so the best
+# is inside the grid; 2.0 was not run). GNN's search did not finish on the loaded machine; it uses JPDA's q.
 TUNED_Q: dict[str, float] = {"jpda": 0.5, "gnn": 0.5}
 TRACKERS = ("doanet", "jpda", "gnn")
 
@@ -247,7 +247,10 @@ def merge(parts: list[str]) -> None:
 
     loaded = [json.loads((RESULTS / f"{p}.json").read_text()) for p in parts]
     merged = {k: v for k, v in loaded[0].items() if k not in ("machine", "python", "numpy", "scenarios")}
-    merged["scenarios"] = {name: row for part in loaded for name, row in part["scenarios"].items()}
+    merged["scenarios"] = {}
+    for part in loaded:  # parts may split by scenario or by tracker: a row gathers its trackers
+        for name, row in part["scenarios"].items():
+            merged["scenarios"].setdefault(name, {}).update(row)
     order = [sc.name for sc in SCENARIOS if sc.name in merged["scenarios"]]
     merged["scenarios"] = {name: merged["scenarios"][name] for name in order}
     path = save("tracking", merged)
