@@ -133,7 +133,7 @@ def test_small_tilted_blurred_boards_the_fast_classic_check_misses_are_found(
 
 
 def test_the_tracker_searches_last_frames_region_and_forgets_it_when_the_board_is_gone() -> None:
-    from doanet.services.pose_agent.checkerboard import BoardTracker
+    from doanet.services.pose_agent.board_tracker import BoardTracker
 
     board, truth, image = _hard_case(0.05, 2.0, 30.0, seed=1)
     tracker = BoardTracker(board, CAMERA)
@@ -152,6 +152,27 @@ def test_the_tracker_searches_last_frames_region_and_forgets_it_when_the_board_i
     assert np.linalg.norm(tracker.detect(image).tvec - truth.position_m) < 0.03  # found again from cold
 
 
+def test_the_tracker_follows_a_moving_board_without_a_detector_and_refuses_a_grid_one_square_off() -> None:
+    from doanet.services.pose_agent.board_tracker import BoardTracker
+
+    board, truth, image = _hard_case(0.025, 2.0, 30.0, seed=1)
+    step = np.eye(4)
+    step[:3, 3] = [0.01, -0.004, 0.005]  # the camera moved 1 cm between frames: the board shifts ~3 px
+    moved = Pose.from_matrix(step @ truth.matrix())
+    noise = RenderNoise(blur_px=1.5, noise_gray=3.0, light_gradient=0.35)
+    second = render_board(board, CAMERA, moved, noise, np.random.default_rng(7))
+    tracker = BoardTracker(board, CAMERA)
+    tracker.detect(image)
+    followed = tracker.detect(second)
+    assert (tracker.followed, tracker.searched) == (1, 1)
+    assert np.linalg.norm(followed.tvec - moved.position_m) < 0.01
+    # last frame's corners one column off: the saddles twist the other way, so the detectors search again
+    tracker._corners = tracker._corners + (tracker._corners[1] - tracker._corners[0])
+    again = tracker.detect(second)
+    assert (tracker.followed, tracker.searched) == (1, 2)
+    assert np.linalg.norm(again.tvec - moved.position_m) < 0.01
+
+
 def test_x_junction_clusters_point_at_the_board_and_not_at_a_plain_frame() -> None:
     from doanet.services.pose_agent.board_region import board_candidates
 
@@ -162,6 +183,35 @@ def test_x_junction_clusters_point_at_the_board_and_not_at_a_plain_frame() -> No
     assert board_candidates(np.full((480, 640), 128, np.uint8), 54) == []
     noise = np.clip(np.random.default_rng(1).normal(128, 20, (480, 640)), 0, 255).astype(np.uint8)
     assert board_candidates(noise, 54) == []  # unevenly spaced saddles: not a board, not worth the SB detector
+
+
+def test_a_board_turned_60_degrees_with_3_px_squares_is_found_in_a_rectified_crop() -> None:
+    import cv2
+
+    from doanet.services.pose_agent.board_region import board_candidates
+    from doanet.services.pose_agent.checkerboard import _classic_corners, _find_rectified, _sector_corners
+
+    board, truth, image = _hard_case(0.025, 2.5, 60.0, seed=0)
+    [region] = board_candidates(image, board.cols * board.rows)
+    crop = image[region.y0:region.y1, region.x0:region.x1]
+    for scale in (region.scale(), 1.5 * region.scale()):  # evenly enlarged, the squares stay slivers
+        big = np.asarray(cv2.resize(crop, None, fx=scale, fy=scale, interpolation=cv2.INTER_LINEAR), np.uint8)
+        assert _sector_corners(big, board) is None and _classic_corners(big, board) is None
+    assert _find_rectified(image, region, board) is not None
+    det = detect_board(image, board, CAMERA)
+    assert np.linalg.norm(det.T_cam_board.inverse().position_m - np.asarray(truth.inverse().position_m)) < 0.05
+
+
+def test_lattice_steps_of_a_sheared_grid_are_its_two_steps_right_handed() -> None:
+    from doanet.services.pose_agent.board_region import lattice_steps
+
+    g1, g2 = np.array([3.0, 0.4]), np.array([-0.8, 5.0])
+    i, j = np.meshgrid(np.arange(9), np.arange(6))
+    points = 100.0 + i.reshape(-1, 1) * g1 + j.reshape(-1, 1) * g2
+    steps = lattice_steps(points)
+    assert steps is not None and np.linalg.det(steps) > 0
+    assert min(np.linalg.norm(steps[0] - s * g1) for s in (1, -1)) < 0.05
+    assert min(np.linalg.norm(steps[1] - s * g2) for s in (1, -1)) < 0.05
 
 
 def test_uneven_light_ramps_the_brightness_across_the_image() -> None:
