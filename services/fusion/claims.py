@@ -82,20 +82,8 @@ def pair_costs(bearings: Bearings, positions_m: FloatArray, covariances_m2: Floa
     s_rows = s[:, rows]
     d2 = np.einsum("tha,tha->th", nu, np.linalg.solve(s_rows, nu[..., None])[..., 0])
     _, logdet = np.linalg.slogdet(2 * math.pi * s_rows)
-    clutter = model.clutter_density * hypotheses_per_detection(bearings)
-    cost = 0.5 * d2 + 0.5 * logdet + np.log(clutter * (1 - model.pd) / model.pd)[None, :]
+    cost = 0.5 * d2 + 0.5 * logdet + math.log(model.clutter_density * (1 - model.pd) / model.pd)
     return np.asarray(cost, dtype=float), np.asarray(d2, dtype=float)
-
-
-def hypotheses_per_detection(bearings: Bearings) -> FloatArray:
-    """(H,) how many hypotheses each row's detection has (2 for a front/back or mirror pair, else 1).
-
-    A folded reading covers half the circle (or sphere), so false readings are twice as dense there: the
-    clutter density a hypothesis competes with is the sensor's times this count.
-    """
-    key = bearings.obs.astype(np.int64) * (int(bearings.det.max(initial=0)) + 1) + bearings.det
-    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
-    return np.asarray(counts[inverse], dtype=float)
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,7 @@ import math
 import numpy as np
 
 from doanet.common.geometry import Pose
-from doanet.services.fusion.claims import ClaimModel, hypotheses_per_detection, pair_costs
+from doanet.services.fusion.claims import ClaimModel, pair_costs
 from doanet.services.fusion.observations import Bearings, Observation
 from doanet.services.fusion.weights import marginals
 from tests.fusion.scenario import Scenario, run, summarize
@@ -55,9 +55,3 @@ def test_both_hypotheses_of_a_detection_share_its_probability_by_their_likelihoo
     ratio = np.exp(-cost[0])  # likelihood ratio of each hypothesis against "missed, the reading is clutter"
     assert np.isclose(beta[0].sum(), ratio.sum() / (1.0 + ratio.sum())), "one detection: taken or missed"
     assert np.isclose(beta[0, 0] / beta[0, 1], ratio[0] / ratio[1]) and beta[0, 0] > 2 * beta[0, 1]
-    assert hypotheses_per_detection(pair).tolist() == [2.0, 2.0]
-    # one hypothesis alone: the folded detection's false readings are half as dense, so it is cheaper
-    single = _one_sensor([math.radians(1.0)], [0])
-    cost1, _ = pair_costs(single, track, cov, model)
-    assert np.isclose(cost[0, 0] - cost1[0, 0], math.log(2.0))
-
