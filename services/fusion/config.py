@@ -49,6 +49,7 @@ class FusionConfig(ServiceConfig):
     measurement_floor_m: float = setting(0.1, "added in quadrature to a new track's CRB sigma")
     detection_probability: float = setting(0.9, "tracker: chance a sensor hears a source in one scan")
     clutter_per_rad: float = setting(0.08, "tracker: false bearings per sensor and scan, per radian of azimuth")
+    max_speed_m_s: float = setting(2.0, "tracker: a track clearly faster than this is no person (a ghost crossing)")
     batch: int = setting(2000, "most inputs handled between two looks at the groups")
     replica: bool = setting(False, "one of several fusion replicas of the site: only the senior live one "
                                    "publishes, the others follow the same input (needs a distinct --service-id)")
@@ -72,6 +73,7 @@ class FusionConfig(ServiceConfig):
                 "accel_sigma_m_s2/measurement_floor_m", "must be >= 0")
         require(0 < self.detection_probability < 1, "detection_probability", "must be in (0, 1)")
         require(self.clutter_per_rad > 0, "clutter_per_rad", "must be > 0")
+        require(self.max_speed_m_s > 0, "max_speed_m_s", "must be > 0")
         require(self.batch >= 1, "batch", "must be >= 1")
         require(not self.replica or bool(self.service_id), "service_id", "each replica needs its own id")
         require(self.max_age_s >= 0 and self.sensor_expiry_s > 0, "max_age_s/sensor_expiry_s", "must be >= 0, > 0")
@@ -97,7 +99,7 @@ class FusionConfig(ServiceConfig):
                                   pd=self.detection_probability, clutter_per_rad=self.clutter_per_rad,
                                   birth_min_sensors=self.birth_min_sensors,
                                   confirm_hits=self.confirm_hits,
-                                  delete_after_ns=int(self.delete_after_s * S))
+                                  delete_after_ns=int(self.delete_after_s * S), max_speed_m_s=self.max_speed_m_s)
         options: dict[str, Any] = {"range_m": self.range_m}
         if self.precision_m:
             options["precision_m"] = self.precision_m

@@ -18,10 +18,11 @@ count up from 1 in confirmation order; the same input gives the same ids.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.stats import chi2
+from scipy.stats import chi2, norm
 
 from doanet.services.fusion.association import AssociationSettings
 from doanet.services.fusion.bearing_filter import iterated_update, transition
@@ -49,8 +50,16 @@ class TrackerSettings:
     drop_after_scans : a confirmed track unseen this many scans in a row while the sensors did hear
         something (at least ``need`` of them reported detections) is deleted: its source moved or stopped and
         another one speaks. Unseen in silence, it coasts for ``delete_after_ns``.
+    coast_velocity_tau_s : while a track coasts its mean velocity relaxes to zero with this time constant
+        (an Ornstein-Uhlenbeck velocity): a speaker who falls silent has most likely stopped, and a coasting
+        prediction with the old velocity runs away from where they are. The covariance still grows as
+        constant velocity has it, so the gate stays wide enough to take the speaker back.
     min_update_sensors : bearings a track needs in a scan to be updated from them: one bearing alone only
         says the direction, and a coasting track would slide along it towards the sensor.
+    max_speed_m_s, speed_confidence : people walk, they do not run at 3 m/s: a track whose speed exceeds
+        ``max_speed_m_s`` with probability ``speed_confidence`` (its speed sigma along its velocity) is deleted.
+        Such tracks are crossings of different sources' bearings that slide as a robot moves (the audio
+        demo's ghosts run off at 2.5-4 m/s), not people.
     """
 
     dims: int = 2
@@ -70,6 +79,9 @@ class TrackerSettings:
     drop_after_scans: int = 8
     min_update_sensors: int = 2
     iterations: int = 3
+    max_speed_m_s: float = 2.0
+    speed_confidence: float = 0.9
+    coast_velocity_tau_s: float = 1.0
 
     @property
     def window(self) -> int:
@@ -125,6 +137,7 @@ class Tracker:
         self.deleted = 0
         self.merged = 0
         self._merge_gate = float(chi2.ppf(0.99, 2 * settings.dims))
+        self._speed_z = float(norm.ppf(settings.speed_confidence))
 
     def step(self, t_ns: int, bearings: Bearings, need: int | None = None) -> list[Track]:
         """Process one group's bearings; every confirmed track afterwards, by id (``rows``: what it claimed)."""
@@ -143,8 +156,14 @@ class Tracker:
         return sorted((tr for tr in self.tracks if tr.track_id), key=lambda tr: tr.track_id)
 
     def _predict(self, tr: Track, t_ns: int) -> None:
-        f, q = transition(self.settings.dims, (t_ns - tr.t_ns) / 1e9, self.settings.accel_sigma_m_s2)
-        tr.x = f @ tr.x
+        dt_s = (t_ns - tr.t_ns) / 1e9
+        f, q = transition(self.settings.dims, dt_s, self.settings.accel_sigma_m_s2)
+        # A coasting track's mean velocity relaxes to zero, but its covariance grows as constant velocity
+        # would have it: the decay is a guess about the speaker, not information, and the wider gate is what
+        # lets the track take the speaker's bearings again wherever they went.
+        mean = _coast_transition(self.settings.dims, dt_s, self.settings.coast_velocity_tau_s) \
+            if tr.coasting and tr.seen else f
+        tr.x = mean @ tr.x
         tr.p = f @ tr.p @ f.T + q
         tr.t_ns = max(tr.t_ns, t_ns)
 
@@ -210,16 +229,28 @@ class Tracker:
         keep = []
         for tr in self.tracks:
             wide = float(np.sqrt(np.max(np.linalg.eigvalsh(tr.covariance_m2)))) > s.max_sigma_m
+            dead = wide or self._too_fast(tr)
             if tr.track_id:
-                dead = wide or t_ns - tr.last_seen_ns > s.delete_after_ns or tr.unheard >= s.drop_after_scans
+                dead = dead or t_ns - tr.last_seen_ns > s.delete_after_ns or tr.unheard >= s.drop_after_scans
             else:
                 missing = s.window - len(tr.seen)
-                dead = wide or sum(tr.seen) + missing < s.confirm_hits
+                dead = dead or sum(tr.seen) + missing < s.confirm_hits
             if dead:
                 self.deleted += 1
             else:
                 keep.append(tr)
         self.tracks = self._merge(keep)
+
+    def _too_fast(self, tr: Track) -> bool:
+        """Whether ``tr``'s speed exceeds ``max_speed_m_s`` with probability ``speed_confidence`` (Gaussian
+        along the velocity's direction)."""
+        d = tr.dims
+        speed = float(np.linalg.norm(tr.x[d:]))
+        if speed <= self.settings.max_speed_m_s:
+            return False
+        u = tr.x[d:] / speed
+        sigma = math.sqrt(max(float(u @ tr.p[d:, d:] @ u), 0.0))
+        return speed - self.settings.max_speed_m_s > self._speed_z * sigma
 
     def _merge(self, tracks: list[Track]) -> list[Track]:
         """Drop the younger of two confirmed tracks that have been one state (position and velocity) too long.
@@ -239,3 +270,13 @@ class Tracker:
     def _twins(self, a: Track, b: Track) -> bool:
         dx = a.x - b.x
         return float(dx @ np.linalg.solve(a.p + b.p, dx)) <= self._merge_gate
+
+
+def _coast_transition(dims: int, dt_s: float, tau_s: float) -> FloatArray:
+    """Transition (2d, 2d) of a coasting track: the velocity decays as ``exp(-dt / tau)`` and the position
+    moves by its integral ``tau (1 - exp(-dt / tau)) v``."""
+    a = math.exp(-max(0.0, dt_s) / tau_s)
+    f = np.eye(2 * dims)
+    f[:dims, dims:] = tau_s * (1 - a) * np.eye(dims)
+    f[dims:, dims:] = a * np.eye(dims)
+    return f

@@ -18,6 +18,7 @@ class DemoConfig(ServiceConfig):
     log_dir: str = setting("", "where the services' logs go (default: a temporary folder)")
     doa_source: str = setting("sim", "DOA agents' source: sim (simulated audio) or bearings (geometric)")
     dims: int = setting(2, "localize in 2 or 3 dimensions (3 needs arrays that give elevation: three_d.toml)")
+    seed: int = setting(-1, "DOA agents' noise seed (-1: each agent's default); benchmarks/demos.py sets it per run")
 
     def validate(self) -> None:
         super().validate()

@@ -52,7 +52,8 @@ def main(cfg: DemoConfig) -> int:
         print(f"  live in Foxglove: doanet foxglove --connect {endpoint} --site {cfg.site} --scene {cfg.scene} "
               f"--scene-epoch-ns {epoch_ns}, then open ws://127.0.0.1:8765 in Foxglove (Open connection > Foxglove "
               "WebSocket) with the layout deploy/foxglove/doanet.json (needs the viz extra)")
-        extra = {"fusion": {"DOANET_DIMS": str(cfg.dims)}, "doa-agent": {"DOANET_ELEVATION": str(cfg.dims == 3)}}
+        agent = {"DOANET_ELEVATION": str(cfg.dims == 3), **({"DOANET_SEED": str(cfg.seed)} if cfg.seed >= 0 else {})}
+        extra = {"fusion": {"DOANET_DIMS": str(cfg.dims)}, "doa-agent": agent}
         for spec in scene_graph(scene, cfg.scene, cfg.site, endpoint, epoch_ns, extra, doa_source=cfg.doa_source):
             group.start(spec)
         print(f"  starting {len(group.procs)} processes; the scene begins in {STARTUP_S:.0f} s", flush=True)

@@ -1,0 +1,169 @@
+"""The demo's scenes in-process: the sim audio agents' DOAs fed to the fusion core, scored like ``watch``.
+
+``doanet demo`` runs a router, agents and the fusion as processes in real time; on two shared cores that
+takes a minute a run and no two runs are alike. This script makes the same DOA frames (``SceneAudio`` ->
+``DoaProcessor``, exactly what a ``--source sim`` agent computes for a block) on the agents' 10 Hz grid,
+with a seed that sets the sensor noise and the grid's phase against the scene clock, caches them, and feeds
+them with the true poses to ``Fusion`` (``FusionConfig`` defaults, as ``doanet fusion`` runs). The estimates
+are scored by ``watch``'s own ``Table`` (ids per source, estimates more than 1 m from every source).
+
+    python -m benchmarks.demo_audio --scene two_sources --seeds 0 1 2 --duration-s 30
+    python -m benchmarks.demo_audio --scene three_d --dims 3 --seeds 0 1 --duration-s 30
+
+Frames are cached under ``$TMPDIR/doanet-demo-audio`` (the audio takes a few minutes per run, the fusion
+seconds). Tuning seeds are 0-2; seeds 100 on are for evaluation.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import logging
+import pickle
+import tempfile
+import zlib
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from benchmarks.pipeline_scene import sensor_pose
+from doanet.common.counters import Counters
+from doanet.common.doa.processor import DoaProcessor
+from doanet.common.messages import Detection, DoaFrame
+from doanet.common.resources import data_path
+from doanet.common.scene import Scene, load_scene
+from doanet.services.clients.watch import Table
+from doanet.services.doa_agent.config import DoaAgentConfig
+from doanet.services.doa_agent.detectors import published_ambiguity
+from doanet.services.doa_agent.sim_audio import SceneAudio
+from doanet.services.fusion.config import FusionConfig
+from doanet.services.fusion.core import Fusion, FusionSettings
+from doanet.services.fusion.track_ids import TrackIds
+
+EPOCH_NS = 1_800_000_000 * 1_000_000_000
+RATE_HZ = 10.0
+PROCESSING_NS = 30_000_000  # a DOA reaches the fusion this long after its block ends (analysis + zenoh)
+#: ``doanet demo`` starts its services this long before the scene's epoch (``demo.STARTUP_S``): the agents
+#: and the fusion run through the end of the scene's period first, and ``watch`` scores from the epoch on.
+WARMUP_S = 6.0
+CACHE = Path(tempfile.gettempdir()) / "doanet-demo-audio"
+
+
+def scene_of(name: str) -> Scene:
+    return load_scene(data_path(f"scenes/{name}.toml"), EPOCH_NS)
+
+
+def _start_ns(seed: int) -> int:
+    """The agents' block grid starts at a seeded phase of the scene clock (the demo's epoch is arbitrary)."""
+    phase = int(np.random.default_rng(seed).integers(0, int(1e9 / RATE_HZ)))
+    return EPOCH_NS - int(WARMUP_S * 1e9) + phase
+
+
+def sensor_frames(scene: Scene, sensor_id: str, seed: int, duration_s: float) -> list[DoaFrame]:
+    """What the sim audio agent of ``sensor_id`` publishes over ``duration_s`` (its noise seeded by ``seed``)."""
+    _, spec = scene.sensor(sensor_id)
+    cfg = DoaAgentConfig(sensor_id=sensor_id, source="sim")
+    array = cfg.mic_array(default=spec.array)
+    audio = SceneAudio(scene, sensor_id, array.positions_m, cfg.fs_hz, cfg.block_s, RATE_HZ, cfg.snr_db,
+                       cfg.noise_dbfs, cfg.max_order or None, seed * 1000 + zlib.crc32(sensor_id.encode()) % 1000)
+    processor = DoaProcessor(array, cfg.processing())
+    ambiguity, normal = published_ambiguity(array)
+    frames = []
+    period = int(1e9 / RATE_HZ)
+    for k in range(int((WARMUP_S + duration_s) * RATE_HZ)):
+        block = audio.block_at(_start_ns(seed) + k * period)
+        dets = tuple(Detection(d.azimuth_rad, d.elevation_rad, d.power_db, d.score)
+                     for d in processor.process(block.samples).detections)
+        frames.append(DoaFrame(sensor_id, k + 1, block.t_ns, dets, spec.sigma_rad, ambiguity, normal))
+    return frames
+
+
+def scene_frames(name: str, seed: int, duration_s: float) -> list[DoaFrame]:
+    """Every sensor's frames, from the cache when this scene, seed and duration were made before."""
+    path = CACHE / f"{name}-s{seed}-{duration_s:g}s-w{WARMUP_S:g}.pkl"
+    if path.exists():
+        frames: list[DoaFrame] = pickle.loads(path.read_bytes())
+        return frames
+    scene = scene_of(name)
+    frames = [f for r in scene.robots for s in r.sensors for f in sensor_frames(scene, s.sensor_id, seed, duration_s)]
+    CACHE.mkdir(parents=True, exist_ok=True)
+    path.write_bytes(pickle.dumps(frames))
+    return frames
+
+
+def fusion_settings(dims: int, **tracker: Any) -> FusionSettings:
+    """The service's defaults (``doanet fusion --dims``), with tracker settings overridden for experiments."""
+    settings = FusionConfig(site="demo", dims=dims).settings()
+    return replace(settings, tracker=replace(settings.tracker, **tracker)) if tracker else settings
+
+
+def run(name: str, seed: int, duration_s: float, dims: int, settings: FusionSettings | None = None
+        ) -> dict[str, Any]:
+    """The fusion on one seed's frames; ``watch``'s summary plus the far estimates' coasting flags."""
+    scene = scene_of(name)
+    frames = scene_frames(name, seed, duration_s)
+    fusion = Fusion(settings or fusion_settings(dims), Counters(logging.getLogger("demo_audio")))
+    ids = TrackIds()
+    table = Table(scene, io.StringIO())
+    sensors = [s.sensor_id for r in scene.robots for s in r.sensors]
+    block_ns = int(DoaAgentConfig().block_s * 1e9)
+    events: list[tuple[int, int, Any]] = [(f.t_ns + block_ns // 2 + PROCESSING_NS, 1, f) for f in frames]
+    t0, t1 = min(f.t_ns for f in frames), max(f.t_ns for f in frames)
+    events += [(t, 0, sensor_pose(scene, s, k, t)) for k, t in enumerate(range(t0 - 100_000_000, t1, 33_333_333))
+               for s in sensors]
+    far: list[dict[str, Any]] = []
+    for arrival, kind, msg in sorted(events, key=lambda e: (e[0], e[1])):
+        if kind:
+            fusion.on_doa(msg, arrival)
+        else:
+            fusion.on_pose(msg)
+        for em in fusion.poll():
+            est = ids.relabel(em.estimates)
+            if est.t_ns < EPOCH_NS:
+                continue
+            before = len(table.tally.errors_m)
+            table.add(est, arrival)
+            errors = table.tally.errors_m[before:]  # none while every source is silent
+            far += [{"t_s": round(scene.scene_time(est.t_ns), 2), "err_m": round(e, 2), "coasting": s.coasting}
+                    for s, e in zip(est.sources, errors, strict=False) if e > 1.0]
+    summary = table.tally.summary()
+    summary["far"] = far
+    summary["track_ids"] = len({i for v in table.tally.tracks.values() for i in v})
+    return summary
+
+
+def brief(s: dict[str, Any]) -> str:
+    ids = {k: len(v) for k, v in s["tracks_per_source"].items()}
+    return (f"ids/source {ids} far {s['ghost_estimates']} (coasting {sum(f['coasting'] for f in s['far'])}) "
+            f"max {s['max_error_m']} mean {s['mean_error_m']} n {s['estimates']}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--scene", default="two_sources")
+    ap.add_argument("--dims", type=int, default=2)
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    ap.add_argument("--duration-s", type=float, default=30.0)
+    ap.add_argument("--far", action="store_true", help="list every estimate more than 1 m off")
+    ap.add_argument("--json", default="", help="also save the summaries here")
+    ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+                    help="tracker settings to override (TrackerSettings fields, floats), e.g. max_speed_m_s=1e9")
+    args = ap.parse_args()
+    tracker = {k: float(v) for k, v in (kv.split("=", 1) for kv in args.set)}
+    settings = fusion_settings(args.dims, **tracker)
+    out = {}
+    for seed in args.seeds:
+        s = run(args.scene, seed, args.duration_s, args.dims, settings)
+        out[seed] = s
+        print(f"{args.scene} seed {seed}: {brief(s)}", flush=True)
+        if args.far:
+            print("   ", s["far"])
+    if args.json:
+        Path(args.json).write_text(json.dumps(out, indent=1))
+
+
+if __name__ == "__main__":
+    main()
