@@ -11,7 +11,7 @@ are scored by ``watch``'s own ``Table`` (ids per source, estimates more than 1 m
     python -m benchmarks.demo_audio --scene three_d --dims 3 --seeds 0 1 --duration-s 30
 
 Frames are cached under ``$TMPDIR/doanet-demo-audio`` (the audio takes a few minutes per run, the fusion
-seconds). Tuning seeds are 0-2; seeds 100 on are for evaluation.
+seconds). Tuning seeds are 0-3; seeds 100 on are for evaluation (``benchmarks/demos.py``).
 """
 
 from __future__ import annotations

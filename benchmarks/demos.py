@@ -40,6 +40,7 @@ def real_run(scene: str, dims: int, seed: int, duration_s: float) -> dict[str, A
     env = {k: v for k, v in os.environ.items() if not k.startswith("DOANET_")}
     t0 = time.monotonic()
     proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=duration_s + 180)
+    (log_dir / "demo.out").write_text(proc.stdout + proc.stderr)  # the table watch printed, for a far estimate
     summary_file = log_dir / "summary.json"
     summary: dict[str, Any] = json.loads(summary_file.read_text()) if summary_file.exists() else {}
     summary.update({"scene": scene, "dims": dims, "seed": seed, "duration_s": duration_s, "exit": proc.returncode,
