@@ -1,11 +1,13 @@
 """Camera pose from one image of a checkerboard: find corners, refine them, solve the PnP problem.
 
-Corners are searched, cheapest first: in the region of the previous frame's board when tracking
-(:class:`BoardTracker`); on the whole frame with ``findChessboardCorners`` and ``CALIB_CB_FAST_CHECK`` (a large
-board in about 10 ms, a frame without one rejected in a few); then in the clusters of X-junctions of
+Corners are searched, cheapest first: where the previous frame's corners moved to, and then in the region of
+the previous frame's board, when tracking (:class:`~services.pose_agent.board_tracker.BoardTracker`); on
+the whole frame with ``findChessboardCorners`` and ``CALIB_CB_FAST_CHECK`` (a large board in about 10 ms, a
+frame without one rejected in a few); then in the clusters of X-junctions of
 :func:`~services.pose_agent.board_region.board_candidates`, each cropped and enlarged so squares are ~16 px
 wide, with the classic detector and then the sector-based ``findChessboardCornersSB`` (which finds small,
-tilted and blurred boards the classic one misses). Then ``cornerSubPix`` -> the reference-corner check of
+tilted and blurred boards the classic one misses). Then the saddle-point refinement of
+:mod:`~services.pose_agent.corners` on the original image -> the reference-corner check of
 ``services.pose_agent.board`` -> ``solvePnP`` (IPPE for the planar start, then Levenberg-Marquardt).
 The covariance of the pose comes from the reprojection residual: with r the 2N residuals and J their
 Jacobian with respect to (rvec, tvec), ``cov = s² (JᵀJ)⁻¹`` with ``s² = |r|² / (2N - 6)``.
@@ -13,7 +15,6 @@ Jacobian with respect to (rvec, tvec), ``cov = s² (JᵀJ)⁻¹`` with ``s² = |
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import cv2
@@ -21,8 +22,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from doanet.common.geometry import Pose
+from doanet.services.pose_agent import corners as saddle
 from doanet.services.pose_agent.board import Board
-from doanet.services.pose_agent.board_region import Region, board_candidates, region_around
+from doanet.services.pose_agent.board_region import Region, board_candidates
 from doanet.services.pose_agent.camera import CameraModel
 
 FloatArray = NDArray[np.float64]
@@ -34,6 +36,10 @@ SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.005
 MIN_SPACING_PX = 2.0
 #: Second enlargement of a crop, relative to its first (see :func:`_find_in_region`).
 RETRY_SCALE = 1.5
+#: Square width (px) of a rectified crop, and its unsharp mask (sigma in squares, amount); see
+#: :func:`_find_rectified` (chosen on seed 0 frames of benchmarks/pose_detect.py).
+RECTIFIED_PX = 12.0
+UNSHARP_SIGMA, UNSHARP_AMOUNT = 0.3, 2.0
 
 
 class BoardNotFound(Exception):
@@ -80,11 +86,20 @@ def detect_board(image: NDArray[np.uint8], board: Board, camera: CameraModel,
     BoardNotFound
         No complete board in view, or a degenerate detection (the reason says which).
     """
+    return pose_from_corners(find_corners(checked_gray(image, camera), board, hint), board, camera)
+
+
+def checked_gray(image: NDArray[np.uint8], camera: CameraModel) -> NDArray[np.uint8]:
+    """The grey image, refused (:class:`BoardNotFound`) unless it has the camera's size."""
     gray = to_gray(image)
     if (gray.shape[1], gray.shape[0]) != camera.size_px:
         raise BoardNotFound(f"image is {gray.shape[1]}x{gray.shape[0]} px but the camera intrinsics are for "
                             f"{camera.size_px[0]}x{camera.size_px[1]} px")
-    corners = find_corners(gray, board, hint)
+    return gray
+
+
+def pose_from_corners(corners: NDArray[np.float32], board: Board, camera: CameraModel) -> BoardPose:
+    """The board's pose from its refined corners (N, 1, 2) px in reference order: IPPE, then LM."""
     obj = board.object_points()
     ok, rvec0, tvec0 = cv2.solvePnP(obj, corners, camera.matrix, camera.distortion, flags=cv2.SOLVEPNP_IPPE)
     if not ok:
@@ -100,29 +115,6 @@ def detect_board(image: NDArray[np.uint8], board: Board, camera: CameraModel,
     m[:3, :3], m[:3, 3] = cv2.Rodrigues(rvec)[0], tvec
     rms = float(np.sqrt(np.mean(np.sum(residual.reshape(-1, 2) ** 2, axis=1))))
     return BoardPose(Pose.from_matrix(m), rvec, tvec, covariance, points, rms)
-
-
-class BoardTracker:
-    """:func:`detect_board` over a stream of frames, searching first where the board was in the last frame.
-
-    The region is forgotten as soon as the board is not found in it, so a lost board is searched for on the
-    whole frame in the same call.
-    """
-
-    def __init__(self, board: Board, camera: CameraModel) -> None:
-        self.board = board
-        self.camera = camera
-        self.region: Region | None = None
-
-    def detect(self, image: NDArray[np.uint8]) -> BoardPose:
-        """The board's pose in ``image``; raises :class:`BoardNotFound` (and forgets the region) if absent."""
-        try:
-            pose = detect_board(image, self.board, self.camera, self.region)
-        except BoardNotFound:
-            self.region = None
-            raise
-        self.region = board_region(pose.corners_px.astype(np.float32), self.board, self.camera.size_px)
-        return pose
 
 
 def find_corners(gray: NDArray[np.uint8], board: Board, hint: Region | None = None) -> NDArray[np.float32]:
@@ -141,18 +133,13 @@ def find_corners(gray: NDArray[np.uint8], board: Board, hint: Region | None = No
     spacing = _min_spacing_px(corners, board)
     if spacing < MIN_SPACING_PX:
         raise BoardNotFound(f"board too small in the image (corner spacing {spacing:.1f} px < {MIN_SPACING_PX} px)")
+    if spacing >= saddle.MIN_SPACING_PX:
+        flat = corners.reshape(-1, 2).astype(float)
+        refined = saddle.refine_saddles(gray, flat, saddle.grid_axes(flat, board.rows, board.cols))
+        corners = np.ascontiguousarray(refined.reshape(-1, 1, 2), dtype=np.float32)
     if _first_square_is_white(gray, corners, board):
         corners = np.ascontiguousarray(corners[::-1])  # OpenCV began at the opposite corner: restore the reference
     return corners
-
-
-def board_region(corners: NDArray[np.float32], board: Board, size_px: tuple[int, int]) -> Region:
-    """The region to search next frame for a board whose corners were ``corners`` (N, 1, 2)."""
-    grid = corners.reshape(board.rows, board.cols, 2).astype(float)
-    along = float(np.median(np.linalg.norm(np.diff(grid, axis=1), axis=2)))
-    across = float(np.median(np.linalg.norm(np.diff(grid, axis=0), axis=2)))
-    # the geometric mean: a tilted board's short spacing alone would enlarge the crop more than it needs
-    return region_around(grid.reshape(-1, 2), math.sqrt(along * across), size_px, 2.5)
 
 
 def _refine(gray: NDArray[np.uint8], corners: NDArray[np.float32], board: Board) -> NDArray[np.float32]:
@@ -165,9 +152,10 @@ def _find_in_region(gray: NDArray[np.uint8], region: Region, board: Board) -> ND
 
     A strongly tilted board has its two corner spacings up to 2:1 apart, and the region's scale follows the
     smaller one; the detectors then sometimes merge the longer squares' blobs, so a second, larger scale is
-    tried before giving up (for enlarged crops only: large boards are found at full resolution). Enlarged
-    (small) boards go to the sector-based detector first, for its accuracy; full-resolution crops to the
-    classic one first, for its speed (its ``cornerSubPix`` corners are fine on large squares).
+    tried before giving up (for enlarged crops only: large boards are found at full resolution), then the
+    rectified crop of :func:`_find_rectified`. Enlarged (small) boards go to the sector-based detector first,
+    which finds more of them; full-resolution crops to the classic one first, for its speed. Either's corners
+    are only a start: :func:`find_corners` refines them on the original image.
     """
     crop = gray[region.y0:region.y1, region.x0:region.x1]
     if min(crop.shape) < 8:
@@ -186,12 +174,38 @@ def _find_in_region(gray: NDArray[np.uint8], region: Region, board: Board) -> ND
             # pixel centres sit at integer coordinates at both scales: u = (u_big + 0.5) / scale - 0.5
             out = (fine + 0.5) / scale - 0.5 + np.array([region.x0, region.y0], dtype=np.float32)
             return np.ascontiguousarray(out, dtype=np.float32)
-    return None
+    return _find_rectified(gray, region, board) if region.scale() > 1 else None
+
+
+def _find_rectified(gray: NDArray[np.uint8], region: Region, board: Board) -> NDArray[np.float32] | None:
+    """Corners (N, 1, 2) px found in a crop warped so the board's squares are square and RECTIFIED_PX wide.
+
+    A board turned 50-60 degrees with 3 px squares and 1.5-2 px of blur defeats both detectors on an evenly
+    enlarged crop: its squares are slivers. The affine warp that maps the region's lattice steps to
+    ``RECTIFIED_PX`` (x, y) makes it look frontal, and an unsharp mask restores the squares' contrast the
+    blur took (the warp stretches the blur too). The detector's corners are mapped back through the inverse
+    warp; their accuracy comes from the saddle refinement on the original image afterwards.
+    """
+    if region.lattice_px is None:
+        return None
+    to_rect = RECTIFIED_PX * np.linalg.inv(np.asarray(region.lattice_px, dtype=float).T)
+    side = int(RECTIFIED_PX * (max(board.cols, board.rows) + 5))
+    centre = np.array([(region.x0 + region.x1 - 1) / 2.0, (region.y0 + region.y1 - 1) / 2.0])
+    warp = np.hstack([to_rect, ((side - 1) / 2.0 - to_rect @ centre)[:, None]])
+    rect = np.asarray(cv2.warpAffine(gray, warp, (side, side), flags=cv2.INTER_CUBIC,
+                                     borderMode=cv2.BORDER_REPLICATE), dtype=np.float32)
+    soft = cv2.GaussianBlur(rect, (0, 0), UNSHARP_SIGMA * RECTIFIED_PX)
+    sharp = np.clip(rect + UNSHARP_AMOUNT * (rect - soft), 0, 255).astype(np.uint8)
+    fine = _sector_corners(sharp, board)
+    if fine is None:
+        return None
+    back = cv2.transform(fine.reshape(-1, 1, 2), cv2.invertAffineTransform(warp))
+    return np.ascontiguousarray(back, dtype=np.float32)
 
 
 def _sector_corners(image: NDArray[np.uint8], board: Board) -> NDArray[np.float32] | None:
-    """``findChessboardCornersSB``'s corners, already sub-pixel (on small enlarged boards they are 2-4 times
-    more accurate than ``cornerSubPix`` on the classic detector's, measured in benchmarks/pose_detect.py)."""
+    """``findChessboardCornersSB``'s corners (sub-pixel, but 0.15-0.2 px RMS off on enlarged crops of small
+    boards, against 0.03-0.05 px after the saddle refinement: benchmarks/pose_detect.py)."""
     found, corners = cv2.findChessboardCornersSB(image, board.pattern_size, flags=SB_FLAGS)
     return np.asarray(corners, dtype=np.float32) if found and corners is not None else None
 
