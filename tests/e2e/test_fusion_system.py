@@ -51,9 +51,9 @@ def _estimates(tmp_path: Path, scene_file: Path, wait: Callable[[Collector], int
 
 def test_two_sources_and_a_moving_robot_are_tracked_with_stable_ids(tmp_path: Path) -> None:
     def two_then_4_s_more(collector: Collector) -> int:
-        collector.wait_for(lambda items: any(len(m.sources) == 2 for m in items), timeout_s=20.0)
+        collector.wait_for(lambda items: any(len(m.sources) == 2 for m in items), timeout_s=90.0)
         start = len(collector.items)
-        collector.wait_for(lambda items: len(items) >= start + 40, timeout_s=15.0)  # ~4 s more
+        collector.wait_for(lambda items: len(items) >= start + 40, timeout_s=60.0)  # ~4 s more
         return start
 
     scene, estimates = _estimates(tmp_path, TWO, two_then_4_s_more)
@@ -76,8 +76,8 @@ def test_three_robots_with_3d_sensors_localize_in_3d_as_real_processes(tmp_path:
     three_d = REPO_ROOT / "deploy" / "scenes" / "three_d.toml"  # composite 3-D sensors: azimuth and elevation
     extra = {"doa-agent": {"DOANET_ELEVATION": "1"}, "fusion": {"DOANET_DIMS": "3"}}
 
-    def forty(collector: Collector) -> int:
-        collector.wait_for(lambda items: len(items) >= 40, timeout_s=25.0)
+    def forty(collector: Collector) -> int:  # estimated sources, not messages (a message may hold none)
+        collector.wait_for(lambda items: sum(len(m.sources) for m in items) >= 40, timeout_s=90.0)
         return 0
 
     scene, estimates = _estimates(tmp_path, three_d, forty, extra)

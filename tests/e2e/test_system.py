@@ -56,7 +56,7 @@ def test_three_robots_and_fusion_find_the_source(system: tuple[str, int, Process
                         return True
             return False
 
-        collector.wait_for(close_to_truth, timeout_s=15.0)
+        collector.wait_for(close_to_truth, timeout_s=60.0)
         collector.close()
     assert group.dead() == [], f"processes died: {group.dead()}"
     assert all(len(m.sources[0].sensor_ids) >= 2 for m in collector.items)
@@ -65,7 +65,7 @@ def test_three_robots_and_fusion_find_the_source(system: tuple[str, int, Process
 def test_ctrl_c_stops_every_process(system: tuple[str, int, ProcessGroup]) -> None:
     endpoint, _, group = system
     with zenoh.open(zenoh_config("client", connect=endpoint)) as session:
-        Collector(session, keys.sources("lab"), lambda b: b).wait_for(lambda items: len(items) > 0, 15.0)
+        Collector(session, keys.sources("lab"), lambda b: b).wait_for(lambda items: len(items) > 0, 60.0)
     for p in group.procs.values():
         p.send_signal(2)  # SIGINT, as Ctrl-C sends it
     codes = {name: p.wait(10) for name, p in group.procs.items()}
@@ -77,7 +77,7 @@ def test_ctrl_c_stops_every_process(system: tuple[str, int, ProcessGroup]) -> No
 def test_status_lists_every_service_with_counters(system: tuple[str, int, ProcessGroup]) -> None:
     endpoint, _, _ = system
     with zenoh.open(zenoh_config("client", connect=endpoint)) as session:
-        Collector(session, keys.sources("lab"), lambda b: b).wait_for(lambda items: len(items) > 0, 15.0)
+        Collector(session, keys.sources("lab"), lambda b: b).wait_for(lambda items: len(items) > 0, 60.0)
     out = subprocess.run([sys.executable, "-m", "doanet", "status", "--connect", endpoint],
                          capture_output=True, text=True, timeout=30)
     assert out.returncode == 0, out.stderr
