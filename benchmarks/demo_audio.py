@@ -50,6 +50,19 @@ PROCESSING_NS = 30_000_000  # a DOA reaches the fusion this long after its block
 #: and the fusion run through the end of the scene's period first, and ``watch`` scores from the epoch on.
 WARMUP_S = 6.0
 CACHE = Path(tempfile.gettempdir()) / "doanet-demo-audio"
+_PACKAGE = Path(__file__).resolve().parents[1]
+# The code that makes the frames: a cached file made by other code is not reused.
+_FRAME_CODE = ("common/doa", "common/acoustics.py", "services/doa_agent")
+
+
+def _code_digest() -> str:
+    """CRC-32 of the sources that make the frames (DOA pipeline, room simulation, the sim agent)."""
+    crc = 0
+    for part in _FRAME_CODE:
+        path = _PACKAGE / part
+        for f in sorted(path.rglob("*.py")) if path.is_dir() else [path]:
+            crc = zlib.crc32(f.read_bytes(), crc)
+    return f"{crc:08x}"
 
 
 def scene_of(name: str) -> Scene:
@@ -83,7 +96,7 @@ def sensor_frames(scene: Scene, sensor_id: str, seed: int, duration_s: float) ->
 
 def scene_frames(name: str, seed: int, duration_s: float) -> list[DoaFrame]:
     """Every sensor's frames, from the cache when this scene, seed and duration were made before."""
-    path = CACHE / f"{name}-s{seed}-{duration_s:g}s-w{WARMUP_S:g}.pkl"
+    path = CACHE / f"{name}-s{seed}-{duration_s:g}s-w{WARMUP_S:g}-{_code_digest()}.pkl"
     if path.exists():
         frames: list[DoaFrame] = pickle.loads(path.read_bytes())
         return frames
@@ -129,8 +142,7 @@ def run(name: str, seed: int, duration_s: float, dims: int, settings: FusionSett
             errors = table.tally.errors_m[before:]  # none while every source is silent
             far += [{"t_s": round(scene.scene_time(est.t_ns), 2), "err_m": round(e, 2), "coasting": s.coasting}
                     for s, e in zip(est.sources, errors, strict=False) if e > 1.0]
-    summary = table.tally.summary()
-    summary["far"] = far
+    summary: dict[str, Any] = {**table.tally.summary(), "far": far}
     summary["track_ids"] = len({i for v in table.tally.tracks.values() for i in v})
     return summary
 
