@@ -205,12 +205,29 @@ class DoaProcessor:
         found = [(*self._direction(peaks[0][0], peaks[0][1]), peaks[0][2])]
         rise = peaks[0][2] - median(values)
         while len(found) < self.config.max_sources:
-            further = self._next_source(spec, weights, np.array([f[0] for f in found]), rise)
+            further = (self._next_source(spec, weights, np.array([f[0] for f in found]), rise)
+                       or self._next_peak(peaks[1:], np.array([f[0] for f in found])))
             if further is None:
                 break
             found.append(further)
         return tuple(DoaDetection(az, el if self.array.measures_elevation else None, block_db,
                                   min(1.0, max(0.0, score))) for _, az, el, score in found)
+
+    def _next_peak(self, peaks: list[tuple[float, float, float]], found: FloatArray
+                   ) -> tuple[FloatArray, float, float, float] | None:
+        """The strongest further peak of the full spectrum (candidates rising half the first's rise), or None.
+
+        The fallback where the residual search has too few bins left or finds no peak: in the agent's 0.1 s
+        blocks the onset bins that remain once the first source's are set aside are often too few, and
+        without it a quieter second talker was almost never reported (2-18 of 360 blocks per array in the
+        two-source demo scene, against 63-125 with the full-spectrum rule alone).
+        """
+        min_sep = math.radians(self.config.min_separation_deg)
+        for az_raw, el_raw, score in peaks:
+            u, az, el = self._direction(az_raw, el_raw)
+            if float(np.arccos(np.clip(found @ u, -1.0, 1.0)).min()) >= min_sep:
+                return u, az, el, score
+        return None
 
     def _next_source(
         self, spec: NDArray[np.complexfloating[Any, Any]], weights: FloatArray, found: FloatArray, rise: float
