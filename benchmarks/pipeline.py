@@ -49,10 +49,12 @@ WARMUP_S = 2.0
 PROBE_EVERY = 25  # the raw hop is measured on every 25th sensor's DOAs
 
 
-def fusion_env(endpoint: str) -> dict[str, str]:
-    """Default fusion settings, but static 1 Hz poses need a pose tolerance above a second."""
+def fusion_env(endpoint: str, n_sensors: int = 64) -> dict[str, str]:
+    """Default fusion settings, but static 1 Hz poses need a pose tolerance above a second, and a site of
+    ``n_sensors`` needs the per-site sensor cap (64 by default, against floods of fake ids) raised to it."""
     return {"DOANET_SITE": SITE, "DOANET_CONNECT": endpoint, "DOANET_WINDOW_S": str(WINDOW_S),
-            "DOANET_POSE_TOLERANCE_S": "1.5", "DOANET_LOG_LEVEL": "WARNING", "DOANET_SERVICE_ID": "bench"}
+            "DOANET_POSE_TOLERANCE_S": "1.5", "DOANET_LOG_LEVEL": "WARNING", "DOANET_SERVICE_ID": "bench",
+            "DOANET_MAX_SENSORS": str(max(64, n_sensors))}
 
 
 def load(n_sensors: int, rate_hz: float, duration_s: float, publishers: int) -> dict[str, Any]:
@@ -61,7 +63,7 @@ def load(n_sensors: int, rate_hz: float, duration_s: float, publishers: int) -> 
     arrivals = Arrivals()
     try:
         endpoint = group.start_router(env={"DOANET_LOG_LEVEL": "WARNING"})
-        group.start(ProcessSpec("fusion", ("fusion",), fusion_env(endpoint)))
+        group.start(ProcessSpec("fusion", ("fusion",), fusion_env(endpoint, n_sensors)))
         with open_session(ServiceConfig(connect=(endpoint,))) as session:
             probes = range(0, n_sensors, PROBE_EVERY)
             subs = [session.declare_subscriber(keys.sources(SITE), arrivals.on_estimate),
