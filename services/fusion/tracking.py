@@ -186,7 +186,7 @@ class Tracker:
             obs, z, weight, spread = bearings.obs[tr.rows], measured[tr.rows], None, None
         else:
             predicted, _, _ = predict_bearings(tr.position_m[None, :], sensors)
-            beta = resplit_twins(beta, bearings, measured, tr.x, tr.p, sensors, sigma, pos_sigma)
+            beta = resplit_twins(beta, bearings, measured, predicted[0], tr.x, tr.p, sensors, sigma, pos_sigma)
             obs, z, weight, spread = combined(beta, bearings, measured, predicted[0])
         if len(obs):
             tr.x, tr.p, res = iterated_update(tr.x, tr.p, z, sensors[obs], sigma[obs], pos_sigma[obs],

@@ -103,28 +103,28 @@ def combined(beta_t: FloatArray, bearings: Bearings, measured_rad: FloatArray, p
             np.array(spread, dtype=float).reshape(-1, m))
 
 
-def resplit_twins(beta_t: FloatArray, bearings: Bearings, measured_rad: FloatArray, x: FloatArray, p: FloatArray,
-                  sensors_m: FloatArray, sigma_rad: FloatArray, position_sigma_m: FloatArray) -> FloatArray:
+def resplit_twins(beta_t: FloatArray, bearings: Bearings, measured_rad: FloatArray, predicted_rad: FloatArray,
+                  x: FloatArray, p: FloatArray, sensors_m: FloatArray, sigma_rad: FloatArray,
+                  position_sigma_m: FloatArray) -> FloatArray:
     """One track's marginals with each contested twin pair re-split by what the other sensors say.
 
     Per sensor the two hypotheses of a detection are weighed against the track's prediction alone, which
     near the array's axis cannot tell them apart. Here the track is first updated from every other sensor's
     bearings (the PDA measurement, ``combined``); the pair's share is then split by each hypothesis'
-    likelihood under that posterior's predicted bearing. beta_t : (H,); measured_rad : (H, m); x (2d,), p :
-    the predicted state; sensors_m (N, 3), sigma_rad, position_sigma_m (N,): the group's sensors.
+    likelihood under that posterior's predicted bearing. beta_t : (H,); measured_rad : (H, m); predicted_rad
+    (N, m): the track's predicted bearing from each sensor; x (2d,), p : the predicted state; sensors_m (N, 3),
+    sigma_rad, position_sigma_m (N,): the group's sensors.
     """
     out = beta_t.copy()
     live = beta_t > 1e-4
+    d = x.shape[0] // 2
     for o, det in {(int(bearings.obs[r]), int(bearings.det[r])) for r in np.flatnonzero(live)}:
         hyp = np.flatnonzero((bearings.obs == o) & (bearings.det == det) & live)
         others = np.where(bearings.obs == o, 0.0, beta_t)
         if len(hyp) < 2 or len(np.unique(bearings.obs[others > 1e-4])) < 2:
             continue
-        x_pred = x[: x.shape[0] // 2][None, :]
-        predicted, _, _ = predict_bearings(x_pred, sensors_m)
-        obs, z, w, spread = combined(others, bearings, measured_rad, predicted[0])
+        obs, z, w, spread = combined(others, bearings, measured_rad, predicted_rad)
         x_o, p_o, _ = iterated_update(x, p, z, sensors_m[obs], sigma_rad[obs], position_sigma_m[obs], 3, w, spread)
-        d = x.shape[0] // 2
         z_hat, jac, rng = predict_bearings(x_o[None, :d], sensors_m[o:o + 1])
         s = jac[0, 0] @ p_o[:d, :d] @ jac[0, 0].T + bearing_noise(sigma_rad[o:o + 1], position_sigma_m[o:o + 1],
                                                                      rng)[0, 0] * np.eye(jac.shape[2])
