@@ -8,7 +8,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .boundary import boundary_covariance, boundary_linearisation, on_sensor, snap
+from .boundary import boundary_covariance, settle
 from .ml import ml
 from .model import FloatArray, Problem
 from .wls import wls
@@ -81,9 +81,8 @@ def localize_batch(
     if method == "wls":
         good = ~good
     finite: NDArray[np.bool_] = np.all(np.isfinite(r), axis=1)
-    k = np.where(finite, on_sensor(problem, np.where(finite[:, None], r, 0.0)), -1)
-    r = np.where(finite[:, None], snap(problem, np.where(finite[:, None], r, 0.0), k), r)
-    lin = boundary_linearisation(problem, np.where(finite[:, None], r, 0.0), k)
+    settled, k, lin = settle(problem, r)
+    r = np.where(finite[:, None], settled, r)
     cov, _ = boundary_covariance(problem, k, lin)
     ahead: NDArray[np.bool_] = np.all(np.abs(lin[0][:, : shape[1]]) <= 0.5 * np.pi, axis=1)
     ok = good & finite & np.isfinite(cov[:, 0, 0]) & ahead

@@ -106,14 +106,21 @@ def _bearing_unit(problem: Problem, k: IntArray) -> FloatArray:
 _RAY_STEPS = np.concatenate([[0.0], np.geomspace(1e-4, 1.0, 25)])
 
 
-def fit_cost(problem: Problem, r_m: FloatArray) -> FloatArray:
-    """chi^2 (B,) at positions (B, d), an estimate on a sensor counting that sensor's residual as zero; inf
-    where the position is not finite."""
+def settle(problem: Problem, r_m: FloatArray) -> tuple[FloatArray, IntArray, Linearisation]:
+    """Positions (B, d) as they are judged: a row on a sensor moved exactly onto it, a row that is not finite
+    set to 0; the sensor each row sits on (-1: none, or not finite); the :func:`boundary_linearisation` there."""
     finite: NDArray[np.bool_] = np.all(np.isfinite(r_m), axis=1)
     r = np.where(finite[:, None], r_m, 0.0)
     k = np.where(finite, on_sensor(problem, r), -1)
-    res, w, _ = boundary_linearisation(problem, snap(problem, r, k), k)
-    return np.where(finite, (res * res * w).sum(axis=1), np.inf)
+    r = snap(problem, r, k)
+    return r, k, boundary_linearisation(problem, r, k)
+
+
+def fit_cost(problem: Problem, r_m: FloatArray) -> FloatArray:
+    """chi^2 (B,) at positions (B, d), an estimate on a sensor counting that sensor's residual as zero; inf
+    where the position is not finite."""
+    _, _, (res, w, _) = settle(problem, r_m)
+    return np.where(np.all(np.isfinite(r_m), axis=1), (res * res * w).sum(axis=1), np.inf)
 
 
 def at_sensors(problem: Problem) -> FloatArray:

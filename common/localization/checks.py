@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .boundary import boundary_covariance, boundary_linearisation, on_sensor, snap
+from .boundary import boundary_covariance, settle
 from .estimate import Estimate, failed
 from .model import FloatArray, Problem
 
@@ -36,10 +36,9 @@ def finish(
     if far > max_range_m:
         why = f"estimate {far:.3g} m from the sensors exceeds max_range_m={max_range_m:g} (near-parallel bearings)"
         return failed(d, n, method, why)
-    k = on_sensor(problem, r_m[None, :])
-    r_m = snap(problem, r_m[None, :], k)[0]
+    settled, k, lin = settle(problem, r_m[None, :])
+    r_m = settled[0]
     ranges = np.sqrt(((problem.sensors_m[0] - r_m) ** 2).sum(axis=1))
-    lin = boundary_linearisation(problem, r_m[None, :], k)
     res = lin[0][0]
     cov, eig = boundary_covariance(problem, k, lin)
     reason = _reason(ranges, res[:n], cov[0], eig[0], converged, refuse_vague)
