@@ -205,8 +205,8 @@ class DoaProcessor:
         found = [(*self._direction(peaks[0][0], peaks[0][1]), peaks[0][2])]
         rise = peaks[0][2] - median(values)
         while len(found) < self.config.max_sources:
-            further = (self._next_source(spec, weights, np.array([f[0] for f in found]), rise)
-                       or self._next_peak(peaks[1:], np.array([f[0] for f in found])))
+            units = np.array([f[0] for f in found])
+            further = self._next_source(spec, weights, units, rise) or self._next_peak(peaks[1:], units)
             if further is None:
                 break
             found.append(further)
@@ -222,12 +222,15 @@ class DoaProcessor:
         without it a quieter second talker was almost never reported (2-18 of 360 blocks per array in the
         two-source demo scene, against 63-125 with the full-spectrum rule alone).
         """
-        min_sep = math.radians(self.config.min_separation_deg)
         for az_raw, el_raw, score in peaks:
             u, az, el = self._direction(az_raw, el_raw)
-            if float(np.arccos(np.clip(found @ u, -1.0, 1.0)).min()) >= min_sep:
+            if self._apart(found, u):
                 return u, az, el, score
         return None
+
+    def _apart(self, found: FloatArray, u: FloatArray) -> bool:
+        """Whether direction ``u`` (3,) is at least ``min_separation_deg`` from every ``found`` one (n, 3)."""
+        return float(np.arccos(np.clip(found @ u, -1.0, 1.0)).min()) >= math.radians(self.config.min_separation_deg)
 
     def _next_source(
         self, spec: NDArray[np.complexfloating[Any, Any]], weights: FloatArray, found: FloatArray, rise: float
@@ -252,7 +255,7 @@ class DoaProcessor:
             if score - base < cfg.min_relative * rise:
                 break  # best first: no later one rises enough
             u, az, el = self._direction(az_raw, el_raw)
-            if float(np.arccos(np.clip(found @ u, -1.0, 1.0)).min()) >= min_sep:
+            if self._apart(found, u):
                 return u, az, el, score
         return None
 
