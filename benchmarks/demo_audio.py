@@ -140,7 +140,9 @@ def run(name: str, seed: int, duration_s: float, dims: int, settings: FusionSett
             before = len(table.tally.errors_m)
             table.add(est, arrival)
             errors = table.tally.errors_m[before:]  # none while every source is silent
-            far += [{"t_s": round(scene.scene_time(est.t_ns), 2), "err_m": round(e, 2), "coasting": s.coasting}
+            far += [{"t_s": round(scene.scene_time(est.t_ns), 2), "err_m": round(e, 2), "coasting": s.coasting,
+                     "id": (s.track_id >> 12) % 100000, "xy": [round(v, 2) for v in s.position_m[:2]],
+                     "sensors": list(s.sensor_ids)}
                     for s, e in zip(est.sources, errors, strict=False) if e > 1.0]
     summary: dict[str, Any] = {**table.tally.summary(), "far": far}
     summary["track_ids"] = len({i for v in table.tally.tracks.values() for i in v})

@@ -50,10 +50,13 @@ TRACKERS = ("doanet", "jpda", "gnn")
 Estimates = list[tuple[list[int], np.ndarray]]
 
 
-def run_doanet(run: Run) -> tuple[Estimates, float]:
-    """The fusion core on the run's messages; per scan (track ids, positions (m, d)) and CPU s per scan."""
+def run_doanet(run: Run, settings: FusionSettings | None = None) -> tuple[Estimates, float]:
+    """The fusion core on the run's messages; per scan (track ids, positions (m, d)) and CPU s per scan.
+
+    ``settings``: the service's defaults unless given (for experiments with the tracker's settings).
+    """
     sc = run.scenario
-    fusion = Fusion(FusionSettings("bench", dims=sc.dims), Counters(logging.getLogger("bench.tracking")))
+    fusion = Fusion(settings or FusionSettings("bench", dims=sc.dims), Counters(logging.getLogger("bench.tracking")))
     out: Estimates = [([], np.zeros((0, sc.dims))) for _ in run.times_s]
     cpu = 0.0
     for k in range(len(run.times_s)):
