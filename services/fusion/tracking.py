@@ -5,7 +5,8 @@ Driven by pushing data in: ``step(t_ns, bearings, need)`` takes one group's worl
 1. predicts every track to ``t_ns`` (constant velocity, white acceleration);
 2. lets the tracks claim bearings (``claims``: per-sensor assignment with missed-detection and clutter
    costs; confirmed tracks first, then tentative ones);
-3. updates each track from its bearings (``bearing_filter``: iterated EKF in bearing space);
+3. updates each track from its bearings (``bearing_filter``: iterated EKF in bearing space), weighed by
+   their JPDA probabilities, sensor after sensor (``sequential``);
 4. locates births from the bearings nobody claimed (``births``), kept apart from live tracks in bearing space;
 5. confirms a tentative track when ``confirm_hits`` of its last ``confirm_window`` scans saw it with at least
    ``need`` sensors, deletes a tentative track that can no longer make it, merges confirmed duplicates that
@@ -30,6 +31,7 @@ from doanet.services.fusion.bearing_model import predict_bearings
 from doanet.services.fusion.births import Birth, find_births
 from doanet.services.fusion.claims import ClaimModel, Claims, claim, measured_angles, scan_llr, sensor_arrays
 from doanet.services.fusion.observations import Bearings, FloatArray
+from doanet.services.fusion.sequential import update_sequentially
 from doanet.services.fusion.weights import combined, marginals, resplit_twins
 
 
@@ -60,6 +62,8 @@ class TrackerSettings:
         ``max_speed_m_s`` with probability ``speed_confidence`` (its speed sigma along its velocity) is deleted.
         Such tracks are crossings of different sources' bearings that slide as a robot moves (the audio
         demo's ghosts run off at 2.5-4 m/s), not people.
+    sequential_max_sensors : groups of at most this many sensors update the tracks sensor after sensor
+        (``sequential``: close tracks stay apart); larger groups in one joint update (cheaper).
     """
 
     dims: int = 2
@@ -82,6 +86,7 @@ class TrackerSettings:
     max_speed_m_s: float = 2.0
     speed_confidence: float = 0.9
     coast_velocity_tau_s: float = 1.0
+    sequential_max_sensors: int = 16
 
     @property
     def window(self) -> int:
@@ -145,11 +150,20 @@ class Tracker:
         for tr in self.tracks:
             self._predict(tr, t_ns)
         claims = self._claim(bearings)
-        beta = marginals(bearings, claims.cost, claims.gated) if self.tracks else None
         heard = len(np.unique(bearings.obs)) >= need
+        # Few sensors: sensor after sensor (``sequential``); many: one joint update (cost sensors x tracks).
+        one_by_one = len(bearings.observations) <= self.settings.sequential_max_sensors
+        if one_by_one:
+            update_sequentially(self.tracks, [self._updatable(tr, bearings, r) for tr, r in
+                                              zip(self.tracks, claims.rows, strict=True)],
+                                bearings, self.settings.model, self.settings.iterations)
+        beta = marginals(bearings, claims.cost, claims.gated) if self.tracks and not one_by_one else None
         for k, (tr, rows) in enumerate(zip(self.tracks, claims.rows, strict=True)):
             llr = scan_llr(claims.worth[k, rows], len(bearings.observations), self.settings.model)
-            self._update(tr, bearings, rows, beta if beta is None else beta[k])
+            if one_by_one:
+                tr.rows = sorted(rows)
+            else:
+                self._update(tr, bearings, rows, beta if beta is None else beta[k])
             self._life(tr, len(rows), t_ns, need, llr, heard)
         self._births(bearings, [r for rows in claims.rows for r in rows], t_ns, need)
         self._prune(t_ns)
@@ -178,7 +192,7 @@ class Tracker:
     def _update(self, tr: Track, bearings: Bearings, rows: list[int], beta: FloatArray | None) -> None:
         """From the track's bearings weighed by their association probabilities (or the claimed ones)."""
         tr.rows = sorted(rows)
-        if len(rows) < self.settings.min_update_sensors:
+        if not self._updatable(tr, bearings, rows):
             return
         sensors, sigma, pos_sigma = sensor_arrays(bearings)
         measured = measured_angles(bearings, tr.dims)
@@ -193,6 +207,10 @@ class Tracker:
                                               self.settings.iterations, weight, spread)
             tr.residual_rms_rad = float(np.sqrt(np.mean(res**2)))
             tr.height_m = float(np.mean(sensors[obs, 2]))
+
+    def _updatable(self, tr: Track, bearings: Bearings, rows: list[int]) -> bool:
+        """Enough sensors to update ``tr`` from (one bearing alone would let it slide along that bearing)."""
+        return len(rows) >= self.settings.min_update_sensors
 
     def _life(self, tr: Track, n_claimed: int, t_ns: int, need: int, llr: float, heard: bool) -> None:
         """Seen or not this scan; confirmation after ``confirm_hits`` of the last ``confirm_window`` scans."""

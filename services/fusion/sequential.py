@@ -1,0 +1,77 @@
+"""Sensor-by-sensor JPDA update: each sensor's bearings are weighed against the tracks the sensors before
+it already updated.
+
+Weighing every sensor's bearings against the predicted tracks alone (``weights.marginals`` on the whole
+group) leaves two close tracks as uncertain at the fifth sensor as at the first: each takes a good share of
+both sources' bearings everywhere, their joint updates pull them together, and they leave the encounter
+swapped (issue 11: three sources at 5 deg, two tracks 0.2-0.3 m apart on sources 0.8-1 m apart). Updated
+one sensor after the other, a track is sharper when the next sensor's bearings are weighed, so the later
+sensors' marginals separate the two sources (Stone Soup's JPDA anchor works the same way). Within a
+sensor the marginals are the exact JPDA ones, front/back twins sharing one detection's probability.
+
+The cost grows as sensors x tracks filter updates, so a large group (hundreds of sensors) is left to the
+joint update (``Tracker._update``); see ``TrackerSettings.sequential_max_sensors``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Protocol
+
+import numpy as np
+
+from doanet.services.fusion.bearing_filter import iterated_update
+from doanet.services.fusion.bearing_model import predict_bearings, residual
+from doanet.services.fusion.births import subset
+from doanet.services.fusion.claims import ClaimModel, measured_angles, pair_costs, sensor_arrays
+from doanet.services.fusion.observations import Bearings, FloatArray
+from doanet.services.fusion.weights import combined, marginals
+
+
+class State(Protocol):
+    """What the update needs of a track: its state ``x`` (2d,) and covariance ``p`` (2d, 2d), read and set."""
+
+    x: FloatArray
+    p: FloatArray
+    residual_rms_rad: float
+    height_m: float
+
+
+def update_sequentially(tracks: Sequence[State], update: Sequence[bool], bearings: Bearings, model: ClaimModel,
+                        iterations: int) -> None:
+    """Update ``tracks`` in place, sensor after sensor, from their JPDA-weighted bearings.
+
+    Every track competes for each sensor's detections; only those with ``update[k]`` are updated (the
+    others keep their prediction: too few bearings this scan). Each updated track's ``residual_rms_rad``
+    (its combined bearings at its final state) and ``height_m`` (mean height of those sensors) are set.
+    """
+    if not any(update) or not len(bearings):
+        return
+    d = model.dims
+    sensors, sigma, pos_sigma = sensor_arrays(bearings)
+    measured = measured_angles(bearings, d)
+    used: list[list[tuple[int, FloatArray]]] = [[] for _ in tracks]
+    for o in np.unique(bearings.obs):
+        rows = np.flatnonzero(bearings.obs == o)
+        one = subset(bearings, rows)
+        positions = np.array([tr.x[:d] for tr in tracks]).reshape(-1, d)
+        covs = np.array([tr.p[:d, :d] for tr in tracks]).reshape(-1, d, d)
+        cost, d2 = pair_costs(one, positions, covs, model)
+        beta = marginals(one, cost, d2 <= model.gate)
+        if beta is None:  # too many joint events at this sensor: its bearings are not used
+            continue
+        for k, tr in enumerate(tracks):
+            if not update[k] or beta[k].sum() <= 1e-4:
+                continue
+            predicted, _, _ = predict_bearings(tr.x[None, :d], sensors)
+            obs, z, w, spread = combined(beta[k], one, measured[rows], predicted[0])
+            tr.x, tr.p, _ = iterated_update(tr.x, tr.p, z, sensors[obs], sigma[obs], pos_sigma[obs], iterations,
+                                            w, spread)
+            used[k].append((int(obs[0]), z[0]))
+    for tr, pairs in zip(tracks, used, strict=True):
+        if pairs:
+            obs = np.array([o for o, _ in pairs], dtype=np.intp)
+            z_final, _, _ = predict_bearings(tr.x[None, :d], sensors[obs])
+            res = residual(np.array([z for _, z in pairs]), z_final[0])
+            tr.residual_rms_rad = float(np.sqrt(np.mean(res**2)))
+            tr.height_m = float(np.mean(sensors[obs, 2]))
