@@ -123,25 +123,55 @@ def fit_cost(problem: Problem, r_m: FloatArray) -> FloatArray:
     return np.where(np.all(np.isfinite(r_m), axis=1), (res * res * w).sum(axis=1), np.inf)
 
 
-def at_sensors(problem: Problem) -> FloatArray:
-    """chi^2 (B, N) of the position of each sensor itself (the supremum along its own ray), in one pass."""
-    s = problem.sensors_m
-    n = s.shape[1]
-    off = s[:, None, :, :] - s[:, :, None, :]  # (B, i, k, d): from sensor i to sensor k
+def _sensor_z2(problem: Problem, b: IntArray, i: IntArray, k: IntArray) -> FloatArray:
+    """z^2 of sensor i's measurements at sensor k's position in problem b, for index arrays that broadcast
+    together (flat pairs, or a grid such as (B, 1, 1), (1, P, 1), (1, 1, N)); 0 where i == k (at its own
+    position a sensor's residual counts as zero)."""
+    s, n = problem.sensors_m, problem.sensors_m.shape[1]
+    off = s[b, k] - s[b, i]  # from sensor i to sensor k, (..., d)
     h2 = np.maximum(off[..., 0] ** 2 + off[..., 1] ** 2, 1e-18)
-    var = problem.sigma_rad[:, :n, None] ** 2
+    var = problem.sigma_rad[b, i] ** 2
     if problem.position_sigma_m is not None:
-        var = var + problem.position_sigma_m[:, :, None] ** 2 / h2
-    res = wrap(problem.measured_rad[:, :n, None] - np.arctan2(off[..., 1], off[..., 0]))
-    z2 = res * res / var
+        var = var + problem.position_sigma_m[b, i] ** 2 / h2
+    z2 = wrap(problem.measured_rad[b, i] - np.arctan2(off[..., 1], off[..., 0])) ** 2 / var
     if problem.dims == 3:
-        el = np.arctan2(off[..., 2], np.sqrt(h2))
-        var_el = problem.sigma_rad[:, n:, None] ** 2
+        var_el = problem.sigma_rad[b, n + i] ** 2
         if problem.position_sigma_m is not None:
-            var_el = var_el + problem.position_sigma_m[:, :, None] ** 2 / (h2 + off[..., 2] ** 2)
-        z2 = z2 + wrap(problem.measured_rad[:, n:, None] - el) ** 2 / var_el
-    z2[:, np.arange(n), np.arange(n)] = 0.0
-    return np.asarray(z2.sum(axis=1), dtype=np.float64)
+            var_el = var_el + problem.position_sigma_m[b, i] ** 2 / (h2 + off[..., 2] ** 2)
+        z2 = z2 + wrap(problem.measured_rad[b, n + i] - np.arctan2(off[..., 2], np.sqrt(h2))) ** 2 / var_el
+    return np.asarray(np.where(i == k, 0.0, z2), dtype=np.float64)
+
+
+def _grid(n_rows: int, n_from: int, n_to: int) -> tuple[IntArray, IntArray, IntArray]:
+    """Broadcasting indices (B, 1, 1), (1, n_from, 1), (1, 1, n_to) for :func:`_sensor_z2`."""
+    return (np.arange(n_rows)[:, None, None], np.arange(n_from)[None, :, None], np.arange(n_to)[None, None, :])
+
+
+def at_sensors(problem: Problem) -> FloatArray:
+    """chi^2 (B, N) of the position of each sensor itself (the supremum along its own ray)."""
+    n_rows, n = problem.sensors_m.shape[:2]
+    return np.asarray(_sensor_z2(problem, *_grid(n_rows, n, n)).sum(axis=1), dtype=np.float64)
+
+
+# Sensors whose terms bound a sensor position's chi^2 from below before the full sum is taken.
+_PROBES = 3
+
+
+def sensors_fitting_better(problem: Problem, cost: FloatArray) -> NDArray[np.bool_]:
+    """(B, N) mask of the sensors whose own position has a chi^2 below ``cost`` (B,): exactly
+    ``at_sensors(problem) < cost[:, None]``, at a fraction of its O(B N^2) work.
+
+    The terms of a few sensors are a lower bound of the sum (every term is >= 0), and a sensor far from the
+    source is already out of reach on them; only the sensors left get the full sum.
+    """
+    n_rows, n = problem.sensors_m.shape[:2]
+    probes = min(n, _PROBES)
+    low = _sensor_z2(problem, *_grid(n_rows, probes, n)).sum(axis=1)
+    rows, ks = np.nonzero(low < cost[:, None])
+    full = _sensor_z2(problem, rows[:, None], np.arange(n)[None, :], ks[:, None]).sum(axis=1)
+    out = np.zeros((n_rows, n), dtype=bool)
+    out[rows, ks] = full < cost[rows]
+    return out
 
 
 def along_rays(problem: Problem, rows: IntArray, ks: IntArray, range_m: float) -> tuple[FloatArray, FloatArray]:

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from .boundary import along_rays, at_sensors, fit_cost
+from .boundary import along_rays, at_sensors, fit_cost, sensors_fitting_better
 from .intersections import closest_points, pair_indices
 from .model import FloatArray, Linearisation, Problem, chi2, linearise, residuals
 from .wls import directions, sensor_weights, wls_solve
@@ -101,36 +101,43 @@ def levenberg_marquardt(
     ``box_m`` = (low, high), each (B, d), confines the iterates (projected steps), like GP-DOA's grid.
     """
     valid = np.all(np.isfinite(r0_m), axis=1)
-    r = np.where(valid[:, None], r0_m, 0.0)
-    lin = linearise(problem, r)
+    r = np.full_like(r0_m, np.nan)
+    converged = np.zeros(len(r), dtype=bool)
+    # Rows are independent: only the ones still iterating are carried on (most stop within a few steps,
+    # and a few slow ones would otherwise keep the whole batch's arrays in every iteration).
+    rows = np.flatnonzero(valid)
+    sub, x = problem.select(rows), r0_m[rows]
+    lo, hi = (None, None) if box_m is None else (box_m[0][rows], box_m[1][rows])
+    lin = linearise(sub, x)
     cost = (lin[0] ** 2 * lin[1]).sum(axis=1)
-    lam = np.full(len(r), 1e-3)
-    active, converged = valid.copy(), np.zeros(len(r), dtype=bool)
+    lam = np.full(len(x), 1e-3)
     for _ in range(max_iter):
+        if not len(rows):
+            break
         delta = _step(lin, lam)
-        trial = r + delta if box_m is None else np.clip(r + delta, box_m[0], box_m[1])
-        lin_t = linearise(problem, trial)
+        trial = x + delta if lo is None or hi is None else np.clip(x + delta, lo, hi)
+        lin_t = linearise(sub, trial)
         cost_t = (lin_t[0] ** 2 * lin_t[1]).sum(axis=1)
-        better = active & (cost_t <= cost)
+        better = cost_t <= cost
         # Judged on the move actually made: at the box's wall the projected step is zero there (a
         # constrained optimum) while the unprojected one keeps pointing outwards.
-        move = trial - r
+        move = trial - x
         small = (move * move).sum(axis=1) <= tol_m**2 * (1.0 + (trial * trial).sum(axis=1))
         done = better & (small | (cost - cost_t <= 1e-12 * (1.0 + cost)))
-        if better.all():
-            r, lin, cost = trial, lin_t, cost_t
-        else:
-            r = np.where(better[:, None], trial, r)
-            lin = tuple(np.where(better.reshape((-1,) + (1,) * (a.ndim - 1)), b, a)  # type: ignore[assignment]
-                        for a, b in zip(lin, lin_t, strict=True))
-            cost = np.where(better, cost_t, cost)
+        x = np.where(better[:, None], trial, x)
+        lin = tuple(np.where(better.reshape((-1,) + (1,) * (a.ndim - 1)), b, a)  # type: ignore[assignment]
+                    for a, b in zip(lin, lin_t, strict=True))
+        cost = np.where(better, cost_t, cost)
         lam = np.where(better, lam * 0.3, lam * 10.0)
-        done |= active & (lam > 1e10)
-        converged |= done
-        active &= ~done
-        if not active.any():
-            break
-    r[~valid] = np.nan
+        done |= lam > 1e10
+        r[rows[done]], converged[rows[done]] = x[done], True
+        if done.any():
+            keep = ~done
+            rows, sub, x, cost, lam = rows[keep], sub.select(keep), x[keep], cost[keep], lam[keep]
+            lin = tuple(a[keep] for a in lin)
+            if lo is not None and hi is not None:
+                lo, hi = lo[keep], hi[keep]
+    r[rows] = x
     return r, converged
 
 
@@ -180,11 +187,11 @@ def _on_rays(problem: Problem, r: FloatArray, conv: NDArray[np.bool_], box: tupl
     cur = fit_cost(problem, r)
     n, m = problem.sensors_m.shape[1], problem.measured_rad.shape[1]
     suspect = ~np.isfinite(cur) | (cur > m + 4.0 * np.sqrt(2.0 * m)) | _behind(problem, r, n)
-    f0 = at_sensors(problem)
-    pick = f0 < cur[:, None]
-    if suspect.any():
-        top = np.argsort(f0[suspect], axis=1)[:, :2]
-        pick[np.flatnonzero(suspect)[:, None], top] = True
+    pick = sensors_fitting_better(problem, cur)
+    sus = np.flatnonzero(suspect)
+    if len(sus):
+        top = np.argsort(at_sensors(problem.select(sus)), axis=1)[:, :2]
+        pick[sus[:, None], top] = True
     rows, ks = np.nonzero(pick)
     if not len(rows):
         return r, conv

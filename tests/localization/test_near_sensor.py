@@ -91,3 +91,30 @@ def test_a_vague_but_determined_estimate_is_given_with_its_covariance() -> None:
     batch = localize_batch(sensors[None], az[None], SIGMA5)
     assert bool(batch.ok[0])
     np.testing.assert_allclose(batch.position_m[0], est.position_m, atol=1e-3)
+
+
+@pytest.mark.parametrize("dims", [2, 3])
+@pytest.mark.parametrize("position_sigma", [None, 0.05])
+def test_the_pruned_sensor_position_search_is_exact(rng: np.random.Generator, dims: int,
+                                                    position_sigma: float | None) -> None:
+    """``sensors_fitting_better`` (lower bound from a few sensors, then full sums) picks exactly the sensors
+    whose position fits better than the given cost, as the O(N^2) ``at_sensors`` does."""
+    from doanet.common.localization.boundary import at_sensors, sensors_fitting_better
+    from doanet.common.localization.model import Problem
+
+    b, n = 300, 8
+    sensors = rng.uniform(0.0, 10.0, (b, n, dims))
+    # Sources beside sensor 0 in half the rows, anywhere in the others: both branches of the bound occur.
+    source = np.where(np.arange(b)[:, None] % 2 == 0, sensors[:, 0] + rng.normal(0.0, 0.2, (b, dims)),
+                      rng.uniform(0.0, 10.0, (b, dims)))
+    off = source[:, None, :] - sensors
+    meas = np.arctan2(off[..., 1], off[..., 0])
+    if dims == 3:
+        meas = np.concatenate([meas, np.arctan2(off[..., 2], np.hypot(off[..., 0], off[..., 1]))], axis=1)
+    meas = meas + rng.normal(0.0, SIGMA5, meas.shape)
+    ps = None if position_sigma is None else np.full((b, n), position_sigma)
+    problem = Problem(sensors, meas, np.full(meas.shape, SIGMA5), ps)
+    cost = rng.uniform(0.0, 3.0 * meas.shape[1], b)
+    expected = at_sensors(problem) < cost[:, None]
+    assert expected.any() and not expected.all()
+    np.testing.assert_array_equal(sensors_fitting_better(problem, cost), expected)
