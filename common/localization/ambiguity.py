@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 from .associate import associate
 from .detections import DetectionTable
 from .ml import ml
-from .model import FloatArray, Problem, chi2, residuals, wrap
+from .model import FloatArray, Problem, chi2, residuals, sensors_behind, wrap
 
 # Up to this many ambiguous sensors all 2^K hypotheses are solved.
 EXHAUSTIVE_MAX = 8
@@ -46,7 +46,7 @@ def _exhaustive(problem: Problem, ambiguous: NDArray[np.bool_], mirror_az: Float
     r, _ = ml(batch)
     finite = np.isfinite(r).all(axis=1)
     r0 = np.nan_to_num(r)
-    behind = np.any(np.abs(residuals(batch, r0)[:, :n]) > 0.5 * np.pi, axis=1)
+    behind = sensors_behind(batch, residuals(batch, r0)).any(axis=1)
     score = np.where(finite, chi2(batch, r0) + _BEHIND_PENALTY * behind, np.inf)
     return hyp[int(np.argmin(score))]
 

@@ -10,7 +10,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .boundary import boundary_covariance, settle
 from .ml import ml
-from .model import FloatArray, Problem
+from .model import FloatArray, Problem, sensors_behind
 from .wls import wls
 
 
@@ -84,6 +84,5 @@ def localize_batch(
     settled, k, lin = settle(problem, r)
     r = np.where(finite[:, None], settled, r)
     cov, _ = boundary_covariance(problem, k, lin)
-    ahead: NDArray[np.bool_] = np.all(np.abs(lin[0][:, : shape[1]]) <= 0.5 * np.pi, axis=1)
-    ok = good & finite & np.isfinite(cov[:, 0, 0]) & ahead
+    ok = good & finite & np.isfinite(cov[:, 0, 0]) & ~sensors_behind(problem, lin[0]).any(axis=1)
     return BatchEstimates(r, cov, ok, (lin[0] ** 2 * lin[1]).sum(axis=1))

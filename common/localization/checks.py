@@ -6,10 +6,9 @@ import numpy as np
 
 from .boundary import boundary_covariance, settle
 from .estimate import Estimate, failed
-from .model import FloatArray, Problem
+from .model import BEHIND_RAD, FloatArray, Problem
 
 # A residual beyond this means the estimate is behind that sensor (the bearing points away from it).
-BEHIND_RAD = 0.5 * np.pi
 
 
 def finish(

@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 
 from .boundary import along_rays, at_sensors, fit_cost, sensors_fitting_better
 from .intersections import closest_points, pair_indices
-from .model import FloatArray, Linearisation, Problem, chi2, linearise, residuals
+from .model import FloatArray, Linearisation, Problem, chi2, linearise, residuals, sensors_behind
 from .wls import directions, sensor_weights, wls_solve
 
 
@@ -64,7 +64,8 @@ def robust_start(problem: Problem) -> tuple[FloatArray, FloatArray]:
     behind = np.zeros(len(r), dtype=bool)
     if not singular.all():
         fine = slice(None) if not singular.any() else ~singular
-        behind[fine] = (np.abs(residuals(problem.select(fine), r[fine])) > 0.5 * np.pi).any(axis=1)
+        sub = problem.select(fine)
+        behind[fine] = sensors_behind(sub, residuals(sub, r[fine])).any(axis=1)
     redo = singular | behind
     if np.any(redo):
         alt = pairwise_start(problem.select(redo))
@@ -185,8 +186,9 @@ def _on_rays(problem: Problem, r: FloatArray, conv: NDArray[np.bool_], box: tupl
     whose positions fit best. The best point per row is polished by Levenberg–Marquardt on the full problem.
     """
     cur = fit_cost(problem, r)
-    n, m = problem.sensors_m.shape[1], problem.measured_rad.shape[1]
-    suspect = ~np.isfinite(cur) | (cur > m + 4.0 * np.sqrt(2.0 * m)) | _behind(problem, r, n)
+    m = problem.measured_rad.shape[1]
+    behind = sensors_behind(problem, residuals(problem, np.nan_to_num(r))).any(axis=1)
+    suspect = ~np.isfinite(cur) | (cur > m + 4.0 * np.sqrt(2.0 * m)) | behind
     pick = sensors_fitting_better(problem, cur)
     sus = np.flatnonzero(suspect)
     if len(sus):
@@ -213,6 +215,3 @@ def _on_rays(problem: Problem, r: FloatArray, conv: NDArray[np.bool_], box: tupl
     r[rows], conv[rows] = pts, pconv
     return r, conv
 
-
-def _behind(problem: Problem, r: FloatArray, n: int) -> NDArray[np.bool_]:
-    return np.asarray((np.abs(residuals(problem, np.nan_to_num(r))[:, :n]) > 0.5 * np.pi).any(axis=1))

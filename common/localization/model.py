@@ -19,6 +19,8 @@ from ..geometry import wrap_angle as wrap  # the angular difference of eq. 4.4, 
 FloatArray = NDArray[np.float64]
 
 _TINY_M = 1e-9
+# A bearing more than 90 degrees from its prediction points away from the position: behind that sensor.
+BEHIND_RAD = 0.5 * np.pi
 
 
 @dataclass(frozen=True)
@@ -83,6 +85,12 @@ def jacobian(problem: Problem, r_m: FloatArray) -> FloatArray:
     h = np.sqrt(h2)
     j_el = np.stack([-d[..., 0] * d[..., 2] / (r2 * h), -d[..., 1] * d[..., 2] / (r2 * h), h / r2], axis=-1)
     return np.concatenate([j_az, j_el], axis=1)
+
+
+def sensors_behind(problem: Problem, res: FloatArray) -> NDArray[np.bool_]:
+    """(B, N) mask of the sensors the position lies behind, from its :func:`residuals` (B, M): the
+    azimuth residual exceeds :data:`BEHIND_RAD`."""
+    return np.asarray(np.abs(res[:, : problem.sensors_m.shape[1]]) > BEHIND_RAD)
 
 
 def effective_sigma(problem: Problem, r_m: FloatArray) -> FloatArray:
