@@ -20,6 +20,7 @@ push the grouping watermark and make every other sensor's frames late.
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass, field
 
 MS = 1_000_000
@@ -45,12 +46,20 @@ class _Sensor:
 
 
 class Clocks:
-    """Per-sensor epoch minima of the lag and the offsets and verdicts drawn from them."""
+    """Per-sensor epoch minima of the lag and the offsets and verdicts drawn from them.
+
+    Every frame asks for its sensor's offset, and every sensor finishes an epoch once a second, so the
+    site-wide figures an offset is drawn from are kept up to date as epochs finish (per epoch the sorted
+    lowest lags, per newest finished epoch how many sensors have it) and each offset is read off them when
+    asked: the cost per frame does not grow with the number of sensors.
+    """
 
     def __init__(self, settings: ClockSettings | None = None) -> None:
         self.settings = settings or ClockSettings()
         self._sensors: dict[str, _Sensor] = {}
-        self._offsets: dict[str, int | None] = {}
+        self._lows: dict[int, list[int]] = {}  # finished epoch -> every sensor's lowest lag in it, sorted
+        self._latest: dict[int, int] = {}  # newest finished epoch of a sensor -> how many sensors
+        self._site_epoch: int | None = None  # cached; None after a change
 
     def observe(self, sensor_id: str, t_ns: int, arrival_ns: int) -> None:
         """One frame's capture stamp and arrival time (receiver clock)."""
@@ -58,42 +67,76 @@ class Clocks:
         s = self._sensors.get(sensor_id)
         if s is None:
             self._sensors[sensor_id] = _Sensor(epoch, lag)
-            self._offsets[sensor_id] = None
             return
         s.frames += 1
         if epoch == s.epoch:
             s.low_ns = min(s.low_ns, lag)
         elif epoch > s.epoch:
+            self._withdraw(s)
             s.done[s.epoch] = s.low_ns
             for old in sorted(s.done)[:-self.settings.epochs]:
                 del s.done[old]
             s.epoch, s.low_ns = epoch, lag
-            self._update()
+            self._enter(s)
 
-    def _update(self) -> None:
-        """Offsets of every sensor against the newest epoch most sensors have finished."""
-        latest = sorted(max(s.done) for s in self._sensors.values() if s.done)
-        site_epoch = latest[len(latest) // 2]
-        by_epoch: dict[int, list[int]] = {}
-        for s in self._sensors.values():
-            for epoch, low in s.done.items():
-                by_epoch.setdefault(epoch, []).append(low)
-        quorum = max(2, (len(latest) + 1) // 2)  # no sensor is measured against itself alone
-        for sensor_id, s in self._sensors.items():
-            mine = [e for e in s.done if e <= site_epoch and len(by_epoch[e]) >= quorum]
-            if not mine:
-                far = bool(s.done) and min(s.done) > site_epoch + 1
-                self._offsets[sensor_id] = 10 * self.settings.max_offset_ns if far else None
-                continue
-            lows = sorted(by_epoch[max(mine)])
-            self._offsets[sensor_id] = lows[len(lows) // 2] - s.done[max(mine)]
+    def _enter(self, s: _Sensor) -> None:
+        """Add a sensor's finished epochs to the site-wide figures."""
+        for epoch, low in s.done.items():
+            bisect.insort(self._lows.setdefault(epoch, []), low)
+        if s.done:
+            newest = max(s.done)
+            self._latest[newest] = self._latest.get(newest, 0) + 1
+        self._site_epoch = None
+
+    def _withdraw(self, s: _Sensor) -> None:
+        """Take a sensor's finished epochs out of the site-wide figures (before they change, or it goes)."""
+        for epoch, low in s.done.items():
+            lows = self._lows[epoch]
+            del lows[bisect.bisect_left(lows, low)]
+            if not lows:
+                del self._lows[epoch]
+        if s.done:
+            newest = max(s.done)
+            self._latest[newest] -= 1
+            if not self._latest[newest]:
+                del self._latest[newest]
+        self._site_epoch = None
+
+    def _site(self) -> tuple[int, int] | None:
+        """The newest epoch most sensors have finished (the upper median of each sensor's newest), and the
+        quorum of sensors an epoch needs to measure against; None before any sensor finished one."""
+        if not self._latest:
+            return None
+        n = sum(self._latest.values())
+        if self._site_epoch is None:
+            seen = 0
+            for epoch in sorted(self._latest):
+                seen += self._latest[epoch]
+                if seen > n // 2:
+                    self._site_epoch = epoch
+                    break
+        assert self._site_epoch is not None
+        return self._site_epoch, max(2, (n + 1) // 2)  # no sensor is measured against itself alone
+
+    def _offset(self, s: _Sensor) -> int | None:
+        """The upper median of the lowest lags of the sensor's newest epoch shared by a quorum, minus its own."""
+        site = self._site()
+        if site is None or not s.done:
+            return None
+        site_epoch, quorum = site
+        mine = [e for e in s.done if e <= site_epoch and len(self._lows[e]) >= quorum]
+        if not mine:
+            far = min(s.done) > site_epoch + 1
+            return 10 * self.settings.max_offset_ns if far else None
+        lows = self._lows[max(mine)]
+        return lows[len(lows) // 2] - s.done[max(mine)]
 
     def offset_ns(self, sensor_id: str) -> int | None:
         """How far ``sensor_id``'s clock is ahead of the site's (ns); None while on probation."""
         s = self._sensors.get(sensor_id)
         if s is None or s.frames < self.settings.min_samples:
             return None
-        return self._offsets.get(sensor_id)
+        return self._offset(s)
 
     def verdict(self, sensor_id: str) -> str:
         """"ok", "clock_probation" (not measured yet) or "clock_skew" (offset beyond the bound)."""
@@ -110,12 +153,14 @@ class Clocks:
         return t_ns - offset
 
     def forget(self, sensor_id: str) -> None:
-        self._sensors.pop(sensor_id, None)
-        self._offsets.pop(sensor_id, None)
+        s = self._sensors.pop(sensor_id, None)
+        if s is not None:
+            self._withdraw(s)
 
     def report_ms(self) -> dict[str, float]:
         """Every measured sensor's offset in ms (positive: ahead), for the status reply."""
-        return {s: round(o / MS, 1) for s, o in sorted(self._offsets.items()) if o is not None}
+        offsets = {sensor_id: self._offset(s) for sensor_id, s in sorted(self._sensors.items())}
+        return {sensor_id: round(o / MS, 1) for sensor_id, o in offsets.items() if o is not None}
 
     def __len__(self) -> int:
         return len(self._sensors)
