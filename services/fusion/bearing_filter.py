@@ -46,17 +46,20 @@ def iterated_update(x: FloatArray, p: FloatArray, measured_rad: FloatArray, sens
     extra = np.zeros(k * m) if extra_var_rad2 is None else extra_var_rad2.reshape(-1)
     xi = x.copy()
     h = np.zeros((k * m, 2 * d))
-    r = np.eye(k * m)
+    r_diag = np.ones(k * m)
     gain = np.zeros((2 * d, k * m))
+    eye = np.eye(2 * d)
     for _ in range(max(1, iterations)):
         z_hat, jac, rng = predict_bearings(xi[None, :d], sensors_m)
         h[:, :d] = jac[0].reshape(k * m, d)
-        r = np.diag((np.repeat(bearing_noise(sigma_rad, position_sigma_m, rng)[0], m) + extra) / scale)
-        s = h @ p @ h.T + r
-        gain = np.linalg.solve(s, h @ p).T
+        r_diag = (np.repeat(bearing_noise(sigma_rad, position_sigma_m, rng)[0], m) + extra) / scale
+        # R is diagonal, so the gain P H' (H P H' + R)^-1 is (I + P H' R^-1 H)^-1 P H' R^-1: a (2d, 2d)
+        # solve instead of a (Km, Km) one, linear in the bearings (hundreds of sensors per site).
+        pht_rinv = (p @ h.T) / r_diag
+        gain = np.linalg.solve(eye + pht_rinv @ h, pht_rinv)
         innovation = residual(measured_rad, z_hat[0]).reshape(-1) - h @ (x - xi)
         xi = x + gain @ innovation
-    joseph = np.eye(2 * d) - gain @ h
-    p_post = joseph @ p @ joseph.T + gain @ r @ gain.T
+    joseph = eye - gain @ h
+    p_post = joseph @ p @ joseph.T + (gain * r_diag) @ gain.T
     z_post, _, _ = predict_bearings(xi[None, :d], sensors_m)
     return xi, 0.5 * (p_post + p_post.T), residual(measured_rad, z_post[0])
