@@ -112,11 +112,39 @@ def claim(bearings: Bearings, positions_m: FloatArray, covariances_m2: FloatArra
     gated = d2 <= model.gate
     worth = np.where(gated & (cost < 0), cost, 0.0)
     taken = np.zeros(len(bearings), dtype=bool)
-    for o in range(len(bearings.observations)):
-        rows = np.flatnonzero(bearings.obs == o)
-        if len(rows):
-            _claim_sensor(rows, bearings.det[rows], worth, taken, priority, claimed)
+    starts = np.searchsorted(bearings.obs, np.arange(len(bearings.observations) + 1))  # rows grouped by sensor
+    busy = np.zeros(len(bearings.observations), dtype=bool)  # sensors with a second detection
+    busy[bearings.obs[1:][(np.diff(bearings.obs) == 0) & (np.diff(bearings.det) != 0)]] = True
+    single = np.flatnonzero(~busy[bearings.obs])
+    _claim_single(single, bearings.obs[single], worth, priority, claimed)
+    for o in np.flatnonzero(busy):  # sensors with several detections: an assignment each
+        rows = np.arange(starts[o], starts[o + 1])
+        _claim_sensor(rows, bearings.det[rows], worth, taken, priority, claimed)
+    for track_rows in claimed:
+        track_rows.sort()  # one row per sensor at most: in sensor order
     return Claims(claimed, worth, cost, gated)
+
+
+def _claim_single(rows: IntArray, sensor: IntArray, worth: FloatArray, priority: list[list[int]],
+                  claimed: list[list[int]]) -> None:
+    """Every sensor with one detection at once (the common case; hundreds of sensors per site).
+
+    ``rows`` (grouped by sensor) are those sensors' hypotheses, ``sensor`` their sensors. With one column the
+    assignment is the track and hypothesis of least cost, if it pays (< 0); else the next class may take it.
+    """
+    for tracks in priority:
+        if not tracks or not len(rows):
+            continue
+        sub = worth[np.asarray(tracks, dtype=np.intp)][:, rows]
+        best_track = np.argmin(sub, axis=0)
+        best = sub[best_track, np.arange(len(rows))]
+        order = np.lexsort((best, sensor))  # stable: per sensor its cheapest hypothesis, the first of ties
+        heads = order[np.r_[True, np.diff(sensor[order]) != 0]]
+        won = heads[best[heads] < 0]
+        for h in won:
+            claimed[tracks[int(best_track[h])]].append(int(rows[h]))
+        keep = ~np.isin(sensor, sensor[won])
+        rows, sensor = rows[keep], sensor[keep]
 
 
 def _claim_sensor(rows: IntArray, dets: IntArray, worth: FloatArray, taken: NDArray[np.bool_],

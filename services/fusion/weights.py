@@ -32,13 +32,31 @@ def marginals(bearings: Bearings, cost: FloatArray, gated: np.ndarray) -> FloatA
     (caller falls back).
     """
     beta = np.zeros_like(cost)
+    if not cost.size:
+        return beta
     ratio = np.where(gated, np.exp(-np.clip(cost, -50.0, 50.0)), 0.0)
-    for o in range(len(bearings.observations)):
-        rows = np.flatnonzero(bearings.obs == o)
-        if not len(rows):
-            continue
-        if not _sensor(rows, bearings.det[rows], ratio, beta):
-            return None
+    obs, det = bearings.obs, bearings.det
+    heads = np.flatnonzero(np.r_[True, (np.diff(obs) != 0) | (np.diff(det) != 0)])  # first row of each detection
+    lik = np.add.reduceat(ratio, heads, axis=1)  # (T, C) per detection: its hypotheses' ratios summed
+    sensor_heads = np.flatnonzero(np.r_[True, np.diff(obs[heads]) != 0])  # first detection of each sensor
+    options = np.add.reduceat((lik > 0).astype(float), sensor_heads, axis=1)  # (T, S) detections each could take
+    if np.any(np.prod(options + 1, axis=0) > MAX_EVENTS):
+        return None
+    # One detection, or one track that wants any: the events are "nobody" and one pair each, in closed form.
+    n_columns = np.diff(np.r_[sensor_heads, len(heads)])
+    simple = (n_columns == 1) | ((options > 0).sum(axis=0) <= 1)
+    total = 1.0 + np.add.reduceat(lik.sum(axis=0), sensor_heads)  # (S,)
+    sensors = obs[heads[sensor_heads]]
+    in_simple = np.zeros(len(bearings.observations), dtype=bool)
+    in_simple[sensors[simple]] = True
+    total_of = np.zeros(len(bearings.observations))
+    total_of[sensors] = total
+    rows = np.flatnonzero(in_simple[obs])
+    beta[:, rows] = ratio[:, rows] / total_of[obs[rows]]
+    starts = np.searchsorted(obs, np.arange(len(bearings.observations) + 1))
+    for o in sensors[~simple]:  # several tracks contest several detections: enumerate the joint events
+        rows = np.arange(starts[o], starts[o + 1])
+        _sensor(rows, det[rows], ratio, beta)
     return beta
 
 
@@ -88,19 +106,22 @@ def combined(beta_t: FloatArray, bearings: Bearings, measured_rad: FloatArray, p
     bearings from every sensor. Returns the sensors used (K,), the combined bearings (K, m), their total
     probability (K,) and the spread of the combined bearings about their mean (K, m), rad^2.
     """
-    obs, z, w, spread = [], [], [], []
-    for o in np.unique(bearings.obs[beta_t > 1e-4]):
-        rows = np.flatnonzero((bearings.obs == o) & (beta_t > 1e-4))
-        b = beta_t[rows]
-        nu = residual(measured_rad[rows], predicted_rad[o])
-        mean = (b[:, None] * nu).sum(axis=0) / b.sum()
-        obs.append(int(o))
-        z.append(predicted_rad[o] + mean)
-        w.append(float(min(1.0, b.sum())))
-        spread.append((b[:, None] * (nu - mean) ** 2).sum(axis=0) / b.sum())
     m = measured_rad.shape[1]
-    return (np.array(obs, dtype=np.intp), np.array(z, dtype=float).reshape(-1, m), np.array(w, dtype=float),
-            np.array(spread, dtype=float).reshape(-1, m))
+    rows = np.flatnonzero(beta_t > 1e-4)
+    obs, sensor = np.unique(bearings.obs[rows], return_inverse=True)
+    b = beta_t[rows]
+    nu = residual(measured_rad[rows], predicted_rad[bearings.obs[rows]])
+    total = np.bincount(sensor, weights=b, minlength=len(obs))
+
+    def per_sensor(values: FloatArray) -> FloatArray:
+        """(K, m): the b-weighted mean over each sensor's rows of ``values`` (rows, m)."""
+        sums = [np.bincount(sensor, weights=b * values[:, a], minlength=len(obs)) for a in range(m)]
+        return np.stack(sums, axis=-1).reshape(-1, m) / total[:, None]
+
+    mean = per_sensor(nu)
+    spread = per_sensor((nu - mean[sensor]) ** 2)
+    return (obs.astype(np.intp), (predicted_rad[obs] + mean).reshape(-1, m), np.minimum(1.0, total),
+            spread.reshape(-1, m))
 
 
 def resplit_twins(beta_t: FloatArray, bearings: Bearings, measured_rad: FloatArray, predicted_rad: FloatArray,
@@ -118,7 +139,10 @@ def resplit_twins(beta_t: FloatArray, bearings: Bearings, measured_rad: FloatArr
     out = beta_t.copy()
     live = beta_t > 1e-4
     d = x.shape[0] // 2
-    for o, det in {(int(bearings.obs[r]), int(bearings.det[r])) for r in np.flatnonzero(live)}:
+    rows = np.flatnonzero(live)
+    twin = (np.diff(bearings.obs[rows]) == 0) & (np.diff(bearings.det[rows]) == 0)  # a mirror follows its original
+    for first in rows[:-1][twin]:
+        o, det = int(bearings.obs[first]), int(bearings.det[first])
         hyp = np.flatnonzero((bearings.obs == o) & (bearings.det == det) & live)
         others = np.where(bearings.obs == o, 0.0, beta_t)
         if len(hyp) < 2 or len(np.unique(bearings.obs[others > 1e-4])) < 2:
