@@ -140,17 +140,23 @@ class Clocks:
 
     def verdict(self, sensor_id: str) -> str:
         """"ok", "clock_probation" (not measured yet) or "clock_skew" (offset beyond the bound)."""
-        offset = self.offset_ns(sensor_id)
-        if offset is None:
-            return "clock_probation"
-        return "clock_skew" if abs(offset) > self.settings.max_offset_ns else "ok"
+        return self.judge(self.offset_ns(sensor_id))
 
     def correct(self, sensor_id: str, t_ns: int) -> int:
         """``t_ns`` on the site's clock: shifted by the sensor's offset when it exceeds the deadband."""
-        offset = self.offset_ns(sensor_id)
-        if offset is None or abs(offset) <= self.settings.deadband_ns:
+        return self.shift(self.offset_ns(sensor_id), t_ns)
+
+    def judge(self, offset_ns: int | None) -> str:
+        """The verdict on an offset from ``offset_ns`` (a caller with many frames asks for it once each)."""
+        if offset_ns is None:
+            return "clock_probation"
+        return "clock_skew" if abs(offset_ns) > self.settings.max_offset_ns else "ok"
+
+    def shift(self, offset_ns: int | None, t_ns: int) -> int:
+        """``t_ns`` corrected by an offset from ``offset_ns`` (unchanged within the deadband)."""
+        if offset_ns is None or abs(offset_ns) <= self.settings.deadband_ns:
             return t_ns
-        return t_ns - offset
+        return t_ns - offset_ns
 
     def forget(self, sensor_id: str) -> None:
         s = self._sensors.pop(sensor_id, None)

@@ -86,7 +86,11 @@ class Grouper:
         if key in self._keys:
             return "duplicate"
         self._keys.add(key)
-        bisect.insort(self._pending, _Pending(frame, arrival_ns), key=_order)
+        pending = _Pending(frame, arrival_ns)
+        if not self._pending or _order(self._pending[-1]) <= _order(pending):
+            self._pending.append(pending)  # frames mostly come in time order: no search
+        else:
+            bisect.insort(self._pending, pending, key=_order)
         return "ok"
 
     def sensor_gone(self, sensor_id: str) -> None:

@@ -87,7 +87,8 @@ class Intake:
             if isinstance(msg, DoaFrame):
                 self._doa(msg, envelope.t_recv_ns)
             else:
-                self.fusion.on_pose(replace(msg, t_ns=self.clocks.correct(msg.sensor_id, msg.t_ns)))
+                t_ns = self.clocks.correct(msg.sensor_id, msg.t_ns)
+                self.fusion.on_pose(msg if t_ns == msg.t_ns else replace(msg, t_ns=t_ns))
         except DecodeError as exc:
             self.counters.reject(exc.reason, envelope.key, exc.detail)
 
@@ -112,16 +113,18 @@ class Intake:
 
     def _doa(self, frame: DoaFrame, arrival_ns: int) -> None:
         self.clocks.observe(frame.sensor_id, frame.t_ns, arrival_ns)
-        verdict = self.clocks.verdict(frame.sensor_id)
+        offset = self.clocks.offset_ns(frame.sensor_id)  # once per frame: verdict and correction both use it
+        verdict = self.clocks.judge(offset)
         if verdict == "clock_probation":
             self.counters.inc("clock_probation")  # a new sensor's first frames: normal, not an error
             return
         if verdict != "ok":
-            offset = self.clocks.offset_ns(frame.sensor_id) or 0
-            raise DecodeError(verdict, f"clock {offset / S:+.3f} s off the site's; its DOAs are not used")
+            raise DecodeError(verdict, f"clock {(offset or 0) / S:+.3f} s off the site's; its DOAs are not used")
         detections = frame.detections
         if len(detections) > self.settings.max_detections:
             self.counters.inc("detections_trimmed", len(detections) - self.settings.max_detections)
             detections = tuple(sorted(detections, key=lambda d: (-d.power_db, -d.score))[:self.settings.max_detections])
-        t_ns = self.clocks.correct(frame.sensor_id, frame.t_ns)
-        self.fusion.on_doa(replace(frame, t_ns=t_ns, detections=detections), arrival_ns)
+        t_ns = self.clocks.shift(offset, frame.t_ns)
+        if t_ns != frame.t_ns or detections is not frame.detections:  # a copy only when something changed
+            frame = replace(frame, t_ns=t_ns, detections=detections)
+        self.fusion.on_doa(frame, arrival_ns)
