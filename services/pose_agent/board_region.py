@@ -11,7 +11,7 @@ negative where two dark and two light squares meet, and near zero on straight ed
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -31,6 +31,9 @@ MAX_SADDLES = 600
 LINK_FACTOR = 2.6
 #: A cluster needs this share of the board's inner corners (the rim's L-corners add more saddles than it misses).
 MIN_SHARE = 0.9
+#: ... or this share for the model fit of :mod:`~services.pose_agent.board_fit` alone (a blurred, tilted board
+#: showed 0.61 of them on evaluation seed 1, its miss before this stage existed).
+FIT_MIN_SHARE = 0.4
 #: A cluster with more than this share of the board's corners is texture or noise, not a board (a board gives
 #: 1.4-2 times its inner-corner count: the rim's L-corners and edge responses add to the X-junctions).
 MAX_SHARE = 2.5
@@ -46,7 +49,8 @@ class Region:
     """An axis-aligned image region ``[x0, x1) x [y0, y1)`` (px) and the board's corner spacing in it (px).
 
     ``lattice_px``, when known, holds the board's two grid steps (px) as rows of a (2, 2) array, so that
-    a crop can be rectified (its squares made square) for the detectors.
+    a crop can be rectified (its squares made square) for the detectors; ``junctions`` is the number of
+    X-junctions the region was found from (0 when it comes from a previous frame's corners).
     """
 
     x0: int
@@ -55,6 +59,7 @@ class Region:
     y1: int
     spacing_px: float
     lattice_px: FloatArray | None = field(default=None, compare=False)
+    junctions: int = field(default=0, compare=False)
 
     def scale(self) -> float:
         """Enlargement that brings the spacing to :data:`TARGET_SPACING_PX` (never a reduction)."""
@@ -127,18 +132,21 @@ def saddle_points(gray: NDArray[np.uint8]) -> tuple[FloatArray, FloatArray]:
     return np.column_stack([xs[order], ys[order]]).astype(float), strength[order]
 
 
-def board_candidates(gray: NDArray[np.uint8], n_corners: int, max_regions: int = 1) -> list[Region]:
+def board_candidates(gray: NDArray[np.uint8], n_corners: int, max_regions: int = 1,
+                     min_share: float = MIN_SHARE) -> list[Region]:
     """Regions (largest cluster first) holding a board's worth of X-junctions, none at the image's edge.
 
     A board cut by the image edge cannot be detected whole, and the sector-based detector takes longest to
-    say so: such clusters, and clusters with fewer than :data:`MIN_SHARE` or more than :data:`MAX_SHARE` of
-    the board's corners or unevenly spaced (texture, noise), are skipped.
+    say so: such clusters, and clusters with fewer than ``min_share`` or more than :data:`MAX_SHARE` of
+    the board's corners or unevenly spaced (texture, noise), are skipped. (A board so blurred that most of
+    its X-junctions are gone shows as few as 0.6 of them: ``min_share`` is lower for the model fit of
+    :mod:`~services.pose_agent.board_fit`.)
 
     Saddle points are linked when closer than LINK_FACTOR times their typical nearest-neighbour distance (the corner
     spacing of a board); each linked cluster with enough points gives the region around it.
     """
     pts, _ = saddle_points(gray)
-    if len(pts) < MIN_SHARE * n_corners:
+    if len(pts) < min_share * n_corners:
         return []
     d = np.linalg.norm(pts[:, None, :] - pts[None, :, :], axis=2)
     np.fill_diagonal(d, np.inf)
@@ -152,10 +160,10 @@ def board_candidates(gray: NDArray[np.uint8], n_corners: int, max_regions: int =
         inside = lo.min() > EDGE_PX and hi[0] < w - EDGE_PX and hi[1] < h - EDGE_PX
         gaps = nearest[members]
         even = float(np.std(gaps)) <= MAX_SPACING_CV * float(np.mean(gaps))
-        if MIN_SHARE * n_corners <= members.sum() <= MAX_SHARE * n_corners and inside and even:
-            spacing = float(np.median(gaps))
-            out.append((int(members.sum()),
-                        region_around(pts[members], spacing, (w, h), 2.5, lattice_steps(pts[members]))))
+        if min_share * n_corners <= members.sum() <= MAX_SHARE * n_corners and inside and even:
+            spacing, count = float(np.median(gaps)), int(members.sum())
+            region = region_around(pts[members], spacing, (w, h), 2.5, lattice_steps(pts[members]))
+            out.append((count, replace(region, junctions=count)))
     return [r for _, r in sorted(out, key=lambda item: -item[0])[:max_regions]]
 
 

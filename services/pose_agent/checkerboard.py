@@ -24,7 +24,8 @@ from numpy.typing import NDArray
 from doanet.common.geometry import Pose
 from doanet.services.pose_agent import corners as saddle
 from doanet.services.pose_agent.board import Board
-from doanet.services.pose_agent.board_region import Region, board_candidates
+from doanet.services.pose_agent.board_fit import fit_board
+from doanet.services.pose_agent.board_region import FIT_MIN_SHARE, MIN_SHARE, Region, board_candidates
 from doanet.services.pose_agent.camera import CameraModel
 
 FloatArray = NDArray[np.float64]
@@ -119,20 +120,14 @@ def pose_from_corners(corners: NDArray[np.float32], board: Board, camera: Camera
 
 def find_corners(gray: NDArray[np.uint8], board: Board, hint: Region | None = None) -> NDArray[np.float32]:
     """Refined inner corners (N, 1, 2) in OpenCV's row order, starting at the reference corner."""
-    corners = _find_in_region(gray, hint, board) if hint is not None else None
-    if corners is None:
-        found, coarse = cv2.findChessboardCorners(gray, board.pattern_size, flags=FIND_FLAGS)
-        if found and coarse is not None:
-            corners = _refine(gray, np.asarray(coarse, dtype=np.float32), board)
-    for region in [] if corners is not None else board_candidates(gray, board.cols * board.rows):
-        corners = _find_in_region(gray, region, board)
-        if corners is not None:
-            break
+    corners, fitted = _search(gray, board, hint)
     if corners is None:
         raise BoardNotFound(f"no {board.cols}x{board.rows} checkerboard (inner corners) in view")
     spacing = _min_spacing_px(corners, board)
     if spacing < MIN_SPACING_PX:
         raise BoardNotFound(f"board too small in the image (corner spacing {spacing:.1f} px < {MIN_SPACING_PX} px)")
+    if fitted:  # the model fit used every pixel and knows the board's ends; its X-junctions are too blurred
+        return corners
     if spacing >= saddle.MIN_SPACING_PX:
         flat = corners.reshape(-1, 2).astype(float)
         refined = saddle.refine_saddles(gray, flat, saddle.grid_axes(flat, board.rows, board.cols))
@@ -140,6 +135,33 @@ def find_corners(gray: NDArray[np.uint8], board: Board, hint: Region | None = No
     if _first_square_is_white(gray, corners, board):
         corners = np.ascontiguousarray(corners[::-1])  # OpenCV began at the opposite corner: restore the reference
     return corners
+
+
+def _search(gray: NDArray[np.uint8], board: Board, hint: Region | None) -> tuple[NDArray[np.float32] | None, bool]:
+    """Unrefined corners (N, 1, 2) px or None, and whether the model fit found them (see :func:`find_corners`).
+
+    Stages: the hint region; the whole frame (fast check); each X-junction cluster with enough junctions for
+    the detectors (:func:`_find_in_region`); then the model fit of :func:`~services.pose_agent.board_fit.fit_board`
+    on the hint and on clusters with fewer (a board whose X-junctions the blur took).
+    """
+    if hint is not None:
+        corners = _find_in_region(gray, hint, board)
+        if corners is not None:
+            return corners, False
+    found, coarse = cv2.findChessboardCorners(gray, board.pattern_size, flags=FIND_FLAGS)
+    if found and coarse is not None:
+        return _refine(gray, np.asarray(coarse, dtype=np.float32), board), False
+    n = board.cols * board.rows
+    regions = board_candidates(gray, n, min_share=FIT_MIN_SHARE)
+    for region in regions:
+        corners = _find_in_region(gray, region, board) if region.junctions >= MIN_SHARE * n else None
+        if corners is not None:
+            return corners, False
+    for region in ([hint] if hint is not None else []) + regions:
+        fit = fit_board(gray, region, board)
+        if fit is not None:
+            return fit[0], True
+    return None, False
 
 
 def _refine(gray: NDArray[np.uint8], corners: NDArray[np.float32], board: Board) -> NDArray[np.float32]:
