@@ -1,13 +1,16 @@
 """Sensor-by-sensor JPDA update: each sensor's bearings are weighed against the tracks the sensors before
 it already updated.
 
-Weighing every sensor's bearings against the predicted tracks alone (``weights.marginals`` on the whole
-group) leaves two close tracks as uncertain at the fifth sensor as at the first: each takes a good share of
-both sources' bearings everywhere, their joint updates pull them together, and they leave the encounter
-swapped (issue 11: three sources at 5 deg, two tracks 0.2-0.3 m apart on sources 0.8-1 m apart). Updated
-one sensor after the other, a track is sharper when the next sensor's bearings are weighed, so the later
-sensors' marginals separate the two sources (Stone Soup's JPDA anchor works the same way). Within a
-sensor the marginals are the exact JPDA ones, front/back twins sharing one detection's probability.
+Weighed against the predicted tracks alone (``weights.marginals`` on the whole group), a bearing a few
+degrees from a track's own (another source's, or clutter) takes a good share of its probability wherever
+the prediction is wide, and pulls the update towards it. Updated one sensor after the other, the track is
+sharper when the next sensor's bearings are weighed, so those are told apart better (Stone Soup's JPDA
+anchor works the same way). Within a sensor the marginals are the exact JPDA ones, front/back twins sharing
+one detection's probability. Measured (issue 11, 3 sources at 5 deg, 60 s): tuning seeds 0-8 OSPA 0.317 ->
+0.310 and fewer ID switches; the evaluation seeds 100-102 went the other way (0.295 -> 0.301). It does NOT
+stop two tracks on sources less than about 1 m apart from being pulled together (JPDA coalescence); JPDA*
+(the most likely of each set of permuted events only) did, in a static scene, but lost tracks on the
+moving sources (OSPA 0.29 -> 0.48 on tuning seeds 0-2), so it is not used.
 
 The cost grows as sensors x tracks filter updates, so a large group (hundreds of sensors) is left to the
 joint update (``Tracker._update``); see ``TrackerSettings.sequential_max_sensors``.

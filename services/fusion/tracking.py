@@ -63,7 +63,8 @@ class TrackerSettings:
         Such tracks are crossings of different sources' bearings that slide as a robot moves (the audio
         demo's ghosts run off at 2.5-4 m/s), not people.
     sequential_max_sensors : groups of at most this many sensors update the tracks sensor after sensor
-        (``sequential``: close tracks stay apart); larger groups in one joint update (cheaper).
+        (``sequential``: each sensor's bearings weighed against the tracks the sensors before it updated);
+        larger groups in one joint update (cheaper: the sequential one costs sensors x tracks updates).
     """
 
     dims: int = 2
@@ -154,8 +155,7 @@ class Tracker:
         # Few sensors: sensor after sensor (``sequential``); many: one joint update (cost sensors x tracks).
         one_by_one = len(bearings.observations) <= self.settings.sequential_max_sensors
         if one_by_one:
-            update_sequentially(self.tracks, [self._updatable(tr, bearings, r) for tr, r in
-                                              zip(self.tracks, claims.rows, strict=True)],
+            update_sequentially(self.tracks, [len(r) >= self.settings.min_update_sensors for r in claims.rows],
                                 bearings, self.settings.model, self.settings.iterations)
         beta = marginals(bearings, claims.cost, claims.gated) if self.tracks and not one_by_one else None
         for k, (tr, rows) in enumerate(zip(self.tracks, claims.rows, strict=True)):
@@ -192,7 +192,7 @@ class Tracker:
     def _update(self, tr: Track, bearings: Bearings, rows: list[int], beta: FloatArray | None) -> None:
         """From the track's bearings weighed by their association probabilities (or the claimed ones)."""
         tr.rows = sorted(rows)
-        if not self._updatable(tr, bearings, rows):
+        if len(rows) < self.settings.min_update_sensors:
             return
         sensors, sigma, pos_sigma = sensor_arrays(bearings)
         measured = measured_angles(bearings, tr.dims)
@@ -207,10 +207,6 @@ class Tracker:
                                               self.settings.iterations, weight, spread)
             tr.residual_rms_rad = float(np.sqrt(np.mean(res**2)))
             tr.height_m = float(np.mean(sensors[obs, 2]))
-
-    def _updatable(self, tr: Track, bearings: Bearings, rows: list[int]) -> bool:
-        """Enough sensors to update ``tr`` from (one bearing alone would let it slide along that bearing)."""
-        return len(rows) >= self.settings.min_update_sensors
 
     def _life(self, tr: Track, n_claimed: int, t_ns: int, need: int, llr: float, heard: bool) -> None:
         """Seen or not this scan; confirmation after ``confirm_hits`` of the last ``confirm_window`` scans."""
