@@ -152,8 +152,10 @@ class Tracker:
             self._predict(tr, t_ns)
         claims = self._claim(bearings)
         heard = len(np.unique(bearings.obs)) >= need
-        # Few sensors: sensor after sensor (``sequential``); many: one joint update (cost sensors x tracks).
-        one_by_one = len(bearings.observations) <= self.settings.sequential_max_sensors
+        # Tracks that contest bearings, few sensors: sensor after sensor (``sequential``); a lone track, or
+        # many sensors: one joint update (sequential costs sensors x tracks updates; a lone track has nobody
+        # to tell its bearings from, and one source's CPU per scan doubled for the same OSPA).
+        one_by_one = len(self.tracks) > 1 and len(bearings.observations) <= self.settings.sequential_max_sensors
         if one_by_one:
             update_sequentially(self.tracks, [len(r) >= self.settings.min_update_sensors for r in claims.rows],
                                 bearings, self.settings.model, self.settings.iterations)

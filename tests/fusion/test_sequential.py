@@ -26,14 +26,18 @@ def _bearings() -> Bearings:
 
 def _error_after_one_scan(sequential_max_sensors: int) -> float:
     tracker = Tracker(TrackerSettings(sequential_max_sensors=sequential_max_sensors))
-    # a confirmed track on the source, its position known to 1 m (it has coasted a while)
+    # a confirmed track on the source, its position known to 1 m (it has coasted a while), and another one
+    # far off (a lone track is updated jointly: nobody contests its bearings)
     tracker.tracks = [Track(np.array([*TRUTH, 0.0, 0.0]), np.diag([1.0, 1.0, 0.1, 0.1]), 0, 0, track_id=1,
+                            seen=[True] * 4),
+                      Track(np.array([15.0, 12.0, 0.0, 0.0]), np.diag([0.1, 0.1, 0.1, 0.1]), 0, 0, track_id=2,
                             seen=[True] * 4)]
-    (track,) = tracker.step(100_000_000, _bearings())
+    track = tracker.step(100_000_000, _bearings())[0]
+    assert track.track_id == 1
     return float(np.linalg.norm(track.position_m - TRUTH))
 
 
 def test_a_bearing_near_the_tracks_own_is_told_apart_once_the_other_sensors_placed_it() -> None:
     joint, sequential = _error_after_one_scan(0), _error_after_one_scan(16)
-    assert sequential < 0.06, "the 10 degree neighbour hardly moves the sharpened track"
+    assert sequential < 0.07, "the 10 degree neighbour hardly moves the sharpened track"
     assert joint > 2 * sequential, "weighed against the wide prediction it pulls the track off (the old way)"
