@@ -13,17 +13,23 @@ image) and noisy (2-4 grey levels). Every frame sees the whole board. Per frame 
   searching last frame's region); ``tracking_frames_followed`` is the share of those frames that needed no
   detector.
 
+Board-free frames (``board_free``): grey noise, random blocks, and hard frames of boards of other sizes (10x5,
+8x5, 9x8, 7x6, the 9x6 board's nearest competitors); any 9x6 board found there is a false detection.
+
 Error: camera position (m) and rotation angle (deg) of ``T_cam_board`` against the truth, and the corners'
 RMS distance (px) from their exact projections. The physical limit beside them: the Cramer-Rao bound of the
 camera position and rotation for the cell's true poses when each corner coordinate has independent noise of
 ``CRLB_SIGMA_PX`` (0.05 px). Time: CPU time on one core (``cv2.setNumThreads(1)``, process pinned); the
 machine is shared, so the load average is saved, and the tracked frame's time is also given as a ratio to the
 stock classic detector's on the same frames (the ratio moves far less with the load than the times do). The
-constants (detectors, saddle windows) were chosen on frames of seed 0 (``--seed 0``, tuning); the reported
-runs use seeds 1 and 2 (evaluation), frames tuning never saw.
+constants (detectors, saddle windows) were chosen on frames of seed 0 (``--seed 0``, tuning), those of the
+model fit (services/pose_agent/board_fit.py) on seeds 0 and 3; the reported runs use seeds 1 and 2
+(evaluation). Seed 1's one miss before the model fit existed was looked at (it is why the fit exists, and it
+set the fit's lower share of X-junctions), so seed 4 is run too: frames nothing was chosen on.
 
     .venv/bin/python -m benchmarks.pose_detect                 # evaluation, 12 frames per cell (a few minutes)
     .venv/bin/python -m benchmarks.pose_detect --seed 2        # second evaluation seed
+    .venv/bin/python -m benchmarks.pose_detect --seed 4        # third, never looked at
     .venv/bin/python -m benchmarks.pose_detect --seed 0 --frames 4 --out-dir /tmp/tuning
 
 Writes ``benchmarks/results/pose_detect.json`` (seed 1) or ``pose_detect_seed{N}.json``.
@@ -222,25 +228,46 @@ def summarise(results: list[Result]) -> dict[str, float]:
             "fps_median": 1.0 / float(np.median(times))}
 
 
-def no_board_ms(rng: np.random.Generator) -> dict[str, float]:
-    """Median time (ms) doanet takes to say 'no board' on a grey-noise frame and on a cluttered one."""
+#: Boards of other sizes in the board-free frames: the nearest competitors of a 9x6 board (one row or column
+#: more or fewer; each with one odd and one even count, as a usable board has).
+WRONG_SIZES = ((10, 5), (8, 5), (9, 8), (7, 6))
+
+
+def board_free(rng: np.random.Generator, frames_per_size: int = 3) -> dict[str, object]:
+    """False detections of the 9x6 board, and doanet's time to say 'no board', on frames without one.
+
+    Grey noise, a cluttered frame of random blocks, and hard frames (as :func:`frame_pair`'s, 25 mm squares at
+    1.5-3 m) of boards of :data:`WRONG_SIZES`, which share the 9x6 board's squares and rim.
+    """
     board = Board(9, 6, 0.05)
     noise = np.clip(rng.normal(128, 20, (480, 640)), 0, 255).astype(np.uint8)
     clutter = cv2.GaussianBlur(rng.integers(0, 255, (48, 64)).astype(np.uint8), (0, 0), 0.7)
     clutter = cv2.resize(clutter, (640, 480), interpolation=cv2.INTER_NEAREST)
-    out = {}
+    out: dict[str, object] = {}
+    false = 0
     for name, image in (("noise", noise), ("blocks", np.asarray(clutter, dtype=np.uint8))):
-        times = []
-        for _ in range(10):
-            times.append(timed(partial(detect_board, image, board, CAMERA), board, Pose.from_matrix(np.eye(4)))[3])
-        out[name] = 1e3 * float(np.median(times))
+        runs = [timed(partial(detect_board, image, board, CAMERA), board, Pose.from_matrix(np.eye(4)))
+                for _ in range(10)]
+        out[f"{name}_ms"] = 1e3 * float(np.median([r[3] for r in runs]))
+        false += int(runs[0][0])
+    target, runs = Board(9, 6, 0.025), []
+    for cols, rows in WRONG_SIZES:
+        other = Board(cols, rows, 0.025)
+        for _ in range(frames_per_size):
+            (p1, _), (image, _) = frame_pair(other, (1.5, 3.0), rng)
+            runs.append(timed(partial(detect_board, image, target, CAMERA), target, p1))
+    out["wrong_size_boards"] = {"sizes": [list(s) for s in WRONG_SIZES], "frames": len(runs),
+                                "false_detections": sum(int(r[0]) for r in runs),
+                                "ms_median": 1e3 * float(np.median([r[3] for r in runs]))}
+    out["false_detections"] = false + sum(int(r[0]) for r in runs)
+    out["frames"] = 2 + len(runs)
     return out
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--frames", type=int, default=12, help="frames per (square, distance) cell")
-    parser.add_argument("--seed", type=int, default=1, help="1 and 2: evaluation (0 was used for tuning)")
+    parser.add_argument("--seed", type=int, default=1, help="1, 2 and 4: evaluation (0 and 3: tuning)")
     parser.add_argument("--core", type=int, default=0, help="pin to this core (-1: no pinning)")
     parser.add_argument("--out-dir", type=Path, default=Path("benchmarks/results"))
     args = parser.parse_args()
@@ -261,8 +288,10 @@ def main() -> None:
                         "board_inner_corners": [9, 6], "tilt_deg": [0, 60], "blur_px": [0.5, 2.0],
                         "light_gradient": [0.0, 0.4], "noise_gray": [2.0, 4.0], "cpus": sorted(os.sched_getaffinity(0)),
                         "load_average_1min": {"before": load_before, "after": os.getloadavg()[0]}},
-              "cells": cells, "no_board_ms": no_board_ms(np.random.default_rng(args.seed)),
-              "targets": targets(cells)}
+              "cells": cells}
+    free = board_free(np.random.default_rng([args.seed, 7]))
+    result["board_free"] = free
+    result["targets"] = {**targets(cells), "board_free_false_detections": free["false_detections"]}
     print(json.dumps(result["targets"], indent=1))
     args.out_dir.mkdir(parents=True, exist_ok=True)
     name = "pose_detect.json" if args.seed == 1 else f"pose_detect_seed{args.seed}.json"

@@ -38,7 +38,8 @@ RIM_SQUARES = 1.0
 #: Smoothing (Gaussian sigma, in squares) of the template; the image is compared as it is. The boards this
 #: fit is for are blurred by 0.3-0.8 of a square already; smoothing the image too, or a sharper template,
 #: gave 2-10 times larger corner errors and wrong ends on tuning frames (seeds 0 and 3, 0.07-0.42 px RMS
-#: at 0.6 against 0.14-0.43 at 0.7 and 0.06-0.77 at 0.5).
+#: at 0.6 against 0.14-0.43 at 0.7 and 0.06-0.77 at 0.5; a template blurred anisotropically, as a blur
+#: round in the image is on the tilted board, at the best of four blurs, was no better: 0.05-0.45 px).
 TEMPLATE_SIGMA = 0.6
 #: Correlation a fitted board must reach, overall and in each of BLOCKS x BLOCKS parts (chosen on tuning seeds
 #: 0 and 3 of benchmarks/pose_detect.py: blurred 9x6 boards 0.92-0.98 overall and 0.75-0.93 in the worst part
@@ -47,7 +48,8 @@ TEMPLATE_SIGMA = 0.6
 MIN_CORRELATION = 0.8
 BLOCKS = 3
 MIN_BLOCK_CORRELATION = 0.5
-ECC_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 60, 1e-4)
+#: ECC stops after 30 iterations or a correlation gain below 1e-3: more (200, 1e-6) moved no corner by 0.03 px.
+ECC_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 30, 1e-3)
 FIT_GREYS = (30.0, 225.0)  # black and white of the template (only their contrast matters to ECC)
 #: Board x (squares) at the template's left edge: one square of background, then the rim.
 ORIGIN_SQUARES = RIM_SQUARES + 2.0

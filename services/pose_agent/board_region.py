@@ -50,7 +50,8 @@ class Region:
 
     ``lattice_px``, when known, holds the board's two grid steps (px) as rows of a (2, 2) array, so that
     a crop can be rectified (its squares made square) for the detectors; ``junctions`` is the number of
-    X-junctions the region was found from (0 when it comes from a previous frame's corners).
+    X-junctions the region was found from (0 when it comes from a previous frame's corners), and ``fitted``
+    whether the previous frame's board there was found by the model fit (so the search starts with it).
     """
 
     x0: int
@@ -60,6 +61,7 @@ class Region:
     spacing_px: float
     lattice_px: FloatArray | None = field(default=None, compare=False)
     junctions: int = field(default=0, compare=False)
+    fitted: bool = field(default=False, compare=False)
 
     def scale(self) -> float:
         """Enlargement that brings the spacing to :data:`TARGET_SPACING_PX` (never a reduction)."""

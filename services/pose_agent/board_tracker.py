@@ -13,12 +13,13 @@ the previous frame's, the previous corners are moved by it and refined on the ne
 * the corners form a plane grid (homography residual below :data:`MAX_GRID_RMS_PX`).
 
 Otherwise the detectors search last frame's region (:func:`~services.pose_agent.checkerboard.find_corners`
-with a hint), then the whole frame.
+with a hint; first with the model fit if that is what found the board last frame), then the whole frame.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import cv2
 import numpy as np
@@ -32,7 +33,7 @@ from doanet.services.pose_agent.checkerboard import (
     BoardNotFound,
     BoardPose,
     checked_gray,
-    find_corners,
+    locate_corners,
     pose_from_corners,
 )
 
@@ -65,9 +66,9 @@ class BoardTracker:
         """The board's pose in ``image``; raises :class:`BoardNotFound` (and forgets the board) if absent."""
         try:
             gray = checked_gray(image, self.camera)
-            corners = self._follow(gray)
+            corners, fitted = self._follow(gray), False
             if corners is None:
-                corners = find_corners(gray, self.board, self.region)
+                corners, fitted = locate_corners(gray, self.board, self.region)
                 self.searched += 1
             else:
                 self.followed += 1
@@ -75,12 +76,13 @@ class BoardTracker:
         except BoardNotFound:
             self.region, self._corners, self._patch = None, None, None
             raise
-        self._remember(gray, pose.corners_px)
+        self._remember(gray, pose.corners_px, fitted)
         return pose
 
-    def _remember(self, gray: NDArray[np.uint8], corners_px: FloatArray) -> None:
+    def _remember(self, gray: NDArray[np.uint8], corners_px: FloatArray, fitted: bool) -> None:
         self._corners = corners_px.copy()
-        self.region = board_region(corners_px.astype(np.float32), self.board, self.camera.size_px)
+        region = board_region(corners_px.astype(np.float32), self.board, self.camera.size_px)
+        self.region = replace(region, fitted=fitted)
         r = self.region
         self._patch = gray[r.y0:r.y1, r.x0:r.x1].astype(np.float32)
 

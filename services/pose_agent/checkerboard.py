@@ -120,6 +120,12 @@ def pose_from_corners(corners: NDArray[np.float32], board: Board, camera: Camera
 
 def find_corners(gray: NDArray[np.uint8], board: Board, hint: Region | None = None) -> NDArray[np.float32]:
     """Refined inner corners (N, 1, 2) in OpenCV's row order, starting at the reference corner."""
+    return locate_corners(gray, board, hint)[0]
+
+
+def locate_corners(gray: NDArray[np.uint8], board: Board,
+                   hint: Region | None = None) -> tuple[NDArray[np.float32], bool]:
+    """:func:`find_corners`, and whether the model fit of :mod:`~services.pose_agent.board_fit` found them."""
     corners, fitted = _search(gray, board, hint)
     if corners is None:
         raise BoardNotFound(f"no {board.cols}x{board.rows} checkerboard (inner corners) in view")
@@ -127,14 +133,14 @@ def find_corners(gray: NDArray[np.uint8], board: Board, hint: Region | None = No
     if spacing < MIN_SPACING_PX:
         raise BoardNotFound(f"board too small in the image (corner spacing {spacing:.1f} px < {MIN_SPACING_PX} px)")
     if fitted:  # the model fit used every pixel and knows the board's ends; its X-junctions are too blurred
-        return corners
+        return corners, True
     if spacing >= saddle.MIN_SPACING_PX:
         flat = corners.reshape(-1, 2).astype(float)
         refined = saddle.refine_saddles(gray, flat, saddle.grid_axes(flat, board.rows, board.cols))
         corners = np.ascontiguousarray(refined.reshape(-1, 1, 2), dtype=np.float32)
     if _first_square_is_white(gray, corners, board):
         corners = np.ascontiguousarray(corners[::-1])  # OpenCV began at the opposite corner: restore the reference
-    return corners
+    return corners, False
 
 
 def _search(gray: NDArray[np.uint8], board: Board, hint: Region | None) -> tuple[NDArray[np.float32] | None, bool]:
@@ -142,8 +148,13 @@ def _search(gray: NDArray[np.uint8], board: Board, hint: Region | None) -> tuple
 
     Stages: the hint region; the whole frame (fast check); each X-junction cluster with enough junctions for
     the detectors (:func:`_find_in_region`); then the model fit of :func:`~services.pose_agent.board_fit.fit_board`
-    on the hint and on clusters with fewer (a board whose X-junctions the blur took).
+    on the hint and on clusters with fewer (a board whose X-junctions the blur took). A hint whose board the
+    fit found last frame goes to the fit first: the detectors would spend 0.3-0.5 s failing on it again.
     """
+    if hint is not None and hint.fitted:
+        fit = fit_board(gray, hint, board)
+        if fit is not None:
+            return fit[0], True
     if hint is not None:
         corners = _find_in_region(gray, hint, board)
         if corners is not None:

@@ -48,3 +48,19 @@ def test_a_blurred_board_of_another_size_is_not_taken_for_the_board(size: tuple[
     image = render_board(other, CAMERA, Pose.from_matrix(m), NOISE, np.random.default_rng(3))
     with pytest.raises(BoardNotFound):
         detect_board(image, Board(9, 6, 0.025), CAMERA)
+
+
+def test_the_tracker_goes_to_the_fit_first_for_a_board_the_fit_found() -> None:
+    from scipy.spatial.transform import Rotation
+
+    from doanet.services.pose_agent.board_tracker import BoardTracker
+
+    board, rng = Board(9, 6, 0.025), np.random.default_rng(4)
+    step = np.eye(4)
+    step[:3, :3], step[:3, 3] = Rotation.from_euler("y", 0.5, degrees=True).as_matrix(), [0.01, 0.0, 0.0]
+    tracker = BoardTracker(board, CAMERA)
+    for m in (STRIPED, step @ STRIPED):
+        det = tracker.detect(render_board(board, CAMERA, Pose.from_matrix(m), NOISE, rng))
+        assert tracker.region is not None and tracker.region.fitted
+        assert np.linalg.norm(_camera_position(det.T_cam_board) - _camera_position(Pose.from_matrix(m))) < 0.15
+    assert tracker.searched == 2
