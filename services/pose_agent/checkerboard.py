@@ -258,21 +258,30 @@ def _min_spacing_px(corners: NDArray[np.float32], board: Board) -> float:
 
 
 def _first_square_is_white(gray: NDArray[np.uint8], corners: NDArray[np.float32], board: Board) -> bool:
-    """Whether the square diagonal to corner 0 (board square (1, 1)) is lighter than its neighbour (0, 1)."""
+    """Whether the squares read from corner 0 are the wrong colours: those the board has black lighter, on average,
+    than those it has white (the grey level at every square's centre, mapped through the corners' homography).
+
+    All of the board's squares vote: one pair of squares (the check this replaced) read the wrong end on small
+    blurred boards (1 in 40 at 2-3 m on tuning seed 3), where a single centre's grey level is mostly its
+    neighbours'.
+    """
     obj = board.object_points()[:, :2].astype(np.float32)
     homography, _ = cv2.findHomography(obj, corners.reshape(-1, 2))
     if homography is None:
         raise BoardNotFound("detected corners do not form a plane grid")
-    probes = np.array([[board.square_center(1, 1)[:2], board.square_center(0, 1)[:2]]], dtype=np.float32)
-    inner, outer = cv2.perspectiveTransform(probes, homography)[0]
-    return _mean_around(gray, inner) > _mean_around(gray, outer)
+    squares = [(a, b) for a in range(board.cols + 1) for b in range(board.rows + 1)]
+    centres = np.array([[board.square_center(a, b)[:2] for a, b in squares]], dtype=np.float32)
+    where = cv2.perspectiveTransform(centres, homography)[0]
+    level = np.array([_level_at(gray, p) for p in where])
+    black = np.array([board.is_black(a, b) for a, b in squares])
+    return bool(level[black].mean() > level[~black].mean())
 
 
-def _mean_around(gray: NDArray[np.uint8], point: FloatArray, radius: int = 1) -> float:
-    x, y = round(float(point[0])), round(float(point[1]))
+def _level_at(gray: NDArray[np.uint8], point: FloatArray) -> float:
+    """The grey level at ``point`` (x, y) px, interpolated; the nearest edge pixel's outside the image."""
     h, w = gray.shape
-    patch = gray[max(0, y - radius):min(h, y + radius + 1), max(0, x - radius):min(w, x + radius + 1)]
-    return float(patch.mean()) if patch.size else 0.0
+    x, y = float(np.clip(point[0], 0, w - 1)), float(np.clip(point[1], 0, h - 1))
+    return float(cv2.getRectSubPix(gray, (1, 1), (x, y))[0, 0])
 
 
 def _pose_covariance(residual: FloatArray, jac: FloatArray) -> FloatArray:

@@ -64,3 +64,25 @@ def test_the_tracker_goes_to_the_fit_first_for_a_board_the_fit_found() -> None:
         assert tracker.region is not None and tracker.region.fitted
         assert np.linalg.norm(_camera_position(det.T_cam_board) - _camera_position(Pose.from_matrix(m))) < 0.15
     assert tracker.searched == 2
+
+
+#: A board tuning seed 3 of benchmarks/pose_detect.py found from the wrong end when one pair of squares decided
+#: it: 25 mm squares at 2.67 m, turned 40 degrees, 2 px of blur.
+WRONG_END = np.array([[0.76301786, -0.0927321, -0.63969094, 0.06901238],
+                      [0.06514508, 0.9956489, -0.06662867, -0.08259217],
+                      [0.6430862, 0.00916615, 0.76573894, 2.67351701],
+                      [0.0, 0.0, 0.0, 1.0]])
+
+
+@pytest.mark.parametrize("seed", [3, 4, 12])  # noise draws the one-pair check read from the wrong end (8 in 30)
+def test_every_square_votes_for_the_board_s_reference_end(seed: int) -> None:
+    from doanet.services.pose_agent.checkerboard import _first_square_is_white, find_corners
+
+    board = Board(9, 6, 0.025)
+    noise = RenderNoise(blur_px=1.95, noise_gray=2.4, light_gradient=0.17)
+    image = render_board(board, CAMERA, Pose.from_matrix(WRONG_END), noise, np.random.default_rng(seed))
+    corners = find_corners(image, board)
+    assert not _first_square_is_white(image, corners, board)
+    assert _first_square_is_white(image, np.ascontiguousarray(corners[::-1]), board)
+    det = detect_board(image, board, CAMERA)
+    assert np.linalg.norm(_camera_position(det.T_cam_board) - _camera_position(Pose.from_matrix(WRONG_END))) < 0.1
