@@ -25,6 +25,8 @@ FULL: list[list[str]] = [
     ["doa_conditions"],
     ["pose_speed"],
     ["pose_detect"],
+    ["pose_detect", "--seed", "2"],
+    ["pose_detect", "--seed", "4"],
     ["calibration"],
     ["pipeline"],
     ["tracking"],

@@ -16,8 +16,9 @@ plane to the image. This module estimates that homography directly:
 3. the hypothesis with the highest correlation wins if it reaches :data:`MIN_CORRELATION`, and its inner
    corners are the board's, already in reference order (corner 0 has the black square towards +x, +y).
 
-The corners are as good as the homography: it is fitted to every pixel of the board, which for blurred
-2-3 px squares beats any per-corner estimate (benchmarks/pose_detect.py).
+The corners are as good as the homography, fitted to every pixel of the board: 0.07-0.42 px RMS from the
+truth on the tuning boards no detector found (the detectors' refined corners: 0.03-0.1 px on the boards they
+find), so such a board's pose is good to centimetres at 2-3 m, not millimetres (benchmarks/pose_detect.py).
 """
 
 from __future__ import annotations
