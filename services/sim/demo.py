@@ -12,18 +12,26 @@ import signal
 import sys
 import tempfile
 import time
+from collections import Counter
 from collections.abc import Callable
 from pathlib import Path
 
-from doanet.common.config import ConfigError
+import zenoh
+
+from doanet.common import keys
+from doanet.common.config import ConfigError, ServiceConfig
 from doanet.common.extras import require_extra
 from doanet.common.scene import Scene, check_arrays, load_scene
+from doanet.common.zenoh_session import open_session
 from doanet.services.sim.config import DemoConfig
 from doanet.services.sim.launcher import ProcessGroup, ProcessSpec, free_port, scene_graph
 
 #: The services take a few seconds to start on two cores: the scene (and the watch) start after them, so the
 #: speaker's first spot is not missed.
 STARTUP_S = 6.0
+#: On a busy machine start-up takes longer (15 s was seen at load 13): the scene's watch waits until every
+#: service is up, for at most this long.
+READY_TIMEOUT_S = 120.0
 
 
 def main(cfg: DemoConfig) -> int:
@@ -54,11 +62,18 @@ def main(cfg: DemoConfig) -> int:
               "WebSocket) with the layout deploy/foxglove/doanet.json (needs the viz extra)")
         agent = {"DOANET_ELEVATION": str(cfg.dims == 3), **({"DOANET_SEED": str(cfg.seed)} if cfg.seed >= 0 else {})}
         extra = {"fusion": {"DOANET_DIMS": str(cfg.dims)}, "doa-agent": agent}
-        for spec in scene_graph(scene, cfg.scene, cfg.site, endpoint, epoch_ns, extra, doa_source=cfg.doa_source):
+        specs = scene_graph(scene, cfg.scene, cfg.site, endpoint, epoch_ns, extra, doa_source=cfg.doa_source)
+        for spec in specs:
             group.start(spec)
         print(f"  starting {len(group.procs)} processes; the scene begins in {STARTUP_S:.0f} s", flush=True)
-        if not _supervise(group, log_dir, lambda: time.time_ns() >= epoch_ns or interrupted):
-            return 1
+        with open_session(ServiceConfig(connect=(endpoint,))) as session:
+            ready = _Readiness(session, cfg.site, Counter(spec.command[0] for spec in specs))
+            if not _supervise(group, log_dir, lambda: (ready() and time.time_ns() >= epoch_ns) or interrupted):
+                return 1
+        late_s = (time.time_ns() - epoch_ns) / 1e9
+        if late_s > 1.0 and not interrupted:
+            print(f"  the services took {STARTUP_S + late_s:.0f} s to start: watching from the scene's "
+                  f"{late_s:.0f} s on", flush=True)
         watch = group.start(ProcessSpec("watch", ("watch",), {
             "DOANET_SITE": cfg.site, "DOANET_CONNECT": endpoint, "DOANET_SCENE": cfg.scene,
             "DOANET_SCENE_EPOCH_NS": str(epoch_ns), "DOANET_DURATION_S": str(cfg.duration_s),
@@ -75,6 +90,30 @@ def main(cfg: DemoConfig) -> int:
         return 0
     print(f"demo: the fusion published no estimates; its log ends:\n{_tail(log_dir / 'fusion.log')}", file=sys.stderr)
     return 1
+
+
+class _Readiness:
+    """Whether every started service has declared its liveliness token (``doanet/{site}/alive/{role}/{id}``);
+    after ``READY_TIMEOUT_S`` it stops waiting and says which are missing."""
+
+    def __init__(self, session: zenoh.Session, site: str, expected: Counter[str]) -> None:
+        self._session, self._site, self._expected = session, site, expected
+        self._deadline = time.monotonic() + READY_TIMEOUT_S
+        self._done = False
+
+    def __call__(self) -> bool:
+        if self._done:
+            return True
+        alive: Counter[str] = Counter()
+        for reply in self._session.liveliness().get(keys.alive(self._site, "**"), timeout=2.0):
+            if reply.ok is not None:
+                alive[str(reply.ok.key_expr).split("/")[-2]] += 1  # .../alive/{role}/{id}
+        missing = self._expected - alive
+        if missing and time.monotonic() > self._deadline:
+            print(f"demo: after {READY_TIMEOUT_S:.0f} s still waiting for {dict(missing)}; watching anyway",
+                  file=sys.stderr)
+        self._done = not missing or time.monotonic() > self._deadline
+        return self._done
 
 
 def _check(cfg: DemoConfig, scene: Scene) -> None:
