@@ -10,7 +10,7 @@ optional fields without breaking older consumers.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict
+from dataclasses import fields, is_dataclass
 from typing import Any, TypeVar
 
 import msgpack
@@ -45,9 +45,28 @@ class DecodeError(ValueError):
 
 def encode(message: Message) -> bytes:
     """Serialise a message to a msgpack map."""
-    data = asdict(message)
-    packed: bytes = msgpack.packb(data, use_bin_type=True)
+    packed: bytes = msgpack.packb(_plain(message), use_bin_type=True)
     return packed
+
+
+_FIELDS: dict[type, tuple[str, ...]] = {}
+_ATOMS = (int, float, str, bool, bytes, type(None))
+
+
+def _plain(value: Any) -> Any:
+    """``dataclasses.asdict`` without its deep copies (the same map; a sensor encodes 10 frames a second)."""
+    if isinstance(value, _ATOMS):
+        return value
+    if isinstance(value, tuple | list):
+        return type(value)(_plain(v) for v in value)
+    names = _FIELDS.get(type(value))
+    if names is None and is_dataclass(value) and not isinstance(value, type):
+        names = _FIELDS[type(value)] = tuple(f.name for f in fields(value))
+    if names is not None:
+        return {name: _plain(getattr(value, name)) for name in names}
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    return value
 
 
 def decode(payload: bytes, kind: type[M]) -> M:
