@@ -51,10 +51,11 @@ PROBE_EVERY = 25  # the raw hop is measured on every 25th sensor's DOAs
 
 def fusion_env(endpoint: str, n_sensors: int = 64) -> dict[str, str]:
     """Default fusion settings, but static 1 Hz poses need a pose tolerance above a second, and a site of
-    ``n_sensors`` needs the per-site sensor cap (64 by default, against floods of fake ids) raised to it."""
+    ``n_sensors`` needs the per-site sensor cap (64 by default, against floods of fake ids) raised above it:
+    a site at its cap counts as full and listens to its known sensors one subscription each (subscriptions.py)."""
     return {"DOANET_SITE": SITE, "DOANET_CONNECT": endpoint, "DOANET_WINDOW_S": str(WINDOW_S),
             "DOANET_POSE_TOLERANCE_S": "1.5", "DOANET_LOG_LEVEL": "WARNING", "DOANET_SERVICE_ID": "bench",
-            "DOANET_MAX_SENSORS": str(max(64, n_sensors))}
+            "DOANET_MAX_SENSORS": str(max(64, n_sensors + 64))}
 
 
 def load(n_sensors: int, rate_hz: float, duration_s: float, publishers: int) -> dict[str, Any]:

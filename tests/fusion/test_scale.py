@@ -1,0 +1,149 @@
+"""Hundreds of sensors per site: the fusion's work per scan and per frame must not grow with the square of them.
+
+Counts of operations, not timings: the per-sensor Python paths (an assignment, an event enumeration) are
+taken only by sensors that need them; the clock bookkeeping that replaced a full recompute per epoch
+change gives what the full recompute gives; the linear-cost filter update equals the textbook one.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import pytest
+
+from doanet.common.geometry import Pose
+from doanet.common.messages import Detection, DoaFrame
+from doanet.services.fusion import claims, weights
+from doanet.services.fusion.bearing_filter import iterated_update
+from doanet.services.fusion.bearing_model import bearing_noise, predict_bearings, residual
+from doanet.services.fusion.clocks import Clocks, ClockSettings
+from doanet.services.fusion.observations import Bearings, observe_all
+from doanet.services.fusion.poses import PoseAt
+
+SOURCE = np.array([9.0, 11.0])
+
+
+def _group(n_sensors: int, extra: dict[int, float] | None = None, seed: int = 1) -> Bearings:
+    """``n_sensors`` on a 20 m site hearing ``SOURCE`` (3 deg noise); ``extra``: sensor -> a second azimuth."""
+    rng = np.random.default_rng(seed)
+    items = []
+    for i in range(n_sensors):
+        x, y, yaw = rng.uniform(0, 20), rng.uniform(0, 20), rng.uniform(-math.pi, math.pi)
+        az = math.atan2(SOURCE[1] - y, SOURCE[0] - x) - yaw + rng.normal(0, math.radians(3))
+        dets = [Detection(math.remainder(az, 2 * math.pi))]
+        if extra and i in extra:
+            dets.append(Detection(extra[i]))
+        items.append((DoaFrame(f"s{i:03d}", 1, 0, tuple(dets), math.radians(3)),
+                      PoseAt(Pose.from_xy_yaw(x, y, yaw), 0.0, 0.0)))
+    return observe_all(items, 2)
+
+
+def _counting(monkeypatch: pytest.MonkeyPatch, module: Any, name: str) -> list[int]:
+    """Count the calls of ``module.name`` (the real function still runs)."""
+    calls = [0]
+    real: Callable[..., Any] = getattr(module, name)
+
+    def counted(*args: Any, **kwargs: Any) -> Any:
+        calls[0] += 1
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(module, name, counted)
+    return calls
+
+
+def test_one_detection_sensors_take_no_per_sensor_path(monkeypatch: pytest.MonkeyPatch) -> None:
+    assign = _counting(monkeypatch, claims, "_claim_sensor")
+    enumerate_events = _counting(monkeypatch, weights, "_sensor")
+    bearings = _group(300, extra={7: 0.3, 11: -2.0})
+    tracks = np.array([SOURCE, SOURCE + 0.4])  # two tracks contest the bearings of every sensor
+    covs = np.array([np.eye(2) * 0.5, np.eye(2) * 0.5])
+    model = claims.ClaimModel()
+    result = claims.claim(bearings, tracks, covs, model, [[0], [1]])
+    beta = weights.marginals(bearings, result.cost, result.gated)
+    assert assign[0] == 2  # only the two sensors with a second detection run an assignment
+    assert enumerate_events[0] <= 2  # and only they can need the joint events enumerated
+    assert beta is not None and len(result.rows[0]) > 250  # the source's bearings went to the first track
+    assert np.all(beta.sum(axis=0) <= 1 + 1e-12)  # a detection is shared out, never counted twice
+
+
+def test_single_detection_claims_match_the_assignment() -> None:
+    """The vectorised path gives what the per-sensor assignment gives (one column: the cheapest track)."""
+    bearings = _group(60, seed=4)
+    tracks = SOURCE + np.array([[0.0, 0.0], [0.3, -0.2], [3.0, 0.0]])
+    covs = np.array([np.eye(2) * 0.3, np.eye(2) * 0.6, np.eye(2) * 0.3])
+    model = claims.ClaimModel()
+    result = claims.claim(bearings, tracks, covs, model, [[0, 2], [1]])
+    expected: list[list[int]] = [[] for _ in tracks]
+    taken = np.zeros(len(bearings), dtype=bool)
+    for o in range(len(bearings.observations)):
+        rows = np.flatnonzero(bearings.obs == o)
+        claims._claim_sensor(rows, bearings.det[rows], result.worth, taken, [[0, 2], [1]], expected)
+    assert result.rows == expected
+    assert sum(map(len, expected)) > 30  # the test compares claims, not empty lists
+
+
+def _reference_offset(clocks: Clocks, sensor_id: str) -> int | None:
+    """The module docstring's rule, computed from scratch over every sensor (what the old code redid
+    at every epoch change of every sensor)."""
+    s = clocks._sensors.get(sensor_id)
+    if s is None or s.frames < clocks.settings.min_samples:
+        return None
+    latest = sorted(max(x.done) for x in clocks._sensors.values() if x.done)
+    if not latest or not s.done:
+        return None
+    site_epoch = latest[len(latest) // 2]
+    by_epoch: dict[int, list[int]] = {}
+    for x in clocks._sensors.values():
+        for epoch, low in x.done.items():
+            by_epoch.setdefault(epoch, []).append(low)
+    quorum = max(2, (len(latest) + 1) // 2)
+    mine = [e for e in s.done if e <= site_epoch and len(by_epoch[e]) >= quorum]
+    if not mine:
+        return 10 * clocks.settings.max_offset_ns if min(s.done) > site_epoch + 1 else None
+    lows = sorted(by_epoch[max(mine)])
+    return lows[len(lows) // 2] - s.done[max(mine)]
+
+
+def test_clock_offsets_equal_a_full_recompute_through_joins_jumps_and_forgets() -> None:
+    rng = np.random.default_rng(8)
+    clocks = Clocks(ClockSettings(min_samples=3))
+    offsets = {f"s{i}": int(rng.choice([0, 0, 30, -45, 800])) * 1_000_000 for i in range(9)}
+    checked = 0
+    for step in range(900):
+        sensor = f"s{rng.integers(9)}"
+        t = 10**18 + step * 40_000_000 + int(rng.integers(0, 30_000_000)) + (3 * 10**9 if rng.random() < 0.02 else 0)
+        clocks.observe(sensor, t, t - offsets[sensor] + int(rng.integers(1, 20)) * 1_000_000)
+        if rng.random() < 0.01:
+            clocks.forget(f"s{rng.integers(9)}")
+        for s in offsets:
+            assert clocks.offset_ns(s) == _reference_offset(clocks, s), (step, s)
+            checked += clocks.offset_ns(s) is not None
+    assert checked > 3000  # most checks compare measured offsets, not two Nones
+    assert clocks.verdict("s0") in ("ok", "clock_skew", "clock_probation")
+
+
+def test_linear_cost_update_equals_the_innovation_form() -> None:
+    """The (2d, 2d) gain of ``iterated_update`` against P H' (H P H' + R)^-1 with the (K, K) solve."""
+    rng = np.random.default_rng(2)
+    k = 40
+    sensors = np.c_[rng.uniform(0, 20, (k, 2)), np.zeros(k)]
+    z, _, _ = predict_bearings(SOURCE[None], sensors)
+    z = z[0] + rng.normal(0, 0.05, (k, 1))
+    x, p = np.r_[SOURCE + 0.5, 0.2, -0.1], np.diag([0.4, 0.3, 1.0, 1.0])
+    sigma, pos_sigma, weight = rng.uniform(0.02, 0.08, k), rng.uniform(0, 0.1, k), rng.uniform(0.2, 1, k)
+    xi = x.copy()
+    h = np.zeros((k, 4))
+    for _ in range(3):
+        z_hat, jac, rng_m = predict_bearings(xi[None, :2], sensors)
+        h[:, :2] = jac[0, :, 0]
+        r = np.diag(bearing_noise(sigma, pos_sigma, rng_m)[0] / weight)
+        gain = np.linalg.solve(h @ p @ h.T + r, h @ p).T
+        xi = x + gain @ (residual(z, z_hat[0]).reshape(-1) - h @ (x - xi))
+    joseph = np.eye(4) - gain @ h
+    p_post = joseph @ p @ joseph.T + gain @ r @ gain.T
+    x_new, p_new, _ = iterated_update(x, p, z, sensors, sigma, pos_sigma, 3, weight)
+    np.testing.assert_allclose(x_new, xi, rtol=1e-10)
+    np.testing.assert_allclose(p_new, 0.5 * (p_post + p_post.T), rtol=1e-9, atol=1e-14)
