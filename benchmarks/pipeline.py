@@ -8,7 +8,9 @@ subscribes to the DOAs and the estimates. Reported, for the sustained part of th
 * pipeline latency: an estimate's arrival at this subscriber minus the moment the last DOA of its group
   was put by its publisher (so two zenoh hops through the router plus the fusion), p50/p99, against
   the grouping window;
-* the raw zenoh hop (publisher put -> router -> subscriber) measured in the same run on sampled sensors;
+* the raw zenoh hop (block time stamp -> router -> subscriber) measured in the same run on sampled sensors,
+  and how far behind its block time each publisher put a block's last DOA (``publisher_behind_ms``: when
+  the load generator itself cannot keep up on a busy machine, every latency includes that lag);
 * a robot moving at 1 m/s with 30 Hz poses against the static case (:mod:`benchmarks.pipeline_motion`).
 
 Targets: 500 sensors x 10 DOAs/s with zero loss; p99 latency within 5 ms beyond the window; moving <= 1.10x.
@@ -20,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import tempfile
 import time
 from pathlib import Path
@@ -99,6 +102,7 @@ def report(arrivals: Arrivals, status: dict[str, Any], sent: int, n_sensors: int
     with arrivals.lock:
         received_here = arrivals.received
         hops = list(arrivals.hops_ns)
+        behind = [put - t for t, put in arrivals.last_put.items() if t >= skip]  # publishers behind their grid
     lost = sent - int(status.get("doas", 0))
     pipeline = percentiles_ms(latencies)
     return {
@@ -110,6 +114,7 @@ def report(arrivals: Arrivals, status: dict[str, Any], sent: int, n_sensors: int
         "groups_closed": {k: v for k, v in status.items() if k.startswith("closed_")},
         "estimates_without_doas": missing,
         "pipeline_latency_ms": pipeline, "raw_hop_ms": percentiles_ms(hops),
+        "publisher_behind_ms": percentiles_ms(behind), "load_average_1m": round(os.getloadavg()[0], 2),
         "fusion_latency_ms": status.get("latency_ms"), "window_ms": WINDOW_S * 1e3,
         "target_p99_ms": WINDOW_S * 1e3 + 5.0,
         "meets_zero_loss": lost == 0 and not status.get("rejected"),

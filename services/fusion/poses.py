@@ -32,23 +32,27 @@ class PoseHistory:
         self._gap_ns = gap_ns
         self._times: dict[str, list[int]] = {}
         self._poses: dict[str, list[SensorPose]] = {}
+        self._at: dict[str, list[PoseAt]] = {}  # each message's PoseAt, made once (a pose serves many DOAs)
 
     def add(self, msg: SensorPose) -> None:
         times = self._times.setdefault(msg.sensor_id, [])
         poses = self._poses.setdefault(msg.sensor_id, [])
+        made = self._at.setdefault(msg.sensor_id, [])
         i = bisect.bisect_right(times, msg.t_ns)
         if i > 0 and times[i - 1] == msg.t_ns:
-            poses[i - 1] = msg  # a re-sent pose replaces its twin
+            poses[i - 1], made[i - 1] = msg, _pose_at(msg)  # a re-sent pose replaces its twin
             return
         times.insert(i, msg.t_ns)
         poses.insert(i, msg)
+        made.insert(i, _pose_at(msg))
         cut = bisect.bisect_left(times, times[-1] - self._horizon_ns)
         if cut:
-            del times[:cut], poses[:cut]
+            del times[:cut], poses[:cut], made[:cut]
 
     def forget(self, sensor_id: str) -> None:
         self._times.pop(sensor_id, None)
         self._poses.pop(sensor_id, None)
+        self._at.pop(sensor_id, None)
 
     def __len__(self) -> int:
         """Sensors with a pose history."""
@@ -74,20 +78,22 @@ class PoseHistory:
         times = self._times.get(sensor_id)
         if not times:
             return None
-        poses = self._poses[sensor_id]
+        poses, made = self._poses[sensor_id], self._at[sensor_id]
         i = bisect.bisect_left(times, t_ns)
         if i < len(times) and times[i] == t_ns:
-            return _pose_at(poses[i], _pose(poses[i]))
+            return made[i]
         if 0 < i < len(times) and times[i] - times[i - 1] <= self._gap_ns:
-            a, b = poses[i - 1], poses[i]
-            pose = _pose(a) if _same_place(a, b) else interpolate_pose(a.t_ns, _pose(a), b.t_ns, _pose(b), t_ns)
-            return PoseAt(pose, max(_sigma(a.position_sigma_m), _sigma(b.position_sigma_m)),
-                          max(_sigma(a.yaw_sigma_rad), _sigma(b.yaw_sigma_rad)))
+            a, b = made[i - 1], made[i]
+            still = _same_place(poses[i - 1], poses[i])
+            if still and a.position_sigma_m >= b.position_sigma_m and a.yaw_sigma_rad >= b.yaw_sigma_rad:
+                return a
+            pose = a.pose if still else interpolate_pose(times[i - 1], a.pose, times[i], b.pose, t_ns)
+            return PoseAt(pose, max(a.position_sigma_m, b.position_sigma_m), max(a.yaw_sigma_rad, b.yaw_sigma_rad))
         candidates = [j for j in (i - 1, i) if 0 <= j < len(times)]
         j = min(candidates, key=lambda k: abs(times[k] - t_ns))
         if abs(times[j] - t_ns) > self.tolerance_ns:
             return None
-        return _pose_at(poses[j], _pose(poses[j]))
+        return made[j]
 
 
 def _same_place(a: SensorPose, b: SensorPose) -> bool:
@@ -98,9 +104,5 @@ def _sigma(value: float | None) -> float:
     return value or 0.0
 
 
-def _pose(msg: SensorPose) -> Pose:
-    return Pose(msg.position_m, msg.orientation_xyzw)
-
-
-def _pose_at(msg: SensorPose, pose: Pose) -> PoseAt:
-    return PoseAt(pose, _sigma(msg.position_sigma_m), _sigma(msg.yaw_sigma_rad))
+def _pose_at(msg: SensorPose) -> PoseAt:
+    return PoseAt(Pose(msg.position_m, msg.orientation_xyzw), _sigma(msg.position_sigma_m), _sigma(msg.yaw_sigma_rad))
