@@ -73,7 +73,8 @@ def load(n_sensors: int, rate_hz: float, duration_s: float, publishers: int) -> 
             subs = [session.declare_subscriber(keys.sources(SITE), arrivals.on_estimate),
                     *(session.declare_subscriber(keys.doa(SITE, sensor_id(i)), arrivals.on_doa) for i in probes)]
             _wait_alive(session)
-            start_ns = (time.time_ns() // 1_000_000_000 + 3) * 1_000_000_000  # publishers spawn meanwhile
+            # Publishers spawn and encode their whole run meanwhile (pipeline_load.encoded_blocks).
+            start_ns = (time.time_ns() // 1_000_000_000 + 3 + int(duration_s / 2)) * 1_000_000_000
             sent = run_publishers(endpoint, Layout(n_sensors), publishers, rate_hz, start_ns, duration_s, arrivals,
                                   PROBE_EVERY)
             time.sleep(1.5)  # the last groups close on the idle timeout

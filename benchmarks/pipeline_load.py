@@ -50,38 +50,55 @@ def sensor_id(i: int) -> str:
     return f"s{i:04d}"
 
 
+def encoded_blocks(layout: Layout, share: list[int], rate_hz: float, start_ns: int,
+                   stop_ns: int) -> list[tuple[int, list[bytes], list[bytes]]]:
+    """Per block of the grid: its time, its DOA payloads (one per sensor of ``share``) and, once a second,
+    its pose payloads. Made before the run: a real sensor encodes on its own CPU, not on the two cores the
+    router and the fusion share here."""
+    positions, yaws = layout.sensors()
+    src = layout.source()
+    rng = np.random.default_rng(share[0] if share else 0)
+    period = int(1e9 / rate_hz)
+    out = []
+    k = 0
+    while (t := start_ns + k * period) < stop_ns:
+        poses = []
+        if k % max(1, round(rate_hz)) == 0:
+            for i in share:
+                p = Pose.from_xy_yaw(positions[i, 0], positions[i, 1], yaws[i])
+                poses.append(encode(SensorPose(sensor_id(i), k, t, p.position_m, p.orientation_xyzw, 0.0, 0.0,
+                                               "static")))
+        d = src - positions[share]
+        az = np.angle(np.exp(1j * (np.arctan2(d[:, 1], d[:, 0]) - yaws[share] + rng.normal(0, layout.sigma_rad,
+                                                                                            len(share)))))
+        doas = [encode(DoaFrame(sensor_id(i), k, t, (Detection(float(az[j]), None, 60.0, 1.0),), layout.sigma_rad))
+                for j, i in enumerate(share)]
+        out.append((t, doas, poses))
+        k += 1
+    return out
+
+
 def publish(endpoint: str, layout: Layout, share: list[int], rate_hz: float, start_ns: int,
             stop_ns: int) -> tuple[int, dict[int, int]]:
     """One publisher process: DOAs of its ``share`` of sensors at ``rate_hz`` on the grid from ``start_ns``.
 
     Returns the number of DOAs sent and, per block time, when its last DOA of that block was put (ns).
     """
-    positions, yaws = layout.sensors()
-    src = layout.source()
-    rng = np.random.default_rng(share[0] if share else 0)
+    blocks = encoded_blocks(layout, share, rate_hz, start_ns, stop_ns)
     with open_session(ServiceConfig(connect=(endpoint,))) as session:
-        doa_pubs = {i: session.declare_publisher(keys.doa(SITE, sensor_id(i)),
-                                                 congestion_control=zenoh.CongestionControl.BLOCK) for i in share}
-        pose_pubs = {i: session.declare_publisher(keys.pose(SITE, sensor_id(i))) for i in share}
-        period = int(1e9 / rate_hz)
-        sent, k, last_put = 0, 0, {}
-        while (t := start_ns + k * period) < stop_ns:
+        doa_pubs = [session.declare_publisher(keys.doa(SITE, sensor_id(i)),
+                                              congestion_control=zenoh.CongestionControl.BLOCK) for i in share]
+        pose_pubs = [session.declare_publisher(keys.pose(SITE, sensor_id(i))) for i in share]
+        sent, last_put = 0, {}
+        for t, doas, poses in blocks:
             time.sleep(max(0.0, (t - time.time_ns()) / 1e9))
-            if k % max(1, round(rate_hz)) == 0:
-                for i in share:
-                    p = Pose.from_xy_yaw(positions[i, 0], positions[i, 1], yaws[i])
-                    pose_pubs[i].put(encode(SensorPose(sensor_id(i), k, t, p.position_m, p.orientation_xyzw, 0.0,
-                                                       0.0, "static")))
-            d = src - positions[share]
-            az = np.angle(np.exp(1j * (np.arctan2(d[:, 1], d[:, 0]) - yaws[share] + rng.normal(0, layout.sigma_rad,
-                                                                                                len(share)))))
-            for j, i in enumerate(share):
-                frame = DoaFrame(sensor_id(i), k, t, (Detection(float(az[j]), None, 60.0, 1.0),), layout.sigma_rad)
-                doa_pubs[i].put(encode(frame))
+            for pub, payload in zip(pose_pubs if poses else [], poses, strict=True):
+                pub.put(payload)
+            for pub, payload in zip(doa_pubs, doas, strict=True):
+                pub.put(payload)
             last_put[t] = time.time_ns()
-            sent += len(share)
-            k += 1
-        for pub in [*doa_pubs.values(), *pose_pubs.values()]:
+            sent += len(doas)
+        for pub in [*doa_pubs, *pose_pubs]:
             pub.undeclare()
     return sent, last_put
 
