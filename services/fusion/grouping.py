@@ -69,6 +69,7 @@ class Grouper:
         self._pending: list[_Pending] = []
         self._keys: set[tuple[str, int]] = set()
         self._last_t: dict[str, int] = {}
+        self._by_last: list[tuple[int, str]] = []  # (last frame time, sensor) of every sensor, sorted
         self._gone: set[str] = set()
         self._closed_until_ns: int | None = None
         self.watermark_ns: int | None = None
@@ -76,7 +77,7 @@ class Grouper:
 
     def add(self, frame: DoaFrame, arrival_ns: int = 0) -> str:
         """Queue a frame: "ok", or "late" (its window is closed) or "duplicate" (same sensor and time queued)."""
-        self._last_t[frame.sensor_id] = max(frame.t_ns, self._last_t.get(frame.sensor_id, frame.t_ns))
+        self._note_last(frame.sensor_id, frame.t_ns)
         self._gone.discard(frame.sensor_id)
         self.watermark_ns = frame.t_ns if self.watermark_ns is None else max(self.watermark_ns, frame.t_ns)
         self._first_t_ns = frame.t_ns if self._first_t_ns is None else min(self._first_t_ns, frame.t_ns)
@@ -100,8 +101,28 @@ class Grouper:
 
     def forget(self, sensor_id: str) -> None:
         """Drop the sensor's watermark and departure (it expired); its queued frames stay pending."""
-        self._last_t.pop(sensor_id, None)
+        last = self._last_t.pop(sensor_id, None)
+        if last is not None:
+            del self._by_last[bisect.bisect_left(self._by_last, (last, sensor_id))]
         self._gone.discard(sensor_id)
+
+    def _note_last(self, sensor_id: str, t_ns: int) -> None:
+        last = self._last_t.get(sensor_id)
+        if last is not None and last >= t_ns:
+            return
+        if last is not None:
+            del self._by_last[bisect.bisect_left(self._by_last, (last, sensor_id))]
+        self._last_t[sensor_id] = t_ns
+        bisect.insort(self._by_last, (t_ns, sensor_id))
+
+    def _someone_behind(self, t_ns: int) -> bool:
+        """Whether a live sensor has sent nothing at or after ``t_ns``: such a sensor is in no group that
+        starts at ``t_ns`` and holds it open. A lookup in the sorted last times, not a pass over every sensor
+        (the service asks after every batch of input, hundreds of times a second)."""
+        assert self.watermark_ns is not None
+        lo = bisect.bisect_left(self._by_last, (self.watermark_ns - self.sensor_timeout_ns, ""))
+        hi = bisect.bisect_left(self._by_last, (t_ns, ""))
+        return any(sensor_id not in self._gone for _, sensor_id in self._by_last[lo:hi])
 
     def known_sensors(self) -> int:
         return len(self._last_t)
@@ -116,6 +137,11 @@ class Grouper:
         """Every group ready to close, oldest first; ``now_ns`` (wall clock) only when the caller is idle."""
         groups = []
         while self._pending:
+            t0 = self._pending[0].frame.t_ns
+            assert self.watermark_ns is not None
+            if (now_ns is None and self.watermark_ns < t0 + self.window_ns + self.latency_ns
+                    and self._someone_behind(t0)):
+                break  # neither watermark nor complete (nor timeout: no clock given) without building the group
             members, end = self._members()
             reason = self._ready(members, end, now_ns)
             if not reason:

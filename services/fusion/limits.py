@@ -19,6 +19,7 @@ class SensorTable:
         self.max_sensors = max_sensors
         self.expiry_ns = expiry_ns
         self._last: OrderedDict[str, int] = OrderedDict()
+        self.version = 0  # counts the changes of the set of ids (a caller compares it, not the sets)
 
     def admit(self, sensor_id: str, arrival_ns: int) -> bool:
         """Note that ``sensor_id`` spoke at ``arrival_ns``; False if it is new and the table is full."""
@@ -26,6 +27,8 @@ class SensorTable:
             self._last.move_to_end(sensor_id)
         elif len(self._last) >= self.max_sensors:
             return False
+        else:
+            self.version += 1
         self._last[sensor_id] = max(arrival_ns, self._last.get(sensor_id, arrival_ns))
         return True
 
@@ -38,6 +41,7 @@ class SensorTable:
                 break
             del self._last[sensor_id]
             gone.append(sensor_id)
+            self.version += 1
         return gone
 
     def ids(self) -> list[str]:

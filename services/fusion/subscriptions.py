@@ -31,12 +31,20 @@ class Subscriptions:
         self._session, self._site, self._inbox, self._intake = session, site, inbox, intake
         self._declared: list[Any] = []
         self.closed_to: frozenset[str] | None = None  # None: open to every sensor
+        self._seen_version = -1
         self._open()
 
     def update(self) -> None:
-        """Close to the known sensors when the table is full; reopen when it has room or they change."""
-        full = len(self._intake.sensors) >= self._intake.settings.max_sensors
-        known = frozenset(self._intake.sensors.ids())
+        """Close to the known sensors when the table is full; reopen when it has room or they change.
+
+        Called after every batch of input: the known ids are only looked at when the table changed.
+        """
+        table = self._intake.sensors
+        if table.version == self._seen_version:
+            return
+        self._seen_version = table.version
+        full = len(table) >= self._intake.settings.max_sensors
+        known = frozenset(table.ids())
         if full and self.closed_to != known:
             self._swap(lambda: self._close(known))
             self._intake.counters.inc("subscriptions_closed")

@@ -7,23 +7,34 @@ change gives what the full recompute gives; the linear-cost filter update equals
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 import pytest
+import zenoh
 
+from doanet.common.codec import encode
+from doanet.common.counters import Counters
 from doanet.common.geometry import Pose
-from doanet.common.messages import Detection, DoaFrame
+from doanet.common.messages import Detection, DoaFrame, SensorPose
 from doanet.services.fusion import claims, weights
 from doanet.services.fusion.bearing_filter import iterated_update
 from doanet.services.fusion.bearing_model import bearing_noise, predict_bearings, residual
 from doanet.services.fusion.clocks import Clocks, ClockSettings
+from doanet.services.fusion.core import Fusion, FusionSettings
+from doanet.services.fusion.grouping import Grouper
+from doanet.services.fusion.intake import Intake, IntakeSettings
 from doanet.services.fusion.observations import Bearings, observe_all
 from doanet.services.fusion.poses import PoseAt
+from doanet.services.fusion.subscriptions import Subscriptions
+from doanet.services.runtime import Envelope, Inbox
 
 SOURCE = np.array([9.0, 11.0])
+S = 1_000_000_000
+T0 = 1_800_000_000 * S
 
 
 def _group(n_sensors: int, extra: dict[int, float] | None = None, seed: int = 1) -> Bearings:
@@ -147,3 +158,48 @@ def test_linear_cost_update_equals_the_innovation_form() -> None:
     x_new, p_new, _ = iterated_update(x, p, z, sensors, sigma, pos_sigma, 3, weight)
     np.testing.assert_allclose(x_new, xi, rtol=1e-10)
     np.testing.assert_allclose(p_new, 0.5 * (p_post + p_post.T), rtol=1e-9, atol=1e-14)
+
+
+def test_a_full_site_swaps_its_subscriptions_once_not_at_every_pass(client: zenoh.Session) -> None:
+    """The service asks after every batch; the known ids are compared only when the sensor table changed."""
+    fusion = Fusion(FusionSettings("lab", track=False), Counters(logging.getLogger("test")))
+    intake = Intake(fusion, IntakeSettings(max_sensors=3, expiry_ns=2 * S))
+    inbox = Inbox(fusion.counters)
+    subscriptions = Subscriptions(client, "lab", inbox, intake)
+    try:
+        for i in range(3):
+            msg = SensorPose(f"s{i}", 1, T0, (float(i), 0.0, 0.0), (0.0, 0.0, 0.0, 1.0), 0.0, 0.0, "static")
+            intake.handle(Envelope("pose", f"doanet/lab/pose/s{i}", encode(msg), T0))
+        for _ in range(50):
+            subscriptions.update()
+        assert subscriptions.closed_to == frozenset({"s0", "s1", "s2"})
+        assert fusion.counters.snapshot()["subscriptions_closed"] == 1
+        version = intake.sensors.version
+        intake.expire(T0 + 3 * S)  # all three fall silent and are forgotten: room again
+        assert intake.sensors.version == version + 3
+        subscriptions.update()
+        assert subscriptions.closed_to is None
+    finally:
+        inbox.close()
+
+
+def test_a_group_held_open_by_a_sensor_behind_is_not_rebuilt_at_every_poll(monkeypatch: pytest.MonkeyPatch) -> None:
+    grouper = Grouper(60_000_000, 150_000_000)
+    members = _counting(monkeypatch, grouper, "_members")
+    period = 100_000_000
+    sensors = [f"s{i:03d}" for i in range(300)]
+    closed = []
+    for k in range(8):
+        t = T0 + k * period
+        for s in sensors[:-1]:
+            grouper.add(DoaFrame(s, k + 1, t, (Detection(0.0),), 0.05), t)
+            closed += grouper.pop_ready()  # after every input, as the service after a short batch
+        calls = members[0]
+        for _ in range(100):
+            grouper.pop_ready()
+        if k >= 5:  # (the first groups wait for the start-up latency, which the shortcut does not decide)
+            assert members[0] == calls  # it has sent nothing since the group began: no group built
+        grouper.add(DoaFrame(sensors[-1], k + 1, t, (Detection(0.0),), 0.05), t)
+        closed += grouper.pop_ready()
+    assert [g.closed_by for g in closed[-3:]] == ["complete"] * 3 and len(closed[-1].frames) == 300
+    assert members[0] < 5 * 400 + 40  # after the start-up: a few times per group, not once per input
