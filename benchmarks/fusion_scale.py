@@ -8,7 +8,7 @@ draining its inbox. CPU time (``time.process_time``) is split into intake (per f
 grouping, poses, claims, the track update, births). The first ``warmup`` seconds of message time (clock
 probation, track confirmation) are not counted.
 
-    python -m benchmarks.fusion_scale [--sensors 5 50 500] [--duration 12] [--warmup 4] [--profile N]
+    python -m benchmarks.fusion_scale [--sensors 5 50 500] [--duration 8] [--warmup 3] [--profile N]
 """
 
 from __future__ import annotations
@@ -135,10 +135,11 @@ def profile(n_sensors: int, duration_s: float, top: int = 30) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sensors", type=int, nargs="+", default=[5, 50, 500])
-    parser.add_argument("--duration", type=float, default=12.0)
-    parser.add_argument("--warmup", type=float, default=4.0)
+    parser.add_argument("--duration", type=float, default=8.0)
+    parser.add_argument("--warmup", type=float, default=3.0)
     parser.add_argument("--profile", type=int, default=0, help="cProfile a run with this many sensors instead")
     parser.add_argument("--out", default="fusion_scale")
+    parser.add_argument("--before", help="a JSON this script saved on older code: its rows kept as 'before'")
     args = parser.parse_args()
     if args.profile:
         profile(args.profile, args.duration)
@@ -149,7 +150,14 @@ def main() -> None:
         row["cpu_per_scan_vs_first"] = round(row["cpu_ms_per_scan"] / max(1e-9, base["cpu_ms_per_scan"]), 2)
         row["cpu_per_scan_per_sensor_vs_first"] = round(
             row["cpu_per_scan_vs_first"] * base["sensors"] / row["sensors"], 3)
-    result = {"rate_hz": RATE_HZ, "duration_s": args.duration, "warmup_s": args.warmup, "rows": rows}
+    result: dict[str, Any] = {"rate_hz": RATE_HZ, "duration_s": args.duration, "warmup_s": args.warmup,
+                              "rows": rows}
+    if args.before:
+        before = json.loads(Path(args.before).read_text())
+        result["before"] = {"source": args.before, "rows": before["rows"],
+                            "cpu_per_scan_before_over_now": {
+                                str(b["sensors"]): round(b["cpu_ms_per_scan"] / max(1e-9, r["cpu_ms_per_scan"]), 1)
+                                for b in before["rows"] for r in rows if r["sensors"] == b["sensors"]}}
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / f"{args.out}.json").write_text(json.dumps(result, indent=2))
     print(json.dumps(result, indent=2))
