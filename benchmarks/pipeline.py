@@ -77,14 +77,30 @@ def load(n_sensors: int, rate_hz: float, duration_s: float, publishers: int) -> 
             start_ns = (time.time_ns() // 1_000_000_000 + 3 + int(duration_s / 2)) * 1_000_000_000
             sent = run_publishers(endpoint, Layout(n_sensors), publishers, rate_hz, start_ns, duration_s, arrivals,
                                   PROBE_EVERY)
-            time.sleep(1.5)  # the last groups close on the idle timeout
-            status = next(iter(query_status(session, SITE, "fusion", "bench")), {})
+            status = _drained_status(session, sent)
             for sub in subs:
                 sub.undeclare()
         assert group.dead() == [], f"died: {group.dead()}"
     finally:
         group.stop()
     return report(arrivals, status, sent, n_sensors, rate_hz, duration_s, publishers, start_ns)
+
+
+def _drained_status(session: zenoh.Session, sent: int, timeout_s: float = 120.0) -> dict[str, Any]:
+    """The fusion's status once it has taken in everything that reached it: its ``doas`` count equals
+    what was sent, or stays the same over two replies. A fusion behind its input answers late (the query
+    waits in its inbox behind the samples), so a loss figure from a single early query would count the
+    backlog as lost; the latencies show the backlog."""
+    deadline = time.monotonic() + timeout_s
+    time.sleep(1.5)  # the last groups close on the idle timeout
+    last: dict[str, Any] = {}
+    while time.monotonic() < deadline:
+        status = next(iter(query_status(session, SITE, "fusion", "bench", timeout_s=10.0)), {})
+        if status and (status.get("doas") == sent or status.get("doas") == last.get("doas")):
+            return status
+        last = status or last
+        time.sleep(1.0)
+    return last
 
 
 def _wait_alive(session: zenoh.Session, timeout_s: float = 20.0) -> None:
