@@ -55,10 +55,14 @@ PROBE_EVERY = 25  # the raw hop is measured on every 25th sensor's DOAs
 def fusion_env(endpoint: str, n_sensors: int = 64) -> dict[str, str]:
     """Default fusion settings, but static 1 Hz poses need a pose tolerance above a second, and a site of
     ``n_sensors`` needs the per-site sensor cap (64 by default, against floods of fake ids) raised above it:
-    a site at its cap counts as full and listens to its known sensors one subscription each (subscriptions.py)."""
+    a site at its cap counts as full and listens to its known sensors one subscription each (subscriptions.py).
+    Every emulated sensor stamps with this host's clock, so no clock is off: on a busy machine one publisher
+    process falls behind another by hundreds of ms, which the clock check (clocks.py) would take for clock
+    offsets, shift those sensors' stamps and refuse some. The deadband and bound are raised out of its way."""
     return {"DOANET_SITE": SITE, "DOANET_CONNECT": endpoint, "DOANET_WINDOW_S": str(WINDOW_S),
             "DOANET_POSE_TOLERANCE_S": "1.5", "DOANET_LOG_LEVEL": "WARNING", "DOANET_SERVICE_ID": "bench",
-            "DOANET_MAX_SENSORS": str(max(64, n_sensors + 64))}
+            "DOANET_MAX_SENSORS": str(max(64, n_sensors + 64)), "DOANET_CLOCK_DEADBAND_S": "30",
+            "DOANET_CLOCK_MAX_OFFSET_S": "60"}
 
 
 def load(n_sensors: int, rate_hz: float, duration_s: float, publishers: int) -> dict[str, Any]:
@@ -87,7 +91,7 @@ def load(n_sensors: int, rate_hz: float, duration_s: float, publishers: int) -> 
 
 
 def _drained_status(session: zenoh.Session, sent: int, timeout_s: float = 120.0) -> dict[str, Any]:
-    """The fusion's status once it has taken in everything that reached it: its ``doas`` count equals
+    """The fusion's status once it has taken in everything that reached it: its ``doas_arrived`` count equals
     what was sent, or stays the same over two replies. A fusion behind its input answers late (the query
     waits in its inbox behind the samples), so a loss figure from a single early query would count the
     backlog as lost; the latencies show the backlog."""
@@ -96,7 +100,7 @@ def _drained_status(session: zenoh.Session, sent: int, timeout_s: float = 120.0)
     last: dict[str, Any] = {}
     while time.monotonic() < deadline:
         status = next(iter(query_status(session, SITE, "fusion", "bench", timeout_s=10.0)), {})
-        if status and (status.get("doas") == sent or status.get("doas") == last.get("doas")):
+        if status and (status.get("doas_arrived") == sent or status.get("doas_arrived") == last.get("doas_arrived")):
             return status
         last = status or last
         time.sleep(1.0)
@@ -120,12 +124,13 @@ def report(arrivals: Arrivals, status: dict[str, Any], sent: int, n_sensors: int
         received_here = arrivals.received
         hops = list(arrivals.hops_ns)
         behind = [put - t for t, put in arrivals.last_put.items() if t >= skip]  # publishers behind their grid
-    lost = sent - int(status.get("doas", 0))
+    lost = sent - int(status.get("doas_arrived", 0))  # arrived at the intake (clock probation is not loss)
     pipeline = percentiles_ms(latencies)
     return {
         "sensors": n_sensors, "rate_hz": rate_hz, "duration_s": duration_s, "publisher_processes": publishers,
         "offered_msgs_per_s": round(sent / duration_s, 1), "doas_sent": sent,
-        "doas_received_by_fusion": status.get("doas"), "doas_lost": lost,
+        "doas_received_by_fusion": status.get("doas_arrived"), "doas_fused": status.get("doas"),
+        "doas_on_clock_probation": status.get("clock_probation", 0), "doas_lost": lost,
         "probe_doas_received": received_here, "fusion_rejected": status.get("rejected"),
         "fusion_late": status.get("late", 0), "groups": status.get("groups"), "estimates": status.get("estimates"),
         "groups_closed": {k: v for k, v in status.items() if k.startswith("closed_")},

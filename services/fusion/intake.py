@@ -80,8 +80,10 @@ class Intake:
             if (reason := self.admit(envelope.key)) is not None:  # the table may have filled since arrival
                 raise DecodeError(reason, f"{len(self.sensors)} sensors known, the most allowed")
             msg = decode_input(envelope)
-            if self.seqs is not None and isinstance(msg, DoaFrame):  # arrived, even if refused below
-                self.seqs.see(msg.sensor_id, msg.seq)
+            if isinstance(msg, DoaFrame):  # arrived, even if refused below (clock probation, bounds)
+                self.counters.inc("doas_arrived")
+                if self.seqs is not None:
+                    self.seqs.see(msg.sensor_id, msg.seq)
             self._check_time(msg, envelope.t_recv_ns)
             self.sensors.admit(msg.sensor_id, envelope.t_recv_ns)
             if isinstance(msg, DoaFrame):
