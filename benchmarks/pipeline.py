@@ -8,7 +8,9 @@ subscribes to the DOAs and the estimates. Reported, for the sustained part of th
 * pipeline latency: an estimate's arrival at this subscriber minus the moment the last DOA of its group
   was put by its publisher (so two zenoh hops through the router plus the fusion), p50/p99, against
   the grouping window;
-* the raw zenoh hop (publisher put -> router -> subscriber) measured in the same run on sampled sensors;
+* the raw zenoh hop (block time stamp -> router -> subscriber) measured in the same run on sampled sensors,
+  and how far behind its block time each publisher put a block's last DOA (``publisher_behind_ms``: when
+  the load generator itself cannot keep up on a busy machine, every latency includes that lag);
 * a robot moving at 1 m/s with 30 Hz poses against the static case (:mod:`benchmarks.pipeline_motion`).
 
 Targets: 500 sensors x 10 DOAs/s with zero loss; p99 latency within 5 ms beyond the window; moving <= 1.10x.
@@ -20,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import tempfile
 import time
 from pathlib import Path
@@ -51,10 +54,15 @@ PROBE_EVERY = 25  # the raw hop is measured on every 25th sensor's DOAs
 
 def fusion_env(endpoint: str, n_sensors: int = 64) -> dict[str, str]:
     """Default fusion settings, but static 1 Hz poses need a pose tolerance above a second, and a site of
-    ``n_sensors`` needs the per-site sensor cap (64 by default, against floods of fake ids) raised to it."""
+    ``n_sensors`` needs the per-site sensor cap (64 by default, against floods of fake ids) raised above it:
+    a site at its cap counts as full and listens to its known sensors one subscription each (subscriptions.py).
+    Every emulated sensor stamps with this host's clock, so no clock is off: on a busy machine one publisher
+    process falls behind another by hundreds of ms, which the clock check (clocks.py) would take for clock
+    offsets, shift those sensors' stamps and refuse some. The deadband and bound are raised out of its way."""
     return {"DOANET_SITE": SITE, "DOANET_CONNECT": endpoint, "DOANET_WINDOW_S": str(WINDOW_S),
             "DOANET_POSE_TOLERANCE_S": "1.5", "DOANET_LOG_LEVEL": "WARNING", "DOANET_SERVICE_ID": "bench",
-            "DOANET_MAX_SENSORS": str(max(64, n_sensors))}
+            "DOANET_MAX_SENSORS": str(max(64, n_sensors + 64)), "DOANET_CLOCK_DEADBAND_S": "30",
+            "DOANET_CLOCK_MAX_OFFSET_S": "60"}
 
 
 def load(n_sensors: int, rate_hz: float, duration_s: float, publishers: int) -> dict[str, Any]:
@@ -69,17 +77,34 @@ def load(n_sensors: int, rate_hz: float, duration_s: float, publishers: int) -> 
             subs = [session.declare_subscriber(keys.sources(SITE), arrivals.on_estimate),
                     *(session.declare_subscriber(keys.doa(SITE, sensor_id(i)), arrivals.on_doa) for i in probes)]
             _wait_alive(session)
-            start_ns = (time.time_ns() // 1_000_000_000 + 3) * 1_000_000_000  # publishers spawn meanwhile
+            # Publishers spawn and encode their whole run meanwhile (pipeline_load.encoded_blocks).
+            start_ns = (time.time_ns() // 1_000_000_000 + 3 + int(duration_s / 2)) * 1_000_000_000
             sent = run_publishers(endpoint, Layout(n_sensors), publishers, rate_hz, start_ns, duration_s, arrivals,
                                   PROBE_EVERY)
-            time.sleep(1.5)  # the last groups close on the idle timeout
-            status = next(iter(query_status(session, SITE, "fusion", "bench")), {})
+            status = _drained_status(session, sent)
             for sub in subs:
                 sub.undeclare()
         assert group.dead() == [], f"died: {group.dead()}"
     finally:
         group.stop()
     return report(arrivals, status, sent, n_sensors, rate_hz, duration_s, publishers, start_ns)
+
+
+def _drained_status(session: zenoh.Session, sent: int, timeout_s: float = 120.0) -> dict[str, Any]:
+    """The fusion's status once it has taken in everything that reached it: its ``doas_arrived`` count equals
+    what was sent, or stays the same over two replies. A fusion behind its input answers late (the query
+    waits in its inbox behind the samples), so a loss figure from a single early query would count the
+    backlog as lost; the latencies show the backlog."""
+    deadline = time.monotonic() + timeout_s
+    time.sleep(1.5)  # the last groups close on the idle timeout
+    last: dict[str, Any] = {}
+    while time.monotonic() < deadline:
+        status = next(iter(query_status(session, SITE, "fusion", "bench", timeout_s=10.0)), {})
+        if status and (status.get("doas_arrived") == sent or status.get("doas_arrived") == last.get("doas_arrived")):
+            return status
+        last = status or last
+        time.sleep(1.0)
+    return last
 
 
 def _wait_alive(session: zenoh.Session, timeout_s: float = 20.0) -> None:
@@ -98,17 +123,20 @@ def report(arrivals: Arrivals, status: dict[str, Any], sent: int, n_sensors: int
     with arrivals.lock:
         received_here = arrivals.received
         hops = list(arrivals.hops_ns)
-    lost = sent - int(status.get("doas", 0))
+        behind = [put - t for t, put in arrivals.last_put.items() if t >= skip]  # publishers behind their grid
+    lost = sent - int(status.get("doas_arrived", 0))  # arrived at the intake (clock probation is not loss)
     pipeline = percentiles_ms(latencies)
     return {
         "sensors": n_sensors, "rate_hz": rate_hz, "duration_s": duration_s, "publisher_processes": publishers,
         "offered_msgs_per_s": round(sent / duration_s, 1), "doas_sent": sent,
-        "doas_received_by_fusion": status.get("doas"), "doas_lost": lost,
+        "doas_received_by_fusion": status.get("doas_arrived"), "doas_fused": status.get("doas"),
+        "doas_on_clock_probation": status.get("clock_probation", 0), "doas_lost": lost,
         "probe_doas_received": received_here, "fusion_rejected": status.get("rejected"),
         "fusion_late": status.get("late", 0), "groups": status.get("groups"), "estimates": status.get("estimates"),
         "groups_closed": {k: v for k, v in status.items() if k.startswith("closed_")},
         "estimates_without_doas": missing,
         "pipeline_latency_ms": pipeline, "raw_hop_ms": percentiles_ms(hops),
+        "publisher_behind_ms": percentiles_ms(behind), "load_average_1m": round(os.getloadavg()[0], 2),
         "fusion_latency_ms": status.get("latency_ms"), "window_ms": WINDOW_S * 1e3,
         "target_p99_ms": WINDOW_S * 1e3 + 5.0,
         "meets_zero_loss": lost == 0 and not status.get("rejected"),
