@@ -90,9 +90,9 @@ def load(n_sensors: int, rate_hz: float, duration_s: float, publishers: int) -> 
     return report(arrivals, status, sent, n_sensors, rate_hz, duration_s, publishers, start_ns)
 
 
-def _drained_status(session: zenoh.Session, sent: int, timeout_s: float = 120.0) -> dict[str, Any]:
+def _drained_status(session: zenoh.Session, sent: int, timeout_s: float = 300.0) -> dict[str, Any]:
     """The fusion's status once it has taken in everything that reached it: its ``doas_arrived`` count equals
-    what was sent, or stays the same over two replies. A fusion behind its input answers late (the query
+    what was sent, or stays the same over two replies (300 s at most). A fusion behind its input answers late (the query
     waits in its inbox behind the samples), so a loss figure from a single early query would count the
     backlog as lost; the latencies show the backlog."""
     deadline = time.monotonic() + timeout_s
@@ -100,9 +100,10 @@ def _drained_status(session: zenoh.Session, sent: int, timeout_s: float = 120.0)
     last: dict[str, Any] = {}
     while time.monotonic() < deadline:
         status = next(iter(query_status(session, SITE, "fusion", "bench", timeout_s=10.0)), {})
-        if status and (status.get("doas_arrived") == sent or status.get("doas_arrived") == last.get("doas_arrived")):
+        arrived = status.get("doas_arrived")
+        if arrived is not None and arrived in (sent, last.get("doas_arrived")):
             return status
-        last = status or last
+        last = status if arrived is not None else last
         time.sleep(1.0)
     return last
 
