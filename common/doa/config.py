@@ -33,6 +33,11 @@ class DoaConfig:
         blocks, against 5% and 14% with the rule before, which found both in 35%).
     threshold_db, hysteresis_db : event gate on band power, dBFS (:mod:`common.doa.events`).
     onset_decay, onset_ratio, snr_ratio : onset weighting parameters (:func:`~common.doa.weighting.onset_weights`).
+    onset_full_ratio : an onset bin weighs ``min(1, rise / onset_full_ratio)`` (its ``full_ratio``): the first
+        frames of a rise, before the floor and ceiling images arrive, count most; <= ``onset_ratio``: every onset
+        weighs 1. 100 tuned on seeds 4 and 5 (Kinect, RT60 0.4 s, 30 and 20 dB: the bias toward broadside of
+        noise bursts and claps -0.4 to -0.7 -> -0.13 to -0.35 degrees, mean error about -40%; 10 and 0 dB
+        within +-0.1 degrees but for one cell each way).
     noise_rise_db_s : over a stream the noise estimate follows a quieter block at once and a louder one by at
         most this many dB per second, so a long event does not pass for noise. Bins of digital silence (a muted
         device) tell nothing of the noise and leave the estimate as it was.
@@ -56,6 +61,7 @@ class DoaConfig:
     onset_decay: float = 0.7
     onset_ratio: float = 2.5
     snr_ratio: float = 3.0
+    onset_full_ratio: float = 100.0
     noise_rise_db_s: float = 3.0
     near_field_ranges_m: tuple[float, ...] = (0.35, 0.5, 0.8, 1.5)
 
@@ -77,6 +83,7 @@ class DoaConfig:
             "onset_decay": 0 < self.onset_decay < 1,
             "onset_ratio": self.onset_ratio >= 1,
             "snr_ratio": self.snr_ratio >= 1,
+            "onset_full_ratio": self.onset_full_ratio >= 0,
             "noise_rise_db_s": self.noise_rise_db_s >= 0,
             "near_field_ranges_m": all(np.isfinite(r) and r > 0 for r in self.near_field_ranges_m),
         }

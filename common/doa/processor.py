@@ -158,7 +158,7 @@ class DoaProcessor:
             silent, known = noise < SILENT_BIN_POWER, state.noise >= SILENT_BIN_POWER
             noise = np.where(silent, state.noise, np.where(known, np.minimum(noise, carried), noise))
         weights, new_hold = onset_weights(power, noise, cfg.onset_decay, cfg.onset_ratio, cfg.snr_ratio,
-                                          state.onset_hold)
+                                          state.onset_hold, cfg.onset_full_ratio if self._graded() else None)
         weights[~gate] = 0.0
         return weights, new_hold, noise
 
@@ -189,20 +189,36 @@ class DoaProcessor:
         u = fold_into_half_space(u, self.array.half_space)
         return u, float(wrap_angle(math.atan2(u[1], u[0]))), math.asin(min(1.0, max(-1.0, float(u[2]))))
 
-    def _detections(
-        self, spec: NDArray[np.complexfloating[Any, Any]], weights: FloatArray, block_db: float
-    ) -> tuple[DoaDetection, ...]:
-        """The strongest peak of the spectrum (grid candidates refined, :meth:`_refine`, re-ranked), then each
-        further source in the spectrum of the bins the found ones do not explain (:meth:`_next_source`)."""
+    def _peaks(self, spec: NDArray[np.complexfloating[Any, Any]], weights: FloatArray
+               ) -> tuple[FloatArray, list[tuple[float, float, float]]]:
+        """Grid values of the spectrum and its refined candidate peaks, best (or the direct path) first."""
         values, scorer = self.spectrum.evaluate(spec, weights)
         candidates = select_peaks(values.reshape(self.grid.shape), self.grid, CANDIDATES_PER_SOURCE + 1,
                                   math.radians(CANDIDATE_SEPARATION_DEG), FIRST_CANDIDATE_RELATIVE)
         peaks = self._refine(values, scorer, candidates) if candidates else []
         if self.array.ambiguity == "front_back" and not self.array.measures_elevation:
             peaks = prefer_direct_path(peaks, IMAGE_SCORE_RATIO)
+        return values, peaks
+
+    def _detections(
+        self, spec: NDArray[np.complexfloating[Any, Any]], weights: FloatArray, block_db: float
+    ) -> tuple[DoaDetection, ...]:
+        """The strongest peak of the spectrum (grid candidates refined, :meth:`_refine`, re-ranked), then each
+        further source in the spectrum of the bins the found ones do not explain (:meth:`_next_source`).
+
+        With graded onset weights (``onset_full_ratio``) the first source's bearing comes from them and the
+        further sources are searched with every onset bin weighing 1: graded weights leave the residual
+        spectrum few effective frames, and the agent's 0.1 s two-source demo had more far estimates with them
+        (seed 0: 17 -> 27).
+        """
+        values, peaks = self._peaks(spec, weights)
         if not peaks:
             return ()
         found = [(*self._direction(peaks[0][0], peaks[0][1]), peaks[0][2])]
+        if self.config.max_sources > 1 and self._graded():
+            weights = (weights > 0).astype(weights.dtype)
+            values, peaks = self._peaks(spec, weights)
+            peaks = peaks or [(found[0][1], found[0][2], found[0][3])]
         rise = peaks[0][2] - median(values)
         while len(found) < self.config.max_sources:
             units = np.array([f[0] for f in found])
@@ -212,6 +228,10 @@ class DoaProcessor:
             found.append(further)
         return tuple(DoaDetection(az, el if self.array.measures_elevation else None, block_db,
                                   min(1.0, max(0.0, score))) for _, az, el, score in found)
+
+    def _graded(self) -> bool:
+        """Whether the onset weights are graded (not all 1): ``onset_full_ratio`` above ``onset_ratio``."""
+        return self.config.weighting == "onset" and self.config.onset_full_ratio > self.config.onset_ratio
 
     def _next_peak(self, peaks: list[tuple[float, float, float]], found: FloatArray
                    ) -> tuple[FloatArray, float, float, float] | None:

@@ -146,8 +146,9 @@ def onset_weights(
     onset_ratio: float = 2.5,
     snr_ratio: float = 3.0,
     initial_hold: FloatArray | None = None,
+    full_ratio: float | None = None,
 ) -> tuple[FloatArray, FloatArray]:
-    """Binary direct-path weights for every time-frequency bin.
+    """Direct-path weights for every time-frequency bin: onsets only, the steepest rises in full.
 
     Parameters
     ----------
@@ -166,11 +167,16 @@ def onset_weights(
         ... and when ``power > snr_ratio * noise``.
     initial_hold : ndarray, shape (n_bins,), optional
         Memory carried from the previous block (default: none, the block starts a stream).
+    full_ratio : float, optional
+        An onset bin weighs ``min(1, rise / full_ratio)``, ``rise`` its power above the noise over the memory:
+        the first frame of a rise holds the direct sound alone, the next ones (a 32 ms frame fills over four
+        8 ms hops) also the floor and ceiling images that arrive 2-6 ms later and pull a horizontal array's
+        bearing toward broadside. Default (None or <= ``onset_ratio``): every onset weighs 1.
 
     Returns
     -------
     weights : ndarray, shape (n_frames, n_bins)
-        1.0 for direct-path-dominant bins, else 0.0.
+        In (0, 1] for direct-path-dominant bins, else 0.0.
     final_hold : ndarray, shape (n_bins,)
         Memory after the last frame, to pass as ``initial_hold`` for the next block.
     """
@@ -182,8 +188,13 @@ def onset_weights(
     init = np.full(noise.shape, tiny) if initial_hold is None else np.maximum(initial_hold, tiny)
     hold = decaying_peak_hold(excess, decay, init)
     final = np.maximum(hold[-1] * decay, excess[-1])
+    soft = None
+    if full_ratio is not None and full_ratio > onset_ratio:
+        soft = np.minimum(excess / (hold * power.dtype.type(full_ratio)), power.dtype.type(1.0))
     # hold becomes, in place, one threshold on power - noise for both tests: onset_ratio * hold, and
     # (snr_ratio - 1) * noise (power > snr_ratio * noise).
     hold *= onset_ratio
     np.maximum(hold, ((snr_ratio - 1.0) * noise).astype(power.dtype), out=hold)
-    return np.greater(above, hold).astype(power.dtype), np.asarray(final)
+    onsets = np.greater(above, hold)
+    return (onsets.astype(power.dtype) if soft is None else np.where(onsets, soft, 0).astype(power.dtype),
+            np.asarray(final))

@@ -47,3 +47,15 @@ def test_onset_weights_keep_the_onset_not_the_steady_tail() -> None:
     weights, hold = onset_weights(power, np.full(3, 1e-4))
     assert weights[5].all() and not weights[:5].any() and not weights[7:].any()
     assert np.allclose(hold, 1.0 - 1e-4)  # the memory is of the power above the noise
+
+
+def test_graded_onset_weights_favour_the_first_frames_of_a_rise() -> None:
+    power = np.full((20, 3), 1e-4)
+    power[5:9, :] = [[0.01], [0.05], [0.2], [1.0]]  # a frame filling with sound over four hops, then steady
+    power[9:, :] = 1.0
+    binary, _ = onset_weights(power, np.full(3, 1e-4))
+    graded, _ = onset_weights(power, np.full(3, 1e-4), full_ratio=100.0)
+    assert np.array_equal(graded > 0, binary > 0)  # the same bins vote ...
+    assert graded[5, 0] == 1.0  # ... the first, rising from the noise, in full ...
+    # ... the later ones by how much they rise over the previous frame's power (the memory), of 100: 5x, 4x, 5x
+    assert np.allclose(graded[6:9], np.array([[0.05], [0.04], [0.05]]), rtol=0.03)
