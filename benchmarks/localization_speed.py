@@ -53,6 +53,19 @@ def time_batch(method: str, n: int, batch: int, dims: int, rng: np.random.Genera
     return float(best)
 
 
+def interleaved_ratio(scenes: list, slow: str, fast: str) -> float:  # type: ignore[type-arg]
+    """Time of ``slow`` over ``fast`` on the same scenes, the two called one after the other on each scene, so
+    both see the same moments of a shared machine (their separate timings above are minutes apart)."""
+    spent = {slow: 0.0, fast: 0.0}
+    for sc in scenes:
+        for method in (slow, fast):
+            t0 = time.perf_counter()
+            localize(sc.sensors_m, sc.azimuth_rad, SIGMA, elevation_rad=sc.elevation_rad, method=method,  # type: ignore[arg-type]
+                     **SINGLE[method])
+            spent[method] += time.perf_counter() - t0
+    return spent[slow] / spent[fast]
+
+
 def time_multi(rng: np.random.Generator, scenes: int) -> float:
     times = []
     for _ in range(scenes):
@@ -68,12 +81,14 @@ def time_multi(rng: np.random.Generator, scenes: int) -> float:
 def main(n_scenes: int, seed: int) -> None:
     rng = np.random.default_rng(seed)
     res: dict[str, Any] = {"single_2d": {}, "single_3d": {}, "batched": {}}
+    res["ratios"] = {}
     for n in (5, 10, 20):
         scs = [scene(rng, n, SIGMA) for _ in range(n_scenes)]
         for method, opts in SINGLE.items():
             few = scs[: max(5, n_scenes // 8)] if method in ("gp", "rwls") else scs
             t, e = time_single(method, opts, few, 1 if method in ("gp", "rwls", "gp-fast") else 3)
             res["single_2d"].setdefault(method, {})[str(n)] = {"us": t * 1e6, "mean_error_m": e}
+        res["ratios"][f"gp-fast_1e-4_over_ml_N{n}"] = interleaved_ratio(scs, "gp-fast", "ml")
     for n in (5, 10):
         scs = [scene(rng, n, SIGMA, dims=3) for _ in range(max(5, n_scenes // 4))]
         for method, opts in {"ml": {}, "wls": {}, "gp-fast": {"precision_m": 1e-3}}.items():
@@ -83,8 +98,6 @@ def main(n_scenes: int, seed: int) -> None:
         for dims in (2, 3):
             res["batched"][f"{method}_{dims}d_N20"] = {"us": time_batch(method, 20, 2000, dims, rng) * 1e6}
     res["multi_20x4_ms_median"] = time_multi(rng, 30) * 1e3
-    s2 = res["single_2d"]
-    res["ratios"] = {f"gp-fast_1e-4_over_ml_N{n}": s2["gp-fast"][n]["us"] / s2["ml"][n]["us"] for n in s2["ml"]}
     report(res)
     path = save("localization_speed", res)
     plot(res, str(path.with_suffix(".png")))
@@ -103,7 +116,7 @@ def report(res: dict[str, Any]) -> None:
         print(f"  {k:>12}: {v['us']:.1f}")
     print(f"multi-source 20 sensors x 4 sources (greedy): {res['multi_20x4_ms_median']:.1f} ms per scene (median)")
     for k, v in res["ratios"].items():
-        print(f"  {k}: {v:.1f}x {'PASS' if v >= 10 else 'FAIL'} (target >= 10x)")
+        print(f"  {k} (interleaved): {v:.1f}x {'PASS' if v >= 10 else 'FAIL'} (target >= 10x)")
     b = res["batched"]["ml_2d_N20"]["us"]
     print(f"  batched ML 2-D N=20: {b:.1f} us {'PASS' if b < 50 else 'FAIL'} (target < 50 us)")
 
