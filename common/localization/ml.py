@@ -125,10 +125,13 @@ def levenberg_marquardt(
         move = trial - x
         small = (move * move).sum(axis=1) <= tol_m**2 * (1.0 + (trial * trial).sum(axis=1))
         done = better & (small | (cost - cost_t <= 1e-12 * (1.0 + cost)))
-        x = np.where(better[:, None], trial, x)
-        lin = tuple(np.where(better.reshape((-1,) + (1,) * (a.ndim - 1)), b, a)  # type: ignore[assignment]
-                    for a, b in zip(lin, lin_t, strict=True))
-        cost = np.where(better, cost_t, cost)
+        if better.all():
+            x, lin, cost = trial, lin_t, cost_t
+        else:
+            x = np.where(better[:, None], trial, x)
+            lin = tuple(np.where(better.reshape((-1,) + (1,) * (a.ndim - 1)), b, a)  # type: ignore[assignment]
+                        for a, b in zip(lin, lin_t, strict=True))
+            cost = np.where(better, cost_t, cost)
         lam = np.where(better, lam * 0.3, lam * 10.0)
         done |= lam > 1e10
         r[rows[done]], converged[rows[done]] = x[done], True
