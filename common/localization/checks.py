@@ -8,8 +8,6 @@ from .boundary import boundary_covariance, settle
 from .estimate import Estimate, failed
 from .model import BEHIND_RAD, FloatArray, Problem
 
-# A residual beyond this means the estimate is behind that sensor (the bearing points away from it).
-
 
 def finish(
     problem: Problem, r_m: FloatArray, method: str, *, max_range_m: float, converged: bool = True,
