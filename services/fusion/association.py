@@ -54,7 +54,7 @@ def associate(bearings: Bearings, settings: AssociationSettings,
     obs, d = bearings.observations, settings.dims
     if len(np.unique(bearings.obs)) < settings.min_sensors:
         return []
-    starts = np.searchsorted(bearings.obs, np.arange(len(obs) + 1)).tolist()  # rows are grouped by observation
+    starts = bearings.starts().tolist()
 
     def per_sensor(values: NDArray[Any]) -> list[NDArray[Any]]:
         return [values[a:b] for a, b in pairwise(starts)]

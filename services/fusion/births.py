@@ -52,7 +52,7 @@ def find_births(bearings: Bearings, claimed_rows: list[int], settings: Associati
     free = subset(bearings, rows)
     if len(np.unique(free.obs)) < settings.min_sensors:
         return []
-    starts = np.searchsorted(free.obs, np.arange(len(free.observations) + 1))
+    starts = free.starts()
     located = associate(free, replace(settings, method="ml"), None)
     births = []
     for loc in located:

@@ -112,7 +112,7 @@ def claim(bearings: Bearings, positions_m: FloatArray, covariances_m2: FloatArra
     gated = d2 <= model.gate
     worth = np.where(gated & (cost < 0), cost, 0.0)
     taken = np.zeros(len(bearings), dtype=bool)
-    starts = np.searchsorted(bearings.obs, np.arange(len(bearings.observations) + 1))  # rows grouped by sensor
+    starts = bearings.starts()
     busy = np.zeros(len(bearings.observations), dtype=bool)  # sensors with a second detection
     busy[bearings.obs[1:][(np.diff(bearings.obs) == 0) & (np.diff(bearings.det) != 0)]] = True
     single = np.flatnonzero(~busy[bearings.obs])

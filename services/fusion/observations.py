@@ -50,6 +50,11 @@ class Bearings:
     def __len__(self) -> int:
         return int(self.obs.shape[0])
 
+    def starts(self) -> IntArray:
+        """(N + 1,) first row of each observation's hypotheses (rows are grouped by observation): observation
+        o's rows are ``starts[o]:starts[o + 1]``."""
+        return np.asarray(np.searchsorted(self.obs, np.arange(len(self.observations) + 1)), dtype=np.intp)
+
 
 _FRONT_BACK_NORMAL = (1.0, 0.0, 0.0)  # a linear array along y: a -> pi - a reflects the x component
 _NO_NORMAL = (0.0, 0.0, 0.0)

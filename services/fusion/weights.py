@@ -53,7 +53,7 @@ def marginals(bearings: Bearings, cost: FloatArray, gated: np.ndarray) -> FloatA
     total_of[sensors] = total
     rows = np.flatnonzero(in_simple[obs])
     beta[:, rows] = ratio[:, rows] / total_of[obs[rows]]
-    starts = np.searchsorted(obs, np.arange(len(bearings.observations) + 1))
+    starts = bearings.starts()
     for o in sensors[~simple]:  # several tracks contest several detections: enumerate the joint events
         rows = np.arange(starts[o], starts[o + 1])
         _sensor(rows, det[rows], ratio, beta)
