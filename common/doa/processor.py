@@ -248,9 +248,11 @@ class DoaProcessor:
                 return u, az, el, score
         return None
 
-    def _apart(self, found: FloatArray, u: FloatArray) -> bool:
-        """Whether direction ``u`` (3,) is at least ``min_separation_deg`` from every ``found`` one (n, 3)."""
-        return float(np.arccos(np.clip(found @ u, -1.0, 1.0)).min()) >= math.radians(self.config.min_separation_deg)
+    def _apart(self, found: FloatArray, u: FloatArray) -> NDArray[np.bool_]:
+        """Whether each direction ``u`` ((3,) or (k, 3)) is at least ``min_separation_deg`` from every ``found``
+        one (n, 3)."""
+        nearest = np.arccos(np.clip(u @ found.T, -1.0, 1.0)).min(axis=-1)
+        return np.asarray(nearest >= math.radians(self.config.min_separation_deg))
 
     def _next_source(
         self, spec: NDArray[np.complexfloating[Any, Any]], weights: FloatArray, found: FloatArray, rise: float
@@ -266,8 +268,7 @@ class DoaProcessor:
         if np.count_nonzero(rest) < MIN_ONSET_FRAMES * rest.shape[1]:
             return None
         values, scorer = self.spectrum.evaluate(spec, rest)
-        min_sep = math.radians(cfg.min_separation_deg)
-        far = np.arccos(np.clip(self.directions @ found.T, -1.0, 1.0)).min(axis=1) >= min_sep
+        far = self._apart(found, self.directions)
         candidates = select_peaks(np.where(far, values, -np.inf).reshape(self.grid.shape), self.grid,
                                   CANDIDATES_PER_SOURCE + 1, math.radians(CANDIDATE_SEPARATION_DEG), 0.0)
         base = median(values)
