@@ -78,8 +78,9 @@ class SensorPose:
 class SourceEstimate:
     """One localized source. ``covariance_m2`` is the row-major 3x3 covariance.
 
-    ``coasting``: the track claimed no bearing at ``t_ns``; its position is the prediction and its
-    covariance has grown accordingly (it is published until it is deleted, so ids do not flicker).
+    ``coasting``: the track was not seen at ``t_ns``: it claimed bearings of fewer than two sensors, or
+    bearings likelier clutter than a source. Its position is the prediction (corrected by what it claimed)
+    and its covariance has grown accordingly; it is published until it is deleted, so ids do not flicker.
     """
 
     track_id: int

@@ -59,7 +59,10 @@ def test_three_robots_and_fusion_find_the_source(system: tuple[str, int, Process
         collector.wait_for(close_to_truth, timeout_s=60.0)
         collector.close()
     assert group.dead() == [], f"processes died: {group.dead()}"
-    assert all(len(m.sources[0].sensor_ids) >= 2 for m in collector.items)
+    # A track seen in a scan claimed bearings of at least two sensors; a coasting one may have fewer.
+    sources = [s for m in collector.items for s in m.sources]
+    assert all(s.n_sensors == len(s.sensor_ids) for s in sources)
+    assert all(s.coasting or len(s.sensor_ids) >= 2 for s in sources)
 
 
 def test_ctrl_c_stops_every_process(system: tuple[str, int, ProcessGroup]) -> None:
