@@ -27,7 +27,7 @@ def _truth_index(scene_truths: list[np.ndarray], position_m: tuple[float, float,
     return int(np.argmin(errors)), min(errors)
 
 
-def _estimates(tmp_path: Path, scene_file: Path, wait: Callable[[Collector], int],
+def _estimates(tmp_path: Path, scene_file: Path, wait: Callable[[Collector, Scene], int],
                extra: dict[str, dict[str, str]] | None = None) -> tuple[Scene, list[SourceEstimates]]:
     """A scene's graph as real processes (bearings): the estimates from the index ``wait`` returns on."""
     group = ProcessGroup(tmp_path / "logs")
@@ -39,7 +39,7 @@ def _estimates(tmp_path: Path, scene_file: Path, wait: Callable[[Collector], int
             group.start(spec)
         with zenoh.open(zenoh_config("client", connect=endpoint)) as session:
             collector = Collector(session, keys.sources("lab"), lambda b: decode(b, SourceEstimates))
-            start = wait(collector)
+            start = wait(collector, scene)
             collector.close()
         assert group.dead() == [], f"processes died: {group.dead()}"
     finally:
@@ -50,7 +50,7 @@ def _estimates(tmp_path: Path, scene_file: Path, wait: Callable[[Collector], int
 
 
 def test_two_sources_and_a_moving_robot_are_tracked_with_stable_ids(tmp_path: Path) -> None:
-    def two_then_4_s_more(collector: Collector) -> int:
+    def two_then_4_s_more(collector: Collector, _: Scene) -> int:
         collector.wait_for(lambda items: any(len(m.sources) == 2 for m in items), timeout_s=90.0)
         start = len(collector.items)
         collector.wait_for(lambda items: len(items) >= start + 40, timeout_s=60.0)  # ~4 s more
@@ -76,13 +76,17 @@ def test_three_robots_with_3d_sensors_localize_in_3d_as_real_processes(tmp_path:
     three_d = REPO_ROOT / "deploy" / "scenes" / "three_d.toml"  # composite 3-D sensors: azimuth and elevation
     extra = {"doa-agent": {"DOANET_ELEVATION": "1"}, "fusion": {"DOANET_DIMS": "3"}}
 
-    def forty(collector: Collector) -> int:  # estimated sources, not messages (a message may hold none)
-        collector.wait_for(lambda items: sum(len(m.sources) for m in items) >= 40, timeout_s=90.0)
+    def forty(collector: Collector, scene: Scene) -> int:
+        # Estimated sources while the speaker talks: its tracks coast through the silences between spots
+        # (a busy machine starts the services late, and the first 40 estimates then span a silence).
+        def talking(items: list[SourceEstimates]) -> int:
+            return sum(len(m.sources) for m in items if scene.active_sources(m.t_ns))
+        collector.wait_for(lambda items: talking(items) >= 40, timeout_s=90.0)
         return 0
 
     scene, estimates = _estimates(tmp_path, three_d, forty, extra)
     errors = [np.subtract(src.position_m, p) for msg in estimates for src in msg.sources
               for _, p in scene.active_sources(msg.t_ns)[:1]]
-    assert len(errors) >= 30
+    assert len(errors) >= 40
     assert np.median(np.linalg.norm(errors, axis=1)) < 0.5  # 3-D distance: the height is estimated too
     assert np.median(np.abs(np.asarray(errors)[:, 2])) < 0.3
