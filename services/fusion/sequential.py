@@ -10,7 +10,23 @@ one detection's probability. Measured (issue 11, 3 sources at 5 deg, 60 s): tuni
 0.310 and fewer ID switches; the evaluation seeds 100-102 went the other way (0.295 -> 0.301). It does NOT
 stop two tracks on sources less than about 1 m apart from being pulled together (JPDA coalescence); JPDA*
 (the most likely of each set of permuted events only) did, in a static scene, but lost tracks on the
-moving sources (OSPA 0.29 -> 0.48 on tuning seeds 0-2), so it is not used.
+moving sources (OSPA 0.29 -> 0.48 on tuning seeds 0-2), so it is not used; nor is a soft version (events
+that reverse two tracks' predicted azimuth order at a sensor weighed 0 / 0.1 / 0.3: OSPA 0.51 / 0.41 / 0.37
+against 0.29 on tuning seeds 0-2, 60 s): at sources that close, the order the tracks predict is wrong at
+some sensors, and enforcing it pushes both tracks the wrong way.
+
+With ``mixture`` (``TrackerSettings.mixture_update``, off by default) each sensor's update is the mixture
+of every hypothesis' posterior (and the prior, for "none of
+these is the track's"), reduced to one Gaussian (``_mixture_update``), as the standard PDA filter has it.
+The probability-weighted mean bearing (``weights.combined``), one update with the bearings' spread added to
+the noise, sharpened a track across two about equally likely bearings as if the sensor had told where it
+is; two tracks on close sources, each sharpened on the midpoint of both sources' bearings, were pulled
+together. Measured (3 sources at 5 deg, tuning seeds 0-2, 60 s): OSPA 0.291 -> 0.284, ID switches 2.0 ->
+0.7; 30 s checks on the tuning seeds: 2 sources 0.168 -> 0.169, moving robot 0.185 -> 0.176, 3-D 0.187 ->
+0.187, but 4 sources 0.228 -> 0.277 (ID switches 1.3 -> 3.3; seed 0 0.19 -> 0.41, seed 1 0.30 -> 0.24); CPU
++10-30 %. So it stays off until the four-source loss is understood. Sensors with front/back twins keep
+the combined update: a mirror pair's posteriors lie on both sides of the array and their mixture would be
+as wide as the room.
 
 The cost grows as sensors x tracks filter updates, so a large group (hundreds of sensors) is left to the
 joint update (``Tracker._update``); see ``TrackerSettings.sequential_max_sensors``.
@@ -41,7 +57,7 @@ class State(Protocol):
 
 
 def update_sequentially(tracks: Sequence[State], update: Sequence[bool], bearings: Bearings, model: ClaimModel,
-                        iterations: int) -> None:
+                        iterations: int, mixture: bool = False) -> None:
     """Update ``tracks`` in place, sensor after sensor, from their JPDA-weighted bearings.
 
     Every track competes for each sensor's detections; only those with ``update[k]`` are updated (the
@@ -61,6 +77,7 @@ def update_sequentially(tracks: Sequence[State], update: Sequence[bool], bearing
         covs = np.array([tr.p[:d, :d] for tr in tracks]).reshape(-1, d, d)
         cost, d2 = pair_costs(one, positions, covs, model)
         beta = marginals(one, cost, d2 <= model.gate)
+        twins = len(np.unique(one.det)) < len(rows)  # front/back pairs: mirror posteriors would not mix
         if beta is None:  # too many joint events at this sensor: its bearings are not used
             continue
         for k, tr in enumerate(tracks):
@@ -68,8 +85,12 @@ def update_sequentially(tracks: Sequence[State], update: Sequence[bool], bearing
                 continue
             predicted, _, _ = predict_bearings(tr.x[None, :d], sensors)
             obs, z, w, spread = combined(beta[k], one, measured[rows], predicted[0])
-            tr.x, tr.p, _ = iterated_update(tr.x, tr.p, z, sensors[obs], sigma[obs], pos_sigma[obs], iterations,
-                                            w, spread)
+            if mixture and not twins:
+                tr.x, tr.p = _mixture_update(tr.x, tr.p, beta[k], measured[rows], sensors[o:o + 1], sigma[o:o + 1],
+                                             pos_sigma[o:o + 1], iterations)
+            else:
+                tr.x, tr.p, _ = iterated_update(tr.x, tr.p, z, sensors[obs], sigma[obs], pos_sigma[obs], iterations,
+                                                w, spread)
             used[k].append((int(obs[0]), z[0]))
     for tr, pairs in zip(tracks, used, strict=True):
         if pairs:
@@ -78,3 +99,28 @@ def update_sequentially(tracks: Sequence[State], update: Sequence[bool], bearing
             res = residual(np.array([z for _, z in pairs]), z_final[0])
             tr.residual_rms_rad = float(np.sqrt(np.mean(res**2)))
             tr.height_m = float(np.mean(sensors[obs, 2]))
+
+
+def _mixture_update(x: FloatArray, p: FloatArray, beta_t: FloatArray, measured_rad: FloatArray, sensor_m: FloatArray,
+                    sigma_rad: FloatArray, position_sigma_m: FloatArray,
+                    iterations: int) -> tuple[FloatArray, FloatArray]:
+    """PDA update of state ``x`` (2d,), covariance ``p`` from one sensor's hypotheses.
+
+    Each hypothesis' iterated-EKF posterior, and the prior for "none is the track's", mixed by their
+    probabilities (beta_t (H,); the prior takes ``1 - sum``) and reduced to one Gaussian: the mixture's mean
+    and covariance (the members' covariances plus the spread of their means). measured_rad : (H, m);
+    sensor_m : (1, 3); sigma_rad, position_sigma_m : (1,).
+    """
+    live = np.flatnonzero(beta_t > 1e-4)
+    w = np.r_[max(0.0, 1.0 - beta_t[live].sum()), beta_t[live]]
+    xs, ps = [x], [p]
+    for h in live:
+        xh, ph, _ = iterated_update(x, p, measured_rad[h:h + 1], sensor_m, sigma_rad, position_sigma_m, iterations)
+        xs.append(xh)
+        ps.append(ph)
+    w = w / w.sum()
+    xa = np.array(xs)
+    mean = w @ xa
+    dev = xa - mean
+    cov = np.einsum("k,kij->ij", w, np.array(ps)) + np.einsum("k,ki,kj->ij", w, dev, dev)
+    return mean, 0.5 * (cov + cov.T)

@@ -65,6 +65,10 @@ class TrackerSettings:
     sequential_max_sensors : groups of at most this many sensors update the tracks sensor after sensor
         (``sequential``: each sensor's bearings weighed against the tracks the sensors before it updated);
         larger groups in one joint update (cheaper: the sequential one costs sensors x tracks updates).
+    mixture_update : in the sequential update, each sensor's PDA update is the mixture of every hypothesis'
+        posterior (and the prior, "none is the track's") reduced to one Gaussian, as the JPDA filter has it,
+        instead of one update from the probability-weighted mean bearing (``sequential``). Off: it helped
+        three sources and hurt four on the tuning seeds (measured in ``sequential``'s docstring).
     """
 
     dims: int = 2
@@ -88,6 +92,7 @@ class TrackerSettings:
     speed_confidence: float = 0.9
     coast_velocity_tau_s: float = 1.0
     sequential_max_sensors: int = 16
+    mixture_update: bool = False
 
     @property
     def window(self) -> int:
@@ -158,7 +163,7 @@ class Tracker:
         one_by_one = len(self.tracks) > 1 and len(bearings.observations) <= self.settings.sequential_max_sensors
         if one_by_one:
             update_sequentially(self.tracks, [len(r) >= self.settings.min_update_sensors for r in claims.rows],
-                                bearings, self.settings.model, self.settings.iterations)
+                                bearings, self.settings.model, self.settings.iterations, self.settings.mixture_update)
         beta = marginals(bearings, claims.cost, claims.gated) if self.tracks and not one_by_one else None
         for k, (tr, rows) in enumerate(zip(self.tracks, claims.rows, strict=True)):
             llr = scan_llr(claims.worth[k, rows], len(bearings.observations), self.settings.model)
