@@ -163,7 +163,10 @@ def parse_overrides(items: list[str]) -> dict[str, object]:
         if key not in types or not value:
             raise SystemExit(f"--doanet {item!r}: expected KEY=VALUE with KEY one of {sorted(types)}")
         kind = types[key]
-        out[key] = tuple(float(v) for v in value.split(",")) if kind is tuple else kind(value)
+        if kind is tuple:  # comma-separated numbers; "none" for an empty tuple
+            out[key] = () if value == "none" else tuple(float(v) for v in value.split(","))
+        else:
+            out[key] = kind(value)
     return out
 
 
