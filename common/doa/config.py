@@ -38,6 +38,9 @@ class DoaConfig:
         weighs 1. 100 tuned on seeds 4 and 5 (Kinect, RT60 0.4 s, 30 and 20 dB: the bias toward broadside of
         noise bursts and claps -0.4 to -0.7 -> -0.13 to -0.35 degrees, mean error about -40%; 10 and 0 dB
         within +-0.1 degrees but for one cell each way).
+    onset_run_weight : an onset bin whose bin was an onset in the frame before too weighs this much more lightly
+        (:func:`~common.doa.weighting.later_in_run`): the later frames of an onset also hold the floor and
+        ceiling images. 0.2 tuned on seeds 4 and 5 (``benchmarks/results/doa_tuning.json``); 1: no change.
     noise_rise_db_s : over a stream the noise estimate follows a quieter block at once and a louder one by at
         most this many dB per second, so a long event does not pass for noise. Bins of digital silence (a muted
         device) tell nothing of the noise and leave the estimate as it was.
@@ -64,6 +67,7 @@ class DoaConfig:
     onset_full_ratio: float = 100.0
     noise_rise_db_s: float = 3.0
     near_field_ranges_m: tuple[float, ...] = (0.35, 0.5, 0.8, 1.5)
+    onset_run_weight: float = 0.2
 
     def __post_init__(self) -> None:
         checks = {
@@ -84,6 +88,7 @@ class DoaConfig:
             "onset_ratio": self.onset_ratio >= 1,
             "snr_ratio": self.snr_ratio >= 1,
             "onset_full_ratio": self.onset_full_ratio >= 0,
+            "onset_run_weight": 0 < self.onset_run_weight <= 1,
             "noise_rise_db_s": self.noise_rise_db_s >= 0,
             "near_field_ranges_m": all(np.isfinite(r) and r > 0 for r in self.near_field_ranges_m),
         }

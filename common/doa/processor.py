@@ -26,7 +26,7 @@ from doanet.common.doa.peaks import median, prefer_direct_path, refine_on_row, r
 from doanet.common.doa.spectra import Scorer, SpatialSpectrum, music_spectrum_for, srp_spectrum_for
 from doanet.common.doa.srp import mic_pairs, pair_tdoa_s
 from doanet.common.doa.stft import as_slice, band_bins, bin_frequencies_hz, stft
-from doanet.common.doa.weighting import bin_power, noise_power, onset_weights
+from doanet.common.doa.weighting import bin_power, later_in_run, noise_power, onset_weights
 from doanet.common.geometry import unit_vector, wrap_angle
 
 FloatArray = NDArray[np.floating[Any]]  # float32 on the fast path, float64 accepted
@@ -160,7 +160,7 @@ class DoaProcessor:
         weights, new_hold = onset_weights(power, noise, cfg.onset_decay, cfg.onset_ratio, cfg.snr_ratio,
                                           state.onset_hold, cfg.onset_full_ratio if self._graded() else None)
         weights[~gate] = 0.0
-        return weights, new_hold, noise
+        return later_in_run(weights, cfg.onset_run_weight), new_hold, noise
 
     def _refine(
         self, values: FloatArray, scorer: Scorer, candidates: list[tuple[int, int]]

@@ -198,3 +198,24 @@ def onset_weights(
     onsets = np.greater(above, hold)
     return (onsets.astype(power.dtype) if soft is None else np.where(onsets, soft, 0).astype(power.dtype),
             np.asarray(final))
+
+
+def later_in_run(weights: FloatArray, run_weight: float) -> FloatArray:
+    """``weights`` (n_frames, n_bins) with every onset bin whose previous frame's bin is also an onset scaled
+    by ``run_weight`` (in place; returned).
+
+    Precedence: a frame advances by a quarter of its length, so a sound's onset is an onset in up to four
+    frames of each bin. The first holds the start of the sound, the later ones also the floor and ceiling
+    images that arrive 2-6 ms after it (and that the graded weights still count fully when the sound keeps
+    rising, as a clap's does: its first frame sees it through the window's edge). Measured on the tuning
+    seeds 4 and 5 (``benchmarks/doa_tuning.py``, Kinect, RT60 0.2/0.4/0.6 s, 30-0 dB, 12 trials a cell): at
+    ``run_weight`` 0.2 claps at RT60 0.4 s 1.01 -> 0.84 degrees on average, at 0.2 and 0.6 s -2%; noise bursts
+    and speech within 1% (median cell); mean over all 72 cells 1.54 -> 1.52. 0.05 gained a little more on
+    claps but put one speech trial at RT60 0.6 s, 0 dB far off (cell 4.7 -> 7.5). ``run_weight`` 1: no change.
+    """
+    if run_weight >= 1.0 or weights.shape[0] < 2:
+        return weights
+    on = weights > 0
+    run = on[1:] & on[:-1]
+    weights[1:][run] *= weights.dtype.type(run_weight)  # boolean indexing: faster than np.where on sparse onsets
+    return weights

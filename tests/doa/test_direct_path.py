@@ -8,7 +8,7 @@ from doanet.common.acoustics import Room, SimSource, make_signal, simulate_array
 from doanet.common.doa import DoaProcessor, StreamState, get_array
 from doanet.common.doa.peaks import prefer_direct_path
 from doanet.common.doa.stft import stft
-from doanet.common.doa.weighting import bin_power, noise_power
+from doanet.common.doa.weighting import bin_power, later_in_run, noise_power
 from tests.doa.conftest import FS_HZ, plane_wave
 
 
@@ -84,3 +84,11 @@ def test_floor_and_ceiling_images_give_way_to_the_direct_path() -> None:
     assert prefer_direct_path([image, (0.9, 0.0, 0.3)], 0.8)[0] == image  # much weaker: not the direct path
     assert prefer_direct_path([direct, image], 0.8)[0] == direct
     assert prefer_direct_path([], 0.8) == []
+
+
+def test_the_later_frames_of_a_run_of_onsets_weigh_less() -> None:
+    weights = np.array([[1.0, 0.0, 0.5], [1.0, 0.3, 0.0], [0.2, 0.0, 0.0], [0.0, 1.0, 0.7]], dtype=np.float32)
+    out = later_in_run(weights.copy(), 0.05)
+    expected = np.array([[1.0, 0.0, 0.5], [0.05, 0.3, 0.0], [0.01, 0.0, 0.0], [0.0, 1.0, 0.7]], dtype=np.float32)
+    assert np.allclose(out, expected)
+    assert np.array_equal(later_in_run(weights.copy(), 1.0), weights)
