@@ -25,7 +25,8 @@ def test_wrong_channel_count_short_block_and_nan_are_refused() -> None:
 @pytest.mark.parametrize(
     ("kwargs", "key"),
     [({"band_hz": (300.0, 9000.0)}, "band_hz"), ({"hop": 0}, "hop"), ({"method": "esprit"}, "method"),
-     ({"max_sources": 0}, "max_sources"), ({"onset_decay": 1.5}, "onset_decay")],
+     ({"max_sources": 0}, "max_sources"), ({"onset_decay": 1.5}, "onset_decay"),
+     ({"onset_run_weight": 0.0}, "onset_run_weight")],
 )
 def test_bad_config_names_the_key(kwargs: dict[str, object], key: str) -> None:
     with pytest.raises(ValueError, match=key):
