@@ -174,12 +174,16 @@ def sensors_fitting_better(problem: Problem, cost: FloatArray) -> NDArray[np.boo
     return out
 
 
-def along_rays(problem: Problem, rows: IntArray, ks: IntArray, range_m: float) -> tuple[FloatArray, FloatArray]:
+def along_rays(problem: Problem, rows: IntArray, ks: IntArray, range_m: float,
+               box_m: tuple[FloatArray, FloatArray] | None = None) -> tuple[FloatArray, FloatArray]:
     """Best point (P, d) on sensor ``ks``'s measured ray in problem ``rows`` (P pairs) and its chi^2 (P,).
 
     On the ray the sensor's own residual is zero, so this is a 1-D search of the others' likelihood, over
     t in [0, range_m]; t = 0 is the sensor (the supremum of the limit along the ray). A pair whose cost
     still falls at t = range_m (bearings that do not meet along the ray) gets cost inf: nothing was found.
+    ``box_m`` = (low, high), each (P, d): only the ray's points inside it count (the solver's search box;
+    a point outside it is not a candidate, however well it fits), and the search ends where the ray leaves
+    the box (cost still falling there: inf, as at t = range_m).
     """
     sub = problem.select(rows)
     p, d = len(rows), problem.dims
@@ -189,6 +193,12 @@ def along_rays(problem: Problem, rows: IntArray, ks: IntArray, range_m: float) -
     rep = sub.select(np.repeat(np.arange(p), len(t)))
     res, w, _ = boundary_linearisation(rep, pts.reshape(-1, d), np.repeat(ks, len(t)))
     cost = (res * res * w).sum(axis=1).reshape(p, len(t))
+    last = np.full(p, len(t) - 1)
+    if box_m is not None:
+        # The ray meets the (convex) box in one interval of t: its last sample ends the search.
+        inside = np.all((pts >= box_m[0][:, None, :]) & (pts <= box_m[1][:, None, :]), axis=2)
+        cost = np.where(inside, cost, np.inf)
+        last = len(t) - 1 - np.argmax(inside[:, ::-1], axis=1)
     best = np.argmin(cost, axis=1)
     found = cost[np.arange(p), best]
-    return pts[np.arange(p), best], np.where(best < len(t) - 1, found, np.inf)
+    return pts[np.arange(p), best], np.where(best < last, found, np.inf)

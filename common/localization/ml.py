@@ -187,6 +187,8 @@ def _on_rays(problem: Problem, r: FloatArray, conv: NDArray[np.bool_], box: tupl
     Searched: the sensors whose own position already fits better than the solution (so it can only
     improve), and for a row whose fit is missing, inconsistent or behind a sensor also the two sensors
     whose positions fit best. The best point per row is polished by Levenberg–Marquardt on the full problem.
+    Only points inside the search ``box`` are candidates, as for the solver itself (points outside it were
+    once accepted, which took ML out of GP-DOA's box at high bearing noise).
     """
     cur = fit_cost(problem, r)
     m = problem.measured_rad.shape[1]
@@ -200,7 +202,7 @@ def _on_rays(problem: Problem, r: FloatArray, conv: NDArray[np.bool_], box: tupl
     rows, ks = np.nonzero(pick)
     if not len(rows):
         return r, conv
-    pts, cost = along_rays(problem, rows, ks, range_m)
+    pts, cost = along_rays(problem, rows, ks, range_m, (box[0][rows], box[1][rows]))
     best = np.full(len(r), np.inf)
     np.minimum.at(best, rows, cost)
     win = np.flatnonzero(np.isfinite(cost) & (cost == best[rows]) & (cost < cur[rows]))
