@@ -27,7 +27,8 @@ ON_SENSOR_M = 1e-3
 
 def on_sensor(problem: Problem, r_m: FloatArray) -> IntArray:
     """Index of the sensor within ``ON_SENSOR_M`` of each position (B, d), -1 where none, shape (B,)."""
-    dist = np.sqrt(((np.nan_to_num(r_m, nan=np.inf)[:, None, :] - problem.sensors_m) ** 2).sum(axis=-1))
+    r = r_m if np.isfinite(r_m).all() else np.nan_to_num(r_m, nan=np.inf)
+    dist = np.sqrt(((r[:, None, :] - problem.sensors_m) ** 2).sum(axis=-1))
     k = np.argmin(dist, axis=1)
     near = dist[np.arange(len(k)), k] < ON_SENSOR_M
     return np.where(near, k, -1).astype(np.intp)

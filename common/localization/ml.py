@@ -19,6 +19,11 @@ from .model import FloatArray, Linearisation, Problem, chi2, linearise, residual
 from .wls import directions, sensor_weights, wls_solve
 
 
+def _zero_nan(x: FloatArray) -> FloatArray:
+    """``np.nan_to_num(x)`` (NaN and inf to finite values), without its cost when all are finite already."""
+    return x if np.isfinite(x).all() else np.nan_to_num(x)
+
+
 def reweighted_wls(problem: Problem) -> tuple[FloatArray, NDArray[np.bool_], FloatArray]:
     """WLS-DOA, then once more with weights 1 / (sigma^2 rho^2 + position_sigma^2).
 
@@ -30,7 +35,7 @@ def reweighted_wls(problem: Problem) -> tuple[FloatArray, NDArray[np.bool_], Flo
     r, singular = wls_solve(problem.sensors_m, k, sensor_weights(problem))
     rows = slice(None) if not singular.any() else ~singular
     n = problem.sensors_m.shape[1]
-    rho2 = ((np.nan_to_num(r[rows])[:, None, :] - problem.sensors_m[rows]) ** 2).sum(axis=-1)
+    rho2 = ((_zero_nan(r[rows])[:, None, :] - problem.sensors_m[rows]) ** 2).sum(axis=-1)
     var = problem.sigma_rad[rows, :n] ** 2 * rho2
     if problem.position_sigma_m is not None:
         var = var + problem.position_sigma_m[rows] ** 2
@@ -72,7 +77,7 @@ def robust_start(problem: Problem) -> tuple[FloatArray, FloatArray]:
         rows = np.flatnonzero(redo)
         if np.any(behind):
             sub = problem.select(rows)
-            keep_wls = behind[rows] & (chi2(sub, np.nan_to_num(r[rows])) <= chi2(sub, np.nan_to_num(alt)))
+            keep_wls = behind[rows] & (chi2(sub, _zero_nan(r[rows])) <= chi2(sub, _zero_nan(alt)))
             alt[keep_wls] = r[rows][keep_wls]
         r[rows] = alt
     centre = np.where(np.isfinite(plain), plain, r)
@@ -82,6 +87,8 @@ def robust_start(problem: Problem) -> tuple[FloatArray, FloatArray]:
 def _step(lin: Linearisation, lam: FloatArray) -> FloatArray:
     """Levenberg–Marquardt step solving (H + lam diag H) delta = J^T W res, shape (B, d)."""
     res, w, jac = lin
+    if jac.shape[2] == 2:
+        return _step_2d(res, w, jac, lam)
     wj = jac * w[..., None]
     h = np.matmul(wj.transpose(0, 2, 1), jac)
     g = np.matmul(wj.transpose(0, 2, 1), res[..., None])
@@ -89,6 +96,19 @@ def _step(lin: Linearisation, lam: FloatArray) -> FloatArray:
     damp = lam[:, None] * diag + 1e-12 * diag.sum(axis=1, keepdims=True) + 1e-300
     h = h + damp[..., None] * np.eye(jac.shape[2])
     return np.asarray(np.linalg.solve(h, g)[..., 0], dtype=np.float64)
+
+
+def _step_2d(res: FloatArray, w: FloatArray, jac: FloatArray, lam: FloatArray) -> FloatArray:
+    """:func:`_step` for 2-D positions, the 2x2 system solved in closed form: same step to rounding, without
+    the per-call cost of a batched LAPACK solve that dominates a single estimate's few iterations."""
+    jx, jy = jac[..., 0], jac[..., 1]
+    wx, wy = w * jx, w * jy
+    a, b, c = (wx * jx).sum(axis=1), (wx * jy).sum(axis=1), (wy * jy).sum(axis=1)
+    gx, gy = (wx * res).sum(axis=1), (wy * res).sum(axis=1)
+    floor = 1e-12 * (a + c) + 1e-300
+    a, c = a + lam * a + floor, c + lam * c + floor
+    det = a * c - b * b
+    return np.stack([(c * gx - b * gy) / det, (a * gy - b * gx) / det], axis=1)
 
 
 def levenberg_marquardt(
@@ -134,8 +154,8 @@ def levenberg_marquardt(
             cost = np.where(better, cost_t, cost)
         lam = np.where(better, lam * 0.3, lam * 10.0)
         done |= lam > 1e10
-        r[rows[done]], converged[rows[done]] = x[done], True
         if done.any():
+            r[rows[done]], converged[rows[done]] = x[done], True
             keep = ~done
             rows, sub, x, cost, lam = rows[keep], sub.select(keep), x[keep], cost[keep], lam[keep]
             lin = tuple(a[keep] for a in lin)
@@ -148,7 +168,7 @@ def levenberg_marquardt(
 def _inconsistent(problem: Problem, r: FloatArray) -> NDArray[np.bool_]:
     """Rows whose chi^2 is far above its expectation M (a 4-sigma excess): a worse optimum is suspected."""
     m = problem.measured_rad.shape[1]
-    return np.asarray(chi2(problem, np.nan_to_num(r)) > m + 4.0 * np.sqrt(2.0 * m))
+    return np.asarray(chi2(problem, _zero_nan(r)) > m + 4.0 * np.sqrt(2.0 * m))
 
 
 def ml(problem: Problem, range_m: float = 10.0) -> tuple[FloatArray, NDArray[np.bool_]]:
@@ -168,7 +188,7 @@ def ml(problem: Problem, range_m: float = 10.0) -> tuple[FloatArray, NDArray[np.
         sub = problem.select(redo)
         alt_start = np.clip(pairwise_start(sub), box[0][redo], box[1][redo])
         alt, alt_conv = levenberg_marquardt(sub, alt_start, box_m=(box[0][redo], box[1][redo]))
-        better = np.isfinite(alt).all(axis=1) & (chi2(sub, np.nan_to_num(alt)) < chi2(sub, np.nan_to_num(r[redo])))
+        better = np.isfinite(alt).all(axis=1) & (chi2(sub, _zero_nan(alt)) < chi2(sub, _zero_nan(r[redo])))
         r[redo[better]], conv[redo[better]] = alt[better], alt_conv[better]
     r, conv = _on_rays(problem, r, conv, box, range_m)
     # A curved, narrow valley (a source beside one sensor, seen by the others from afar) can need more than
@@ -192,7 +212,7 @@ def _on_rays(problem: Problem, r: FloatArray, conv: NDArray[np.bool_], box: tupl
     """
     cur = fit_cost(problem, r)
     m = problem.measured_rad.shape[1]
-    behind = sensors_behind(problem, residuals(problem, np.nan_to_num(r))).any(axis=1)
+    behind = sensors_behind(problem, residuals(problem, _zero_nan(r))).any(axis=1)
     suspect = ~np.isfinite(cur) | (cur > m + 4.0 * np.sqrt(2.0 * m)) | behind
     pick = sensors_fitting_better(problem, cur)
     sus = np.flatnonzero(suspect)

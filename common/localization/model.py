@@ -143,6 +143,8 @@ def information_from(lin: Linearisation) -> FloatArray:
 
 def covariance_from(info: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Inverse (B, d, d) of Fisher matrices, NaN where singular, and their eigenvalues (B, d), ascending."""
+    if info.shape[1] == 2:
+        return _covariance_2d(info)
     eig = np.asarray(np.linalg.eigvalsh(info), dtype=np.float64)
     good = np.isfinite(eig).all(axis=1) & (eig[:, 0] > 1e-12 * np.maximum(eig[:, -1], 1e-300))
     out = np.full_like(info, np.nan)
@@ -150,6 +152,18 @@ def covariance_from(info: FloatArray) -> tuple[FloatArray, FloatArray]:
         out = np.asarray(np.linalg.inv(info), dtype=np.float64)
     elif good.any():
         out[good] = np.linalg.inv(info[good])
+    return out, eig
+
+
+def _covariance_2d(info: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """:func:`covariance_from` for 2x2 matrices in closed form (the same to rounding; LAPACK's per-call cost
+    is most of it for a single estimate)."""
+    a, b, c = info[:, 0, 0], info[:, 0, 1], info[:, 1, 1]
+    mid, rad = 0.5 * (a + c), np.hypot(0.5 * (a - c), b)
+    eig = np.stack([mid - rad, mid + rad], axis=1)
+    good = np.isfinite(eig).all(axis=1) & (eig[:, 0] > 1e-12 * np.maximum(eig[:, 1], 1e-300))
+    det = np.where(good, a * c - b * b, np.nan)
+    out = np.stack([np.stack([c, -b], axis=1), np.stack([-b, a], axis=1)], axis=1) / det[:, None, None]
     return out, eig
 
 
