@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 
 from .boundary import along_rays, at_sensors, fit_cost, sensors_fitting_better
 from .intersections import closest_points, pair_indices
-from .model import FloatArray, Linearisation, Problem, chi2, linearise, residuals, sensors_behind
+from .model import FloatArray, Linearisation, Problem, chi2, last_axis_pair, linearise, residuals, sensors_behind
 from .wls import directions, sensor_weights, wls_solve
 
 
@@ -101,14 +101,14 @@ def _step(lin: Linearisation, lam: FloatArray) -> FloatArray:
 def _step_2d(res: FloatArray, w: FloatArray, jac: FloatArray, lam: FloatArray) -> FloatArray:
     """:func:`_step` for 2-D positions, the 2x2 system solved in closed form: same step to rounding, without
     the per-call cost of a batched LAPACK solve that dominates a single estimate's few iterations."""
-    jx, jy = jac[..., 0], jac[..., 1]
-    wx, wy = w * jx, w * jy
-    a, b, c = (wx * jx).sum(axis=1), (wx * jy).sum(axis=1), (wy * jy).sum(axis=1)
-    gx, gy = (wx * res).sum(axis=1), (wy * res).sum(axis=1)
+    wj = jac * w[..., None]
+    h = np.matmul(wj.transpose(0, 2, 1), jac)
+    g = np.matmul(wj.transpose(0, 2, 1), res[..., None])
+    a, b, c, gx, gy = h[:, 0, 0], h[:, 0, 1], h[:, 1, 1], g[:, 0, 0], g[:, 1, 0]
     floor = 1e-12 * (a + c) + 1e-300
     a, c = a + lam * a + floor, c + lam * c + floor
     det = a * c - b * b
-    return np.stack([(c * gx - b * gy) / det, (a * gy - b * gx) / det], axis=1)
+    return last_axis_pair((c * gx - b * gy) / det, (a * gy - b * gx) / det)
 
 
 def levenberg_marquardt(
@@ -193,7 +193,8 @@ def ml(problem: Problem, range_m: float = 10.0) -> tuple[FloatArray, NDArray[np.
     r, conv = _on_rays(problem, r, conv, box, range_m)
     # A curved, narrow valley (a source beside one sensor, seen by the others from afar) can need more than
     # the first pass's iterations: only those rows go on, when their fit is consistent (a source is there).
-    slow = np.flatnonzero(~conv & np.isfinite(r).all(axis=1) & ~_inconsistent(problem, r))
+    unfinished = ~conv & np.isfinite(r).all(axis=1)
+    slow = np.flatnonzero(unfinished & ~_inconsistent(problem, r)) if unfinished.any() else np.zeros(0, np.intp)
     if len(slow):
         r[slow], conv[slow] = levenberg_marquardt(problem.select(slow), r[slow], max_iter=200,
                                                   box_m=(box[0][slow], box[1][slow]))

@@ -54,6 +54,14 @@ class Problem:
         return Problem(self.sensors_m[rows], self.measured_rad[rows], self.sigma_rad[rows], ps)
 
 
+def last_axis_pair(a: FloatArray, b: FloatArray) -> FloatArray:
+    """``np.stack([a, b], axis=-1)`` for two arrays of one shape: the same array, at a fraction of
+    ``np.stack``'s per-call cost (it runs several times per solver iteration on arrays of a few elements)."""
+    out = np.empty((*a.shape, 2))
+    out[..., 0], out[..., 1] = a, b
+    return out
+
+
 def _offsets(problem: Problem, r_m: FloatArray) -> FloatArray:
     return np.asarray(r_m[:, None, :] - problem.sensors_m, dtype=np.float64)
 
@@ -78,7 +86,7 @@ def jacobian(problem: Problem, r_m: FloatArray) -> FloatArray:
     d = _offsets(problem, r_m)
     h2 = np.maximum(d[..., 0] ** 2 + d[..., 1] ** 2, _TINY_M**2)
     if problem.dims == 2:
-        return np.stack([-d[..., 1] / h2, d[..., 0] / h2], axis=-1)
+        return last_axis_pair(-d[..., 1] / h2, d[..., 0] / h2)
     zero = np.zeros_like(h2)
     j_az = np.stack([-d[..., 1] / h2, d[..., 0] / h2, zero], axis=-1)
     r2 = h2 + d[..., 2] ** 2
@@ -132,7 +140,7 @@ def linearise(problem: Problem, r_m: FloatArray) -> Linearisation:
     var = problem.sigma_rad**2
     if problem.position_sigma_m is not None:
         var = var + problem.position_sigma_m**2 / h2
-    return res, 1.0 / var, np.stack([-dy / h2, dx / h2], axis=-1)
+    return res, 1.0 / var, last_axis_pair(-dy / h2, dx / h2)
 
 
 def information_from(lin: Linearisation) -> FloatArray:
@@ -160,10 +168,11 @@ def _covariance_2d(info: FloatArray) -> tuple[FloatArray, FloatArray]:
     is most of it for a single estimate)."""
     a, b, c = info[:, 0, 0], info[:, 0, 1], info[:, 1, 1]
     mid, rad = 0.5 * (a + c), np.hypot(0.5 * (a - c), b)
-    eig = np.stack([mid - rad, mid + rad], axis=1)
+    eig = last_axis_pair(mid - rad, mid + rad)
     good = np.isfinite(eig).all(axis=1) & (eig[:, 0] > 1e-12 * np.maximum(eig[:, 1], 1e-300))
     det = np.where(good, a * c - b * b, np.nan)
-    out = np.stack([np.stack([c, -b], axis=1), np.stack([-b, a], axis=1)], axis=1) / det[:, None, None]
+    out = np.empty(info.shape)
+    out[:, 0, 0], out[:, 0, 1], out[:, 1, 0], out[:, 1, 1] = c / det, -b / det, -b / det, a / det
     return out, eig
 
 

@@ -6,7 +6,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..geometry import direction_from_angles
-from .model import FloatArray, Problem
+from .model import FloatArray, Problem, last_axis_pair
 
 # Relative smallest eigenvalue of the normal matrix below which the lines are taken as parallel.
 PARALLEL_TOL = 1e-10
@@ -17,7 +17,7 @@ def directions(problem: Problem) -> FloatArray:
     n = problem.sensors_m.shape[1]
     az = problem.measured_rad[:, :n]
     if problem.dims == 2:
-        return np.stack([np.cos(az), np.sin(az)], axis=-1)
+        return last_axis_pair(np.cos(az), np.sin(az))
     return direction_from_angles(az, problem.measured_rad[:, n:])
 
 
@@ -72,7 +72,7 @@ def _wls_2d(s: FloatArray, k: FloatArray, w: FloatArray) -> tuple[FloatArray, ND
     det = a * c - b * b
     singular = ~(det > PARALLEL_TOL * (a + c) ** 2)
     det = np.where(singular, np.nan, det)
-    return np.stack([(c * u - b * v) / det, (a * v - b * u) / det], axis=1), singular
+    return last_axis_pair((c * u - b * v) / det, (a * v - b * u) / det), singular
 
 
 def wls(problem: Problem, weights: FloatArray | None = None) -> tuple[FloatArray, NDArray[np.bool_]]:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from doanet.common.localization.ml import _step
-from doanet.common.localization.model import covariance_from
+from doanet.common.localization.model import covariance_from, last_axis_pair
 
 
 def _fisher(rng: np.random.Generator, b: int) -> np.ndarray:
@@ -43,3 +43,11 @@ def test_2d_levenberg_marquardt_step_matches_lapack() -> None:
     damp = lam[:, None] * diag + 1e-12 * diag.sum(axis=1, keepdims=True) + 1e-300
     expect = np.linalg.solve(h + damp[..., None] * np.eye(2), g[..., None])[..., 0]
     np.testing.assert_allclose(_step((res, w, jac), lam), expect, rtol=1e-9, atol=1e-12)
+
+
+def test_last_axis_pair_is_np_stack() -> None:
+    rng = np.random.default_rng(5)
+    for shape in [(3,), (2, 7), (4, 1, 5)]:
+        a, b = rng.normal(size=shape), rng.normal(size=shape)
+        out = last_axis_pair(a, b)
+        assert out.shape == (*shape, 2) and np.array_equal(out, np.stack([a, b], axis=-1))
