@@ -165,10 +165,15 @@ def levenberg_marquardt(
     return r, converged
 
 
-def _inconsistent(problem: Problem, r: FloatArray) -> NDArray[np.bool_]:
-    """Rows whose chi^2 is far above its expectation M (a 4-sigma excess): a worse optimum is suspected."""
+def _too_high(problem: Problem, cost: FloatArray) -> NDArray[np.bool_]:
+    """Rows whose chi^2 ``cost`` (B,) is far above its expectation M (a 4-sigma excess)."""
     m = problem.measured_rad.shape[1]
-    return np.asarray(chi2(problem, _zero_nan(r)) > m + 4.0 * np.sqrt(2.0 * m))
+    return np.asarray(cost > m + 4.0 * np.sqrt(2.0 * m))
+
+
+def _inconsistent(problem: Problem, r: FloatArray) -> NDArray[np.bool_]:
+    """Rows whose chi^2 at ``r`` is :func:`_too_high`: a worse optimum is suspected."""
+    return _too_high(problem, chi2(problem, _zero_nan(r)))
 
 
 def ml(problem: Problem, range_m: float = 10.0) -> tuple[FloatArray, NDArray[np.bool_]]:
@@ -190,7 +195,14 @@ def ml(problem: Problem, range_m: float = 10.0) -> tuple[FloatArray, NDArray[np.
         alt, alt_conv = levenberg_marquardt(sub, alt_start, box_m=(box[0][redo], box[1][redo]))
         better = np.isfinite(alt).all(axis=1) & (chi2(sub, _zero_nan(alt)) < chi2(sub, _zero_nan(r[redo])))
         r[redo[better]], conv[redo[better]] = alt[better], alt_conv[better]
-    r, conv = _on_rays(problem, r, conv, box, range_m)
+    r, conv, cost = _on_rays(problem, r, conv, box, range_m)
+    # The box stands for "where GP-DOA would look"; where the bearings reject all of it (no fit, or an
+    # inconsistent one: a source beside a sensor that near-parallel bearings put the box far from), a
+    # sensor's ray is followed beyond it.
+    out = np.flatnonzero(~np.isfinite(cost) | _too_high(problem, cost))
+    if len(out):
+        r[out], conv[out], _ = _on_rays(problem.select(out), r[out], conv[out], (box[0][out], box[1][out]), range_m,
+                                     confine=False)
     # A curved, narrow valley (a source beside one sensor, seen by the others from afar) can need more than
     # the first pass's iterations: only those rows go on, when their fit is consistent (a source is there).
     unfinished = ~conv & np.isfinite(r).all(axis=1)
@@ -202,19 +214,19 @@ def ml(problem: Problem, range_m: float = 10.0) -> tuple[FloatArray, NDArray[np.
 
 
 def _on_rays(problem: Problem, r: FloatArray, conv: NDArray[np.bool_], box: tuple[FloatArray, FloatArray],
-             range_m: float) -> tuple[FloatArray, NDArray[np.bool_]]:
+             range_m: float, *, confine: bool = True) -> tuple[FloatArray, NDArray[np.bool_], FloatArray]:
     """Replace fits beaten by a point on a sensor's own ray (the sensor itself included, see :mod:`.boundary`).
 
     Searched: the sensors whose own position already fits better than the solution (so it can only
     improve), and for a row whose fit is missing, inconsistent or behind a sensor also the two sensors
     whose positions fit best. The best point per row is polished by Levenberg–Marquardt on the full problem.
-    Only points inside the search ``box`` are candidates, as for the solver itself (points outside it were
-    once accepted, which took ML out of GP-DOA's box at high bearing noise).
+    Returns the positions, converged flags and :func:`fit_cost` of each row.
+    With ``confine`` only points inside the search ``box`` are candidates, as for the solver itself (points
+    outside it were once accepted everywhere, which took ML out of GP-DOA's box at high bearing noise).
     """
     cur = fit_cost(problem, r)
-    m = problem.measured_rad.shape[1]
     behind = sensors_behind(problem, residuals(problem, _zero_nan(r))).any(axis=1)
-    suspect = ~np.isfinite(cur) | (cur > m + 4.0 * np.sqrt(2.0 * m)) | behind
+    suspect = ~np.isfinite(cur) | _too_high(problem, cur) | behind
     pick = sensors_fitting_better(problem, cur)
     sus = np.flatnonzero(suspect)
     if len(sus):
@@ -222,8 +234,8 @@ def _on_rays(problem: Problem, r: FloatArray, conv: NDArray[np.bool_], box: tupl
         pick[sus[:, None], top] = True
     rows, ks = np.nonzero(pick)
     if not len(rows):
-        return r, conv
-    pts, cost = along_rays(problem, rows, ks, range_m, (box[0][rows], box[1][rows]))
+        return r, conv, cur
+    pts, cost = along_rays(problem, rows, ks, range_m, (box[0][rows], box[1][rows]) if confine else None)
     best = np.full(len(r), np.inf)
     np.minimum.at(best, rows, cost)
     win = np.flatnonzero(np.isfinite(cost) & (cost == best[rows]) & (cost < cur[rows]))
@@ -237,7 +249,7 @@ def _on_rays(problem: Problem, r: FloatArray, conv: NDArray[np.bool_], box: tupl
         pol, pol_conv = levenberg_marquardt(sub, np.clip(pts[inner], lo, hi), box_m=(lo, hi))
         pol_cost = fit_cost(sub, pol)
         better = pol_cost < cost[inner]
-        pts[inner[better]], pconv[inner[better]] = pol[better], pol_conv[better]
-    r[rows], conv[rows] = pts, pconv
-    return r, conv
+        pts[inner[better]], pconv[inner[better]], cost[inner[better]] = pol[better], pol_conv[better], pol_cost[better]
+    r[rows], conv[rows], cur[rows] = pts, pconv, cost
+    return r, conv, cur
 

@@ -118,3 +118,14 @@ def test_the_pruned_sensor_position_search_is_exact(rng: np.random.Generator, di
     expected = at_sensors(problem) < cost[:, None]
     assert expected.any() and not expected.all()
     np.testing.assert_array_equal(sensors_fitting_better(problem, cost), expected)
+
+
+def test_source_beside_a_sensor_outside_the_search_box_is_found() -> None:
+    # Three sensors nearly on a line: WLS-DOA, the centre of ML's 10 m box, lands 8 m from the source, which
+    # is 0.3 m from sensor 0 (localization_near, seed 7). Inside the box every fit is behind sensor 0 and
+    # inconsistent, so the search follows sensor 0's ray beyond the box, where the likelihood's supremum is.
+    sensors = np.array([[1.42, 2.8653], [9.4792, 2.5612], [5.3589, 1.2776]])
+    az = np.array([-0.10934, 3.01846, 2.91151])
+    est = localize(sensors, az, SIGMA5)
+    assert est.ok, est.reason
+    np.testing.assert_allclose(est.position_m, sensors[0], atol=1e-9)
