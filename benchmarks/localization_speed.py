@@ -53,17 +53,20 @@ def time_batch(method: str, n: int, batch: int, dims: int, rng: np.random.Genera
     return float(best)
 
 
-def interleaved_ratio(scenes: list, slow: str, fast: str) -> float:  # type: ignore[type-arg]
+def interleaved_ratio(scenes: list, slow: str, fast: str) -> tuple[float, float]:  # type: ignore[type-arg]
     """Time of ``slow`` over ``fast`` on the same scenes, the two called one after the other on each scene, so
-    both see the same moments of a shared machine (their separate timings above are minutes apart)."""
-    spent = {slow: 0.0, fast: 0.0}
+    both see the same moments of a shared machine (their separate timings above are minutes apart): as
+    (wall-clock ratio, CPU-time ratio). The thread's CPU time leaves out the moments other processes ran."""
+    wall = {slow: 0.0, fast: 0.0}
+    cpu = {slow: 0.0, fast: 0.0}
     for sc in scenes:
         for method in (slow, fast):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.thread_time()
             localize(sc.sensors_m, sc.azimuth_rad, SIGMA, elevation_rad=sc.elevation_rad, method=method,  # type: ignore[arg-type]
                      **SINGLE[method])
-            spent[method] += time.perf_counter() - t0
-    return spent[slow] / spent[fast]
+            wall[method] += time.perf_counter() - t0
+            cpu[method] += time.thread_time() - c0
+    return wall[slow] / wall[fast], cpu[slow] / cpu[fast]
 
 
 def time_multi(rng: np.random.Generator, scenes: int) -> float:
@@ -88,7 +91,9 @@ def main(n_scenes: int, seed: int) -> None:
             few = scs[: max(5, n_scenes // 8)] if method in ("gp", "rwls") else scs
             t, e = time_single(method, opts, few, 1 if method in ("gp", "rwls", "gp-fast") else 3)
             res["single_2d"].setdefault(method, {})[str(n)] = {"us": t * 1e6, "mean_error_m": e}
-        res["ratios"][f"gp-fast_1e-4_over_ml_N{n}"] = interleaved_ratio(scs, "gp-fast", "ml")
+        wall, cpu = interleaved_ratio(scs, "gp-fast", "ml")
+        res["ratios"][f"gp-fast_1e-4_over_ml_N{n}"] = wall
+        res.setdefault("ratios_cpu", {})[f"gp-fast_1e-4_over_ml_N{n}"] = cpu
     for n in (5, 10):
         scs = [scene(rng, n, SIGMA, dims=3) for _ in range(max(5, n_scenes // 4))]
         for method, opts in {"ml": {}, "wls": {}, "gp-fast": {"precision_m": 1e-3}}.items():
@@ -116,7 +121,8 @@ def report(res: dict[str, Any]) -> None:
         print(f"  {k:>12}: {v['us']:.1f}")
     print(f"multi-source 20 sensors x 4 sources (greedy): {res['multi_20x4_ms_median']:.1f} ms per scene (median)")
     for k, v in res["ratios"].items():
-        print(f"  {k} (interleaved): {v:.1f}x {'PASS' if v >= 10 else 'FAIL'} (target >= 10x)")
+        print(f"  {k} (interleaved): {v:.1f}x {'PASS' if v >= 10 else 'FAIL'} (target >= 10x; "
+              f"CPU time {res['ratios_cpu'][k]:.1f}x)")
     b = res["batched"]["ml_2d_N20"]["us"]
     print(f"  batched ML 2-D N=20: {b:.1f} us {'PASS' if b < 50 else 'FAIL'} (target < 50 us)")
 
