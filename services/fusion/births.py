@@ -5,7 +5,8 @@ The multi-source localizer (``common.localization.locate_sources`` via ``associa
 candidates among them with at least ``min_sensors`` sensors and a false-alarm test, so two rays crossing
 are not a source where three sensors could have confirmed it. A candidate whose bearings fit a live track's
 predicted bearings (chi-square over its members, in bearing space) is that track's, not a new source.
-A sensor the candidate sits on (``WITNESS_RANGE_M``) does not count towards ``min_sensors``.
+A sensor the candidate sits on (``WITNESS_RANGE_M``) does not count towards ``min_sensors``, nor does a
+linear array so close to it that its front and back bearings both fit there (``blind_witnesses``).
 """
 
 from __future__ import annotations
@@ -13,14 +14,21 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy.stats import chi2
 
 from doanet.services.fusion.association import AssociationSettings, associate
-from doanet.services.fusion.claims import ClaimModel, pair_costs
+from doanet.services.fusion.bearing_model import bearing_noise, predict_bearings, residual
+from doanet.services.fusion.claims import ClaimModel, measured_angles, pair_costs, sensor_arrays
 from doanet.services.fusion.observations import Bearings, FloatArray, IntArray
 
 # A source nearer a sensor than this is inside the robot: that sensor's bearing is no witness of a birth.
 WITNESS_RANGE_M = 0.2
+# blind_witnesses: the other members locate the candidate to this (m); a bearing whose leave-one-out
+# prediction is wider than this many of its own sigmas, with both hypotheses inside GATE_SIGMAS, is blind.
+LOCATED_M = 1.0
+WITNESS_SIGMAS = 3.0
+GATE_SIGMAS = 3.0
 
 
 @dataclass(frozen=True)
@@ -70,6 +78,45 @@ def find_births(bearings: Bearings, claimed_rows: list[int], settings: Associati
 
 
 def _witnesses(free: Bearings, members: IntArray, position_m: FloatArray) -> int:
+    """Sensors of a candidate that witness it: not sitting on it, and not blind to it (``blind_witnesses``)."""
+    return _near_witnesses(free, members, position_m) - int(np.sum(blind_witnesses(free, members, position_m)))
+
+
+def blind_witnesses(free: Bearings, members: IntArray, position_m: FloatArray) -> NDArray[np.bool_]:
+    """Members (K,) whose detection cannot tell whether the candidate at ``position_m`` (d,) is there.
+
+    A member is blind when the other members locate the candidate (to ``LOCATED_M``) yet its bearing's
+    leave-one-out prediction is wider than ``WITNESS_SIGMAS`` of its own noise (the sensor is close to the
+    candidate), and both hypotheses of its detection (a linear array's front and back) fall inside that
+    prediction's gate: whichever way the array points, it fits. Issue 11's e2e ghost: a kinect 0.47 m from a
+    point where two other sensors' rays of different sources crossed, its mirror bearing 'confirming' it.
+    A full-azimuth sensor near a source still witnesses it (one hypothesis, pointing at it).
+    """
+    d = len(position_m)
+    sensors, sigma, pos_sigma = sensor_arrays(free)
+    obs = free.obs[members]
+    z_hat, jac, rng = predict_bearings(position_m[None, :d], sensors[obs])
+    noise = bearing_noise(sigma[obs], pos_sigma[obs], rng)[0]  # (K,) rad^2
+    j = jac[0]  # (K, m, d)
+    each = np.einsum("kad,kae->kde", j, j / noise[:, None, None])  # (K, d, d) Fisher information
+    others = each.sum(axis=0)[None] - each
+    measured = measured_angles(free, d)
+    blind = np.zeros(len(members), dtype=bool)
+    for k, row in enumerate(members):
+        twins = np.flatnonzero((free.obs == free.obs[row]) & (free.det == free.det[row]))
+        lo, hi = np.linalg.eigvalsh(others[k])[[0, -1]]
+        if len(twins) < 2 or lo <= 1e-9 * hi or 1.0 / lo > LOCATED_M**2:
+            continue  # one hypothesis, or the others do not locate the candidate: this bearing is what does
+        pred = j[k] @ np.linalg.inv(others[k]) @ j[k].T + noise[k] * np.eye(d - 1)  # (m, m) rad^2
+        if float(np.max(np.linalg.eigvalsh(pred))) <= (1 + WITNESS_SIGMAS**2) * noise[k]:
+            continue
+        nu = residual(measured[twins], z_hat[0, k][None, :])
+        d2 = np.einsum("ha,ha->h", nu, np.linalg.solve(pred, nu.T).T)
+        blind[k] = bool(np.all(d2 <= GATE_SIGMAS**2))
+    return blind
+
+
+def _near_witnesses(free: Bearings, members: IntArray, position_m: FloatArray) -> int:
     """Sensors of a candidate that are more than ``WITNESS_RANGE_M`` from it.
 
     At a sensor's own position every bearing of that sensor fits, so it adds no evidence: two other
