@@ -24,7 +24,10 @@ is; two tracks on close sources, each sharpened on the midpoint of both sources'
 together. Measured (3 sources at 5 deg, tuning seeds 0-2, 60 s): OSPA 0.291 -> 0.284, ID switches 2.0 ->
 0.7; 30 s checks on the tuning seeds: 2 sources 0.168 -> 0.169, moving robot 0.185 -> 0.176, 3-D 0.187 ->
 0.187, but 4 sources 0.228 -> 0.277 (ID switches 1.3 -> 3.3; seed 0 0.19 -> 0.41, seed 1 0.30 -> 0.24); CPU
-+10-30 %. So it stays off until the four-source loss is understood. Sensors with front/back twins keep
++10-30 %. So it stays off. Seen on four sources, seed 0: after an encounter at 0.3 m two tracks drifted
+0.6 -> 2 m off their sources over 2 s and were not pulled back (a fifth track was born). Likely why, not
+verified: a track off its source finds its bearings at the gate's edge, their probabilities are small and
+the prior keeps most of the mixture's weight, where the combined update moves a wide track the whole way. Sensors with front/back twins keep
 the combined update: a mirror pair's posteriors lie on both sides of the array and their mixture would be
 as wide as the room.
 
