@@ -27,9 +27,9 @@ together. Measured (3 sources at 5 deg, tuning seeds 0-2, 60 s): OSPA 0.291 -> 0
 +10-30 %. So it stays off. Seen on four sources, seed 0: after an encounter at 0.3 m two tracks drifted
 0.6 -> 2 m off their sources over 2 s and were not pulled back (a fifth track was born). Likely why, not
 verified: a track off its source finds its bearings at the gate's edge, their probabilities are small and
-the prior keeps most of the mixture's weight, where the combined update moves a wide track the whole way. Sensors with front/back twins keep
-the combined update: a mirror pair's posteriors lie on both sides of the array and their mixture would be
-as wide as the room.
+the prior keeps most of the mixture's weight, where the combined update moves a wide track the whole way.
+Sensors with front/back twins keep the combined update: a mirror pair's posteriors lie on both sides of the
+array and their mixture would be as wide as the room.
 
 The cost grows as sensors x tracks filter updates, so a large group (hundreds of sensors) is left to the
 joint update (``Tracker._update``); see ``TrackerSettings.sequential_max_sensors``.
