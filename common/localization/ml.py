@@ -15,8 +15,13 @@ from numpy.typing import NDArray
 
 from .boundary import along_rays, at_sensors, fit_cost, sensors_fitting_better
 from .intersections import closest_points, pair_indices
-from .model import FloatArray, Linearisation, Problem, chi2, linearise, residuals, sensors_behind
+from .model import FloatArray, Linearisation, Problem, chi2, last_axis_pair, linearise, residuals, sensors_behind
 from .wls import directions, sensor_weights, wls_solve
+
+
+def _zero_nan(x: FloatArray) -> FloatArray:
+    """``np.nan_to_num(x)`` (NaN and inf to finite values), without its cost when all are finite already."""
+    return x if np.isfinite(x).all() else np.nan_to_num(x)
 
 
 def reweighted_wls(problem: Problem) -> tuple[FloatArray, NDArray[np.bool_], FloatArray]:
@@ -30,7 +35,7 @@ def reweighted_wls(problem: Problem) -> tuple[FloatArray, NDArray[np.bool_], Flo
     r, singular = wls_solve(problem.sensors_m, k, sensor_weights(problem))
     rows = slice(None) if not singular.any() else ~singular
     n = problem.sensors_m.shape[1]
-    rho2 = ((np.nan_to_num(r[rows])[:, None, :] - problem.sensors_m[rows]) ** 2).sum(axis=-1)
+    rho2 = ((_zero_nan(r[rows])[:, None, :] - problem.sensors_m[rows]) ** 2).sum(axis=-1)
     var = problem.sigma_rad[rows, :n] ** 2 * rho2
     if problem.position_sigma_m is not None:
         var = var + problem.position_sigma_m[rows] ** 2
@@ -72,7 +77,7 @@ def robust_start(problem: Problem) -> tuple[FloatArray, FloatArray]:
         rows = np.flatnonzero(redo)
         if np.any(behind):
             sub = problem.select(rows)
-            keep_wls = behind[rows] & (chi2(sub, np.nan_to_num(r[rows])) <= chi2(sub, np.nan_to_num(alt)))
+            keep_wls = behind[rows] & (chi2(sub, _zero_nan(r[rows])) <= chi2(sub, _zero_nan(alt)))
             alt[keep_wls] = r[rows][keep_wls]
         r[rows] = alt
     centre = np.where(np.isfinite(plain), plain, r)
@@ -82,6 +87,8 @@ def robust_start(problem: Problem) -> tuple[FloatArray, FloatArray]:
 def _step(lin: Linearisation, lam: FloatArray) -> FloatArray:
     """Levenberg–Marquardt step solving (H + lam diag H) delta = J^T W res, shape (B, d)."""
     res, w, jac = lin
+    if jac.shape[2] == 2:
+        return _step_2d(res, w, jac, lam)
     wj = jac * w[..., None]
     h = np.matmul(wj.transpose(0, 2, 1), jac)
     g = np.matmul(wj.transpose(0, 2, 1), res[..., None])
@@ -89,6 +96,19 @@ def _step(lin: Linearisation, lam: FloatArray) -> FloatArray:
     damp = lam[:, None] * diag + 1e-12 * diag.sum(axis=1, keepdims=True) + 1e-300
     h = h + damp[..., None] * np.eye(jac.shape[2])
     return np.asarray(np.linalg.solve(h, g)[..., 0], dtype=np.float64)
+
+
+def _step_2d(res: FloatArray, w: FloatArray, jac: FloatArray, lam: FloatArray) -> FloatArray:
+    """:func:`_step` for 2-D positions, the 2x2 system solved in closed form: same step to rounding, without
+    the per-call cost of a batched LAPACK solve that dominates a single estimate's few iterations."""
+    wj = jac * w[..., None]
+    h = np.matmul(wj.transpose(0, 2, 1), jac)
+    g = np.matmul(wj.transpose(0, 2, 1), res[..., None])
+    a, b, c, gx, gy = h[:, 0, 0], h[:, 0, 1], h[:, 1, 1], g[:, 0, 0], g[:, 1, 0]
+    floor = 1e-12 * (a + c) + 1e-300
+    a, c = a + lam * a + floor, c + lam * c + floor
+    det = a * c - b * b
+    return last_axis_pair((c * gx - b * gy) / det, (a * gy - b * gx) / det)
 
 
 def levenberg_marquardt(
@@ -134,8 +154,8 @@ def levenberg_marquardt(
             cost = np.where(better, cost_t, cost)
         lam = np.where(better, lam * 0.3, lam * 10.0)
         done |= lam > 1e10
-        r[rows[done]], converged[rows[done]] = x[done], True
         if done.any():
+            r[rows[done]], converged[rows[done]] = x[done], True
             keep = ~done
             rows, sub, x, cost, lam = rows[keep], sub.select(keep), x[keep], cost[keep], lam[keep]
             lin = tuple(a[keep] for a in lin)
@@ -145,10 +165,15 @@ def levenberg_marquardt(
     return r, converged
 
 
-def _inconsistent(problem: Problem, r: FloatArray) -> NDArray[np.bool_]:
-    """Rows whose chi^2 is far above its expectation M (a 4-sigma excess): a worse optimum is suspected."""
+def _too_high(problem: Problem, cost: FloatArray) -> NDArray[np.bool_]:
+    """Rows whose chi^2 ``cost`` (B,) is far above its expectation M (a 4-sigma excess)."""
     m = problem.measured_rad.shape[1]
-    return np.asarray(chi2(problem, np.nan_to_num(r)) > m + 4.0 * np.sqrt(2.0 * m))
+    return np.asarray(cost > m + 4.0 * np.sqrt(2.0 * m))
+
+
+def _inconsistent(problem: Problem, r: FloatArray) -> NDArray[np.bool_]:
+    """Rows whose chi^2 at ``r`` is :func:`_too_high`: a worse optimum is suspected."""
+    return _too_high(problem, chi2(problem, _zero_nan(r)))
 
 
 def ml(problem: Problem, range_m: float = 10.0) -> tuple[FloatArray, NDArray[np.bool_]]:
@@ -168,12 +193,20 @@ def ml(problem: Problem, range_m: float = 10.0) -> tuple[FloatArray, NDArray[np.
         sub = problem.select(redo)
         alt_start = np.clip(pairwise_start(sub), box[0][redo], box[1][redo])
         alt, alt_conv = levenberg_marquardt(sub, alt_start, box_m=(box[0][redo], box[1][redo]))
-        better = np.isfinite(alt).all(axis=1) & (chi2(sub, np.nan_to_num(alt)) < chi2(sub, np.nan_to_num(r[redo])))
+        better = np.isfinite(alt).all(axis=1) & (chi2(sub, _zero_nan(alt)) < chi2(sub, _zero_nan(r[redo])))
         r[redo[better]], conv[redo[better]] = alt[better], alt_conv[better]
-    r, conv = _on_rays(problem, r, conv, box, range_m)
+    r, conv, cost = _on_rays(problem, r, conv, box, range_m)
+    # The box stands for "where GP-DOA would look"; where the bearings reject all of it (no fit, or an
+    # inconsistent one: a source beside a sensor that near-parallel bearings put the box far from), a
+    # sensor's ray is followed beyond it.
+    out = np.flatnonzero(~np.isfinite(cost) | _too_high(problem, cost))
+    if len(out):
+        r[out], conv[out], _ = _on_rays(problem.select(out), r[out], conv[out], (box[0][out], box[1][out]), range_m,
+                                     confine=False)
     # A curved, narrow valley (a source beside one sensor, seen by the others from afar) can need more than
     # the first pass's iterations: only those rows go on, when their fit is consistent (a source is there).
-    slow = np.flatnonzero(~conv & np.isfinite(r).all(axis=1) & ~_inconsistent(problem, r))
+    unfinished = ~conv & np.isfinite(r).all(axis=1)
+    slow = np.flatnonzero(unfinished & ~_inconsistent(problem, r)) if unfinished.any() else np.zeros(0, np.intp)
     if len(slow):
         r[slow], conv[slow] = levenberg_marquardt(problem.select(slow), r[slow], max_iter=200,
                                                   box_m=(box[0][slow], box[1][slow]))
@@ -181,17 +214,19 @@ def ml(problem: Problem, range_m: float = 10.0) -> tuple[FloatArray, NDArray[np.
 
 
 def _on_rays(problem: Problem, r: FloatArray, conv: NDArray[np.bool_], box: tuple[FloatArray, FloatArray],
-             range_m: float) -> tuple[FloatArray, NDArray[np.bool_]]:
+             range_m: float, *, confine: bool = True) -> tuple[FloatArray, NDArray[np.bool_], FloatArray]:
     """Replace fits beaten by a point on a sensor's own ray (the sensor itself included, see :mod:`.boundary`).
 
     Searched: the sensors whose own position already fits better than the solution (so it can only
     improve), and for a row whose fit is missing, inconsistent or behind a sensor also the two sensors
     whose positions fit best. The best point per row is polished by Levenberg–Marquardt on the full problem.
+    Returns the positions, converged flags and :func:`fit_cost` of each row.
+    With ``confine`` only points inside the search ``box`` are candidates, as for the solver itself (points
+    outside it were once accepted everywhere, which took ML out of GP-DOA's box at high bearing noise).
     """
     cur = fit_cost(problem, r)
-    m = problem.measured_rad.shape[1]
-    behind = sensors_behind(problem, residuals(problem, np.nan_to_num(r))).any(axis=1)
-    suspect = ~np.isfinite(cur) | (cur > m + 4.0 * np.sqrt(2.0 * m)) | behind
+    behind = sensors_behind(problem, residuals(problem, _zero_nan(r))).any(axis=1)
+    suspect = ~np.isfinite(cur) | _too_high(problem, cur) | behind
     pick = sensors_fitting_better(problem, cur)
     sus = np.flatnonzero(suspect)
     if len(sus):
@@ -199,8 +234,8 @@ def _on_rays(problem: Problem, r: FloatArray, conv: NDArray[np.bool_], box: tupl
         pick[sus[:, None], top] = True
     rows, ks = np.nonzero(pick)
     if not len(rows):
-        return r, conv
-    pts, cost = along_rays(problem, rows, ks, range_m)
+        return r, conv, cur
+    pts, cost = along_rays(problem, rows, ks, range_m, (box[0][rows], box[1][rows]) if confine else None)
     best = np.full(len(r), np.inf)
     np.minimum.at(best, rows, cost)
     win = np.flatnonzero(np.isfinite(cost) & (cost == best[rows]) & (cost < cur[rows]))
@@ -214,7 +249,7 @@ def _on_rays(problem: Problem, r: FloatArray, conv: NDArray[np.bool_], box: tupl
         pol, pol_conv = levenberg_marquardt(sub, np.clip(pts[inner], lo, hi), box_m=(lo, hi))
         pol_cost = fit_cost(sub, pol)
         better = pol_cost < cost[inner]
-        pts[inner[better]], pconv[inner[better]] = pol[better], pol_conv[better]
-    r[rows], conv[rows] = pts, pconv
-    return r, conv
+        pts[inner[better]], pconv[inner[better]], cost[inner[better]] = pol[better], pol_conv[better], pol_cost[better]
+    r[rows], conv[rows], cur[rows] = pts, pconv, cost
+    return r, conv, cur
 
