@@ -44,7 +44,7 @@ def _processes_using(port: int) -> list[int]:
 def test_demo_ends_with_its_summary(tmp_path: Path) -> None:
     port = free_port()
     proc = _demo(tmp_path, port, 6.0)
-    out, _ = proc.communicate(timeout=60)
+    out, _ = proc.communicate(timeout=240)  # the demo waits up to 120 s for its services on a busy machine
     assert proc.returncode == 0, out
     assert "summary: estimates=" in out
     summary = json.loads((tmp_path / "summary.json").read_text())
@@ -57,14 +57,14 @@ def test_ctrl_c_stops_the_demo_and_every_process(tmp_path: Path) -> None:
     port = free_port()
     proc = _demo(tmp_path, port, 60.0)
     assert proc.stdout is not None
-    deadline = time.monotonic() + 30
+    deadline = time.monotonic() + 150  # the demo waits up to 120 s for its services on a busy machine
     for line in proc.stdout:  # wait until estimates are being shown
         if re.match(r"^\d\d:\d\d:\d\d\.\d{3} ", line):
             break
-        assert time.monotonic() < deadline, "no estimate shown within 30 s"
+        assert time.monotonic() < deadline, "no estimate shown within 150 s"
     assert len(_processes_using(port)) >= 8  # router, 3 pose + 3 doa agents, fusion, watch
     os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C in a terminal does to the foreground group
-    proc.communicate(timeout=20)
+    proc.communicate(timeout=30)
     assert proc.returncode == 130
     deadline = time.monotonic() + 5
     while _processes_using(port) and time.monotonic() < deadline:

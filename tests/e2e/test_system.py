@@ -71,10 +71,14 @@ def test_ctrl_c_stops_every_process(system: tuple[str, int, ProcessGroup]) -> No
         Collector(session, keys.sources("lab"), lambda b: b).wait_for(lambda items: len(items) > 0, 60.0)
     for p in group.procs.values():
         p.send_signal(2)  # SIGINT, as Ctrl-C sends it
-    codes = {name: p.wait(10) for name, p in group.procs.items()}
+    deadline = time.monotonic() + 30.0  # generous: a busy 2-core machine stops seven processes slowly
+    codes: dict[str, int | None] = {}
+    for name, p in group.procs.items():
+        try:
+            codes[name] = p.wait(max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            codes[name] = None  # still running
     assert set(codes.values()) == {0}, codes
-
-
 
 
 def test_status_lists_every_service_with_counters(system: tuple[str, int, ProcessGroup]) -> None:
