@@ -92,7 +92,7 @@ def test_live_calibration_with_real_agents(router_endpoint: str, client: zenoh.S
         # The pose agent renders and reads 20 frames/s when it has a core; on a loaded machine it may manage
         # two, so pairs are allowed poses 0.6 s apart (the cart moves smoothly: interpolation still holds).
         pairer = Pairer("kinect", max_gap_ns=600_000_000)
-        counters = collect(client, "cal", pairer, duration_s=60.0, stop=threading.Event(), max_pairs=25)
+        counters = collect(client, "cal", pairer, duration_s=150.0, stop=threading.Event(), max_pairs=25)
         assert group.dead() == []
     finally:
         group.stop()
