@@ -80,15 +80,16 @@ def update_sequentially(tracks: Sequence[State], update: Sequence[bool], bearing
         covs = np.array([tr.p[:d, :d] for tr in tracks]).reshape(-1, d, d)
         cost, d2 = pair_costs(one, positions, covs, model)
         beta = marginals(one, cost, d2 <= model.gate)
-        twins = len(np.unique(one.det)) < len(rows)  # front/back pairs: mirror posteriors would not mix
         if beta is None:  # too many joint events at this sensor: its bearings are not used
             continue
+        # Front/back pairs keep the combined update: mirror posteriors would not mix.
+        mix = mixture and len(np.unique(one.det)) == len(rows)
         for k, tr in enumerate(tracks):
             if not update[k] or beta[k].sum() <= 1e-4:
                 continue
             predicted, _, _ = predict_bearings(tr.x[None, :d], sensors)
             obs, z, w, spread = combined(beta[k], one, measured[rows], predicted[0])
-            if mixture and not twins:
+            if mix:
                 tr.x, tr.p = _mixture_update(tr.x, tr.p, beta[k], measured[rows], sensors[o:o + 1], sigma[o:o + 1],
                                              pos_sigma[o:o + 1], iterations)
             else:
