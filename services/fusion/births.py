@@ -79,7 +79,7 @@ def find_births(bearings: Bearings, claimed_rows: list[int], settings: Associati
 
 def _witnesses(free: Bearings, members: IntArray, position_m: FloatArray) -> int:
     """Sensors of a candidate that witness it: not sitting on it, and not blind to it (``blind_witnesses``)."""
-    return _near_witnesses(free, members, position_m) - int(np.sum(blind_witnesses(free, members, position_m)))
+    return int(np.sum(_away(free, members, position_m) & ~blind_witnesses(free, members, position_m)))
 
 
 def blind_witnesses(free: Bearings, members: IntArray, position_m: FloatArray) -> NDArray[np.bool_]:
@@ -116,8 +116,8 @@ def blind_witnesses(free: Bearings, members: IntArray, position_m: FloatArray) -
     return blind
 
 
-def _near_witnesses(free: Bearings, members: IntArray, position_m: FloatArray) -> int:
-    """Sensors of a candidate that are more than ``WITNESS_RANGE_M`` from it.
+def _away(free: Bearings, members: IntArray, position_m: FloatArray) -> NDArray[np.bool_]:
+    """Members (K,) whose sensor is more than ``WITNESS_RANGE_M`` from the candidate.
 
     At a sensor's own position every bearing of that sensor fits, so it adds no evidence: two other
     sensors' rays that happen to cross there (clutter, or two sources' bearings) would make a three-sensor
@@ -125,7 +125,7 @@ def _near_witnesses(free: Bearings, members: IntArray, position_m: FloatArray) -
     """
     d = len(position_m)
     sensors = np.array([free.observations[int(free.obs[r])].position_m for r in members]).reshape(-1, 3)
-    return int(np.sum(np.linalg.norm(sensors[:, :d] - position_m[None, :d], axis=1) > WITNESS_RANGE_M))
+    return np.linalg.norm(sensors[:, :d] - position_m[None, :d], axis=1) > WITNESS_RANGE_M
 
 
 def _explained(free: Bearings, members: IntArray, tracks_m: FloatArray, tracks_cov_m2: FloatArray,

@@ -18,12 +18,12 @@ from doanet.services.fusion.observations import Bearings, Observation
 SENSORS = np.array([[0.0, 0.0, 1.0], [10.0, 0.0, 1.0], [5.0, 5.0, 1.0]])  # s2: a linear array along y
 
 
-def _births(point: tuple[float, float], twins: bool) -> list[tuple[float, ...]]:
-    """s0 and s1 hear ``point``; s2 hears it too, with its mirror hypothesis (a -> pi - a) if ``twins``."""
-    obs = tuple(Observation(f"s{i}", 0, s, math.radians(3.0), 0.0) for i, s in enumerate(SENSORS))
-    az = [math.atan2(point[1] - s[1], point[0] - s[0]) for s in SENSORS]
-    rows = [0, 1, 2] + ([2] if twins else [])
-    azimuths = az + ([math.pi - az[2]] if twins else [])
+def _births(point: tuple[float, float], twins: bool, sensors: np.ndarray = SENSORS) -> list[tuple[float, ...]]:
+    """Every sensor hears ``point``; s2 with its mirror hypothesis (a -> pi - a) too if ``twins``."""
+    obs = tuple(Observation(f"s{i}", 0, s, math.radians(3.0), 0.0) for i, s in enumerate(sensors))
+    az = [math.atan2(point[1] - s[1], point[0] - s[0]) for s in sensors]
+    rows = sorted(list(range(len(sensors))) + ([2] if twins else []))
+    azimuths = az[:3] + ([math.pi - az[2]] if twins else []) + az[3:]
     bearings = Bearings(obs, np.array(rows), np.zeros(len(rows), dtype=np.intp), np.array(azimuths), None)
     found = find_births(bearings, [], AssociationSettings(2, "ml", 3), ClaimModel(), np.zeros((0, 2)),
                         np.zeros((0, 2, 2)))
@@ -42,3 +42,9 @@ def test_a_full_azimuth_sensor_half_a_metre_away_does() -> None:
 def test_a_linear_array_three_metres_away_witnesses_a_birth() -> None:
     (born,) = _births((4.0, 2.2), twins=True)
     assert math.dist(born, (4.0, 2.2)) < 0.1
+
+
+def test_a_linear_array_sitting_on_a_candidate_is_discounted_once() -> None:
+    """Within ``WITNESS_RANGE_M`` and blind: one witness fewer, not two (three far sensors still witness it)."""
+    (born,) = _births((5.08, 4.94), twins=True, sensors=np.vstack([SENSORS, [[5.0, 10.0, 1.0]]]))
+    assert math.dist(born, (5.08, 4.94)) < 0.1
