@@ -31,6 +31,13 @@ class DoaConfig:
         above the full spectrum's median. 0.3 tuned on seeds 4 and 5 (two sources 30-90 degrees apart: both
         found within 10 degrees in 85% of 1 s blocks; one source: a spurious second in 18% of 1 s and of 0.1 s
         blocks, against 5% and 14% with the rule before, which found both in 35%).
+    min_prominence : a further source's residual peak that rises less than ``min_relative`` is still a source
+        when it stands above that spectrum's median by this many of the spectrum's own standard deviations over
+        the grid: a quieter real source concentrates its bins in one lobe, while the first source's leftovers
+        (its reverberation and images) spread over many directions. 2.3 tuned on seeds 4 and 5
+        (``benchmarks/doa_conditions.py`` cases: two noise bursts both found 21 -> 24 of 30, speech 29 of 30
+        unchanged; a one-source spurious second 30 -> 38 of 128 before the full-spectrum fallback); a very large
+        value turns it off.
     threshold_db, hysteresis_db : event gate on band power, dBFS (:mod:`common.doa.events`).
     onset_decay, onset_ratio, snr_ratio : onset weighting parameters (:func:`~common.doa.weighting.onset_weights`).
     onset_full_ratio : an onset bin weighs ``min(1, rise / onset_full_ratio)`` (its ``full_ratio``): the first
@@ -59,6 +66,7 @@ class DoaConfig:
     max_sources: int = 1
     min_separation_deg: float = 20.0
     min_relative: float = 0.3
+    min_prominence: float = 2.3
     threshold_db: float = -60.0
     hysteresis_db: float = 6.0
     onset_decay: float = 0.7
@@ -82,6 +90,7 @@ class DoaConfig:
             "max_sources": self.max_sources >= 1,
             "min_separation_deg": self.min_separation_deg >= 0,
             "min_relative": 0 <= self.min_relative <= 1,
+            "min_prominence": self.min_prominence > 0,
             "threshold_db": bool(np.isfinite(self.threshold_db)),
             "hysteresis_db": self.hysteresis_db >= 0,
             "onset_decay": 0 < self.onset_decay < 1,

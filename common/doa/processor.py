@@ -261,7 +261,8 @@ class DoaProcessor:
 
         The bins the ``found`` (n, 3) directions explain are set aside; the remaining spectrum's best peak at
         least ``min_separation_deg`` from every found direction is a source when it rises above that
-        spectrum's median by ``min_relative`` times the first peak's ``rise`` above the full spectrum's.
+        spectrum's median by ``min_relative`` times the first peak's ``rise`` above the full spectrum's, or by
+        ``min_prominence`` standard deviations of that spectrum over the grid.
         """
         cfg = self.config
         rest = residual_weights(spec, weights, self.pairs, self.freqs_hz, pair_tdoa_s(self.array, self.pairs, found))
@@ -272,8 +273,9 @@ class DoaProcessor:
         candidates = select_peaks(np.where(far, values, -np.inf).reshape(self.grid.shape), self.grid,
                                   CANDIDATES_PER_SOURCE + 1, math.radians(CANDIDATE_SEPARATION_DEG), 0.0)
         base = median(values)
+        need = min(cfg.min_relative * rise, cfg.min_prominence * float(np.std(values)))
         for az_raw, el_raw, score in self._refine(values, scorer, candidates) if candidates else []:
-            if score - base < cfg.min_relative * rise:
+            if score - base < need:
                 break  # best first: no later one rises enough
             u, az, el = self._direction(az_raw, el_raw)
             if self._apart(found, u):

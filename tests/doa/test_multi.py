@@ -46,6 +46,17 @@ def test_quieter_second_source_in_a_room_is_found() -> None:
     assert len(found) == 2 and abs(found[0] - truth[0]) < 4.0 and abs(found[1] - truth[1]) < 4.0, found
 
 
+def test_a_prominent_residual_peak_is_a_source_though_it_rises_little() -> None:
+    # 6 dB down at RT60 0.2 s its residual peak rises less than min_relative of the first's, yet stands out of
+    # the residual spectrum (min_prominence); without that test it is missed
+    x, truth = _two_talkers(6.0, rt60_s=0.2)
+    found = {mp: [float(np.rad2deg(d.azimuth_rad)) for d in
+                  DoaProcessor(get_array("kinect"), DoaConfig(max_sources=2, min_prominence=mp)).analyze(x).detections]
+             for mp in (2.3, 1e9)}
+    assert len(found[1e9]) == 1, found
+    assert len(found[2.3]) == 2 and all(abs(f - t) < 2.0 for f, t in zip(found[2.3], truth, strict=True)), found
+
+
 def test_further_sources_leave_the_first_as_it_was() -> None:
     x, _ = _two_talkers(200.0)  # the second source 200 dB down: silent
     one = DoaProcessor(get_array("kinect"), DoaConfig(max_sources=1)).analyze(x).detections
