@@ -23,6 +23,11 @@ from tests.paths import REPO_ROOT
 from tests.services.test_fusion_zenoh import _wait_alive
 
 TWO = REPO_ROOT / "deploy" / "scenes" / "two_sources.toml"
+# What a replay cannot reproduce is kept out of the way: a group closed by the idle wall-clock timeout (the
+# fusion thread starved on a busy machine) and a clock offset measured from arrival times beyond the deadband
+# (one sensor's frames queued for a whole epoch) depend on when messages arrive, not on what they say.
+WALL_CLOCK_FREE = {"DOANET_TIMEOUT_S": "2", "DOANET_CLOCK_DEADBAND_S": "0.4"}
+QUIET_S = 3.5  # longer than the idle timeout, so the last group's estimate is in
 
 
 @pytest.fixture
@@ -68,7 +73,7 @@ def _content(items: list[SourceEstimates]) -> list[tuple[object, ...]]:
 def test_replay_into_a_fresh_fusion_gives_the_live_estimates(
         router_endpoint: str, client: zenoh.Session, tmp_path: Path,
         start: Callable[[Callable[..., object], object], threading.Event]) -> None:
-    env = {"DOANET_CONNECT": router_endpoint}
+    env = {"DOANET_CONNECT": router_endpoint, **WALL_CLOCK_FREE}
     start(fusion_service.run, load_config(fusion_service.FusionConfig, env={**env, "DOANET_SERVICE_ID": "live"}))
     file = tmp_path / "live.mcap"
     stop_recording = start(record.run, load_config(record.RecordConfig, env={**env, "DOANET_FILE": str(file)}))
@@ -84,7 +89,7 @@ def test_replay_into_a_fresh_fusion_gives_the_live_estimates(
             publishers[key] = client.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK)
         time.sleep(max(0.0, (m.arrival_ns - time.time_ns()) / 1e9))
         publishers[key].put(encode(m.message))
-    live_items = _settled(live)
+    live_items = _settled(live, QUIET_S)
     stop_recording.set()
     assert len(live_items) > 25 and len({s.track_id for e in live_items for s in e.sources}) >= 2
     assert [decode(s.payload, SourceEstimates) for s in _recorded_sources(file)] == live_items
@@ -97,7 +102,7 @@ def test_replay_into_a_fresh_fusion_gives_the_live_estimates(
         **env, "DOANET_SITE": "again", "DOANET_FILE": str(file), "DOANET_SPEED": "4", "DOANET_WAIT_S": "0.3"}),
         threading.Event())
     assert replayed == len(messages)
-    again = _settled(fresh)
+    again = _settled(fresh, QUIET_S)
     for i, (a, b) in enumerate(zip(_content(again), _content(live_items), strict=False)):
         assert a == b, f"estimate {i} of {len(live_items)} differs:\nreplay {a}\nlive   {b}"
     assert len(again) == len(live_items)
