@@ -36,8 +36,8 @@ class DoaConfig:
         the grid: a quieter real source concentrates its bins in one lobe, while the first source's leftovers
         (its reverberation and images) spread over many directions. 2.3 tuned on seeds 4 and 5
         (``benchmarks/doa_conditions.py`` cases: two noise bursts both found 21 -> 24 of 30, speech 29 of 30
-        unchanged; a one-source spurious second 30 -> 38 of 128 before the full-spectrum fallback); a very large
-        value turns it off.
+        unchanged; in one-source cases a residual peak accepted 30 -> 39 of 128, babble at 0 dB aside); a very
+        large value turns it off.
     threshold_db, hysteresis_db : event gate on band power, dBFS (:mod:`common.doa.events`).
     onset_decay, onset_ratio, snr_ratio : onset weighting parameters (:func:`~common.doa.weighting.onset_weights`).
     onset_full_ratio : an onset bin weighs ``min(1, rise / onset_full_ratio)`` (its ``full_ratio``): the first
