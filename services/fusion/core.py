@@ -63,7 +63,8 @@ class Fusion:
         self.counters = counters
         self.poses = PoseHistory(settings.pose_tolerance_ns)
         self.grouper = Grouper(settings.window_ns, settings.latency_ns, settings.timeout_ns,
-                               settings.sensor_timeout_ns, self.poses.settled, settings.min_sensors)
+                               settings.sensor_timeout_ns, self.poses.settled, settings.min_sensors,
+                               settings.pose_tolerance_ns)
         self.association = AssociationSettings(settings.dims, settings.method, settings.min_sensors,
                                                settings.gate_sigma, settings.max_sources,
                                                options=dict(settings.localize_options))

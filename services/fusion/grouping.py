@@ -10,7 +10,10 @@ moment they arrive in (each sensor's own frames arrive in order, as zenoh delive
   are in it — the usual case, with no waiting (not during the first ``latency`` of message time, while
   every sensor is still new and unknown);
 * ``watermark``: the newest DOA time seen is ``latency`` past the group's end, so a lagging or silent
-  sensor holds nobody up (its frame, if it still comes, is late);
+  sensor holds nobody up (its frame, if it still comes, is late), and every member's pose is settled or
+  the watermark is ``pose_wait`` further still: a pose stream a little behind the DOAs (a DOA delivered
+  ahead of the pose sent before it: separate publishers, a replay) changes no estimate, while a robot
+  whose poses stopped holds its groups by ``pose_wait`` at most;
 * ``timeout``: only when the caller is idle (it passes ``now_ns``), ``timeout`` of wall time beyond
   window and latency has passed since the group's first frame arrived — the last group before a silence.
 
@@ -59,8 +62,9 @@ class Grouper:
 
     def __init__(self, window_ns: int, latency_ns: int, timeout_ns: int = 300_000_000,
                  sensor_timeout_ns: int = 2_000_000_000, settled: Callable[[str, int], bool] | None = None,
-                 min_members: int = 2) -> None:
+                 min_members: int = 2, pose_wait_ns: int = 200_000_000) -> None:
         self.window_ns = window_ns
+        self.pose_wait_ns = pose_wait_ns
         self.min_members = min_members
         self.latency_ns = latency_ns
         self.timeout_ns = timeout_ns
@@ -171,7 +175,9 @@ class Grouper:
     def _ready(self, members: list[int], end: int, now_ns: int | None) -> str:
         frames = [self._pending[i].frame for i in members]
         assert self.watermark_ns is not None
-        if self.watermark_ns >= end + self.latency_ns:
+        if self.watermark_ns >= end + self.latency_ns and (
+                self.watermark_ns >= end + self.latency_ns + self.pose_wait_ns
+                or all(self._settled(f.sensor_id, f.t_ns) for f in frames)):
             return "watermark"
         if self._complete(frames, end):
             return "complete"

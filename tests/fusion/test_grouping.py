@@ -106,6 +106,26 @@ def test_unsettled_poses_hold_a_complete_group_until_they_settle() -> None:
     assert [grp.closed_by for grp in g.pop_ready()] == ["complete"]
 
 
+def test_the_watermark_waits_for_a_pose_behind_the_doas_up_to_pose_wait() -> None:
+    """A replay (or a second publisher) may deliver a DOA ahead of the pose sent before it: the group waits."""
+    settled = {"a": True}
+    g = Grouper(60 * MS, 150 * MS, settled=lambda s, t: settled.get(s, True), pose_wait_ns=200 * MS)
+    _warm(g, "ab")
+    settled["a"] = False
+    g.add(_f("a", 1000))
+    g.add(_f("b", 1000))
+    g.add(_f("b", 1220))  # the watermark passes the first group's end + latency
+    assert g.pop_ready() == []
+    settled["a"] = True
+    assert [grp.closed_by for grp in g.pop_ready()] == ["watermark"]
+    settled["a"] = False  # a robot whose poses stopped: its groups close pose_wait later, not never
+    g.add(_f("a", 1500))
+    g.add(_f("b", 1720))
+    assert _shape(g.pop_ready()) == [[("b", 1220)]]  # b's own group before; a's waits
+    g.add(_f("b", 1920))
+    assert _shape(g.pop_ready()) == [[("a", 1500)]]
+
+
 def test_duplicates_are_refused_and_each_frame_is_used_once() -> None:
     g = Grouper(60 * MS, 150 * MS)
     _warm(g, "ab")

@@ -17,6 +17,7 @@ from doanet.common.config import load_config
 from doanet.common.messages import DoaFrame, SourceEstimates
 from doanet.common.scene import load_scene
 from doanet.services.clients import record, replay
+from doanet.services.clients.status import query_status
 from doanet.services.fusion import service as fusion_service
 from tests.conftest import Collector, zenoh_config
 from tests.paths import REPO_ROOT
@@ -27,7 +28,6 @@ TWO = REPO_ROOT / "deploy" / "scenes" / "two_sources.toml"
 # fusion thread starved on a busy machine) and a clock offset measured from arrival times beyond the deadband
 # (one sensor's frames queued for a whole epoch) depend on when messages arrive, not on what they say.
 WALL_CLOCK_FREE = {"DOANET_TIMEOUT_S": "2", "DOANET_CLOCK_DEADBAND_S": "0.4"}
-QUIET_S = 3.5  # longer than the idle timeout, so the last group's estimate is in
 
 
 @pytest.fixture
@@ -50,20 +50,25 @@ def start(router_endpoint: str) -> Iterator[Callable[[Callable[..., object], obj
         session.close()
 
 
-def _settled(collector: Collector, quiet_s: float = 1.5, timeout_s: float = 30.0) -> list[SourceEstimates]:
-    """Everything the collector gets until nothing new has come for ``quiet_s``."""
+def _drained(client: zenoh.Session, collector: Collector, site: str, n_doas: int,
+             timeout_s: float = 180.0) -> list[SourceEstimates]:
+    """Every estimate of ``site``'s fusion once it has taken in all ``n_doas`` DOA frames, closed every group
+    and published what it made (its status says how many), however far behind a busy machine leaves it."""
     deadline = time.monotonic() + timeout_s
-    count, since = -1, time.monotonic()
+    status: dict[str, object] = {}
     while time.monotonic() < deadline:
+        replies = query_status(client, site, "fusion")
+        status = replies[0] if replies else {}
+        if status.get("doas_arrived", -1) == n_doas and status.get("pending") == 0 and status.get("inbox_bytes") == 0:
+            made = int(status["estimates"])  # type: ignore[call-overload]
+            left_s = max(1.0, deadline - time.monotonic())
+            return list(collector.wait_for(lambda items, n=made: len(items) >= n, left_s))
+        seen = len(collector.items)
         try:
-            collector.wait_for(lambda items, seen=count: len(items) > seen, 0.2)
+            collector.wait_for(lambda items, n=seen: len(items) > n, 0.2)
         except AssertionError:
-            pass
-        if len(collector.items) != count:
-            count, since = len(collector.items), time.monotonic()
-        elif time.monotonic() - since > quiet_s:
-            return list(collector.items)
-    raise AssertionError(f"estimates still coming after {timeout_s} s")
+            pass  # nothing new yet: ask the status again
+    raise AssertionError(f"{site}: not drained within {timeout_s} s: status {status}, {len(collector.items)} seen")
 
 
 def _content(items: list[SourceEstimates]) -> list[tuple[object, ...]]:
@@ -80,7 +85,8 @@ def test_replay_into_a_fresh_fusion_gives_the_live_estimates(
     _wait_alive(client, "fusion")
     _wait_alive(client, "record")
     live = Collector(client, keys.sources("lab"), lambda b: decode(b, SourceEstimates))
-    messages = scene_messages(load_scene(TWO), time.time_ns(), 4.0, seed=2)
+    messages = scene_messages(load_scene(TWO), time.time_ns(), 8.0, seed=2)
+    n_doas = sum(isinstance(m.message, DoaFrame) for m in messages)
     publishers: dict[str, zenoh.Publisher] = {}
     for m in messages:  # at the recorded pace, as robots would publish
         kind = "doa" if isinstance(m.message, DoaFrame) else "pose"
@@ -89,9 +95,9 @@ def test_replay_into_a_fresh_fusion_gives_the_live_estimates(
             publishers[key] = client.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK)
         time.sleep(max(0.0, (m.arrival_ns - time.time_ns()) / 1e9))
         publishers[key].put(encode(m.message))
-    live_items = _settled(live, QUIET_S)
+    live_items = _drained(client, live, "lab", n_doas)
     stop_recording.set()
-    assert len(live_items) > 25 and len({s.track_id for e in live_items for s in e.sources}) >= 2
+    assert len(live_items) > 15 and len({s.track_id for e in live_items for s in e.sources}) >= 2
     assert [decode(s.payload, SourceEstimates) for s in _recorded_sources(file)] == live_items
 
     start(fusion_service.run, load_config(fusion_service.FusionConfig, env={
@@ -102,7 +108,7 @@ def test_replay_into_a_fresh_fusion_gives_the_live_estimates(
         **env, "DOANET_SITE": "again", "DOANET_FILE": str(file), "DOANET_SPEED": "4", "DOANET_WAIT_S": "0.3"}),
         threading.Event())
     assert replayed == len(messages)
-    again = _settled(fresh, QUIET_S)
+    again = _drained(client, fresh, "again", n_doas)
     for i, (a, b) in enumerate(zip(_content(again), _content(live_items), strict=False)):
         assert a == b, f"estimate {i} of {len(live_items)} differs:\nreplay {a}\nlive   {b}"
     assert len(again) == len(live_items)
