@@ -31,6 +31,17 @@ the prior keeps most of the mixture's weight, where the combined update moves a 
 Sensors with front/back twins keep the combined update: a mirror pair's posteriors lie on both sides of the
 array and their mixture would be as wide as the room.
 
+The default (``mixture_covariance``) takes the mean of the combined update and the covariance of the
+mixture about that mean. Which half did what, measured on tuning seeds 0-2: the mixture's mean with the
+combined covariance, 4 sources (30 s) 0.323 with 4.0 ID switches (the drift); the combined mean with the
+mixture's covariance (about the mixture's own mean) 0.207 / 3.0, about the combined mean 0.208 / 1.7, and 3
+sources (60 s) 0.282 / 1.3 against 0.291 / 2.0 for the combined update (JPDA on these seeds 0.286). Scan by
+scan the mixture's mean was no nearer the sources than the combined one (4 sources, seed 0: a few mm worse
+per update on average, most where one doubtful bearing was all the track had, as guessed above); what the
+mixture adds is the width: between two likely bearings, or one doubtful one, the track stays as uncertain
+as the hypotheses are far apart, and the next sensors and scans tell them apart instead of a sharpened
+midpoint pulling two tracks together. CPU: every hypothesis' update is run besides the combined one.
+
 The cost grows as sensors x tracks filter updates, so a large group (hundreds of sensors) is left to the
 joint update (``Tracker._update``); see ``TrackerSettings.sequential_max_sensors``.
 """
@@ -60,12 +71,14 @@ class State(Protocol):
 
 
 def update_sequentially(tracks: Sequence[State], update: Sequence[bool], bearings: Bearings, model: ClaimModel,
-                        iterations: int, mixture: bool = False) -> None:
+                        iterations: int, mixture: bool = False, mixture_covariance: bool = False) -> None:
     """Update ``tracks`` in place, sensor after sensor, from their JPDA-weighted bearings.
 
     Every track competes for each sensor's detections; only those with ``update[k]`` are updated (the
     others keep their prediction: too few bearings this scan). Each updated track's ``residual_rms_rad``
     (its combined bearings at its final state) and ``height_m`` (mean height of those sensors) are set.
+    ``mixture``: the PDA mixture's mean and covariance; else ``mixture_covariance``: the combined update's
+    mean with the mixture's covariance about it; neither: the combined update alone.
     """
     if not any(update) or not len(bearings):
         return
@@ -83,18 +96,20 @@ def update_sequentially(tracks: Sequence[State], update: Sequence[bool], bearing
         if beta is None:  # too many joint events at this sensor: its bearings are not used
             continue
         # Front/back pairs keep the combined update: mirror posteriors would not mix.
-        mix = mixture and len(np.unique(one.det)) == len(rows)
+        mix = (mixture or mixture_covariance) and len(np.unique(one.det)) == len(rows)
         for k, tr in enumerate(tracks):
             if not update[k] or beta[k].sum() <= 1e-4:
                 continue
             predicted, _, _ = predict_bearings(tr.x[None, :d], sensors)
             obs, z, w, spread = combined(beta[k], one, measured[rows], predicted[0])
+            x_c, p_c = tr.x, tr.p
+            if not (mix and mixture):
+                x_c, p_c, _ = iterated_update(tr.x, tr.p, z, sensors[obs], sigma[obs], pos_sigma[obs], iterations,
+                                              w, spread)
             if mix:
-                tr.x, tr.p = _mixture_update(tr.x, tr.p, beta[k], measured[rows], sensors[o:o + 1], sigma[o:o + 1],
-                                             pos_sigma[o:o + 1], iterations)
-            else:
-                tr.x, tr.p, _ = iterated_update(tr.x, tr.p, z, sensors[obs], sigma[obs], pos_sigma[obs], iterations,
-                                                w, spread)
+                x_c, p_c = _mixture_update(tr.x, tr.p, beta[k], measured[rows], sensors[o:o + 1], sigma[o:o + 1],
+                                           pos_sigma[o:o + 1], iterations, None if mixture else x_c)
+            tr.x, tr.p = x_c, p_c
             used[k].append((int(obs[0]), z[0]))
     for tr, pairs in zip(tracks, used, strict=True):
         if pairs:
@@ -107,13 +122,14 @@ def update_sequentially(tracks: Sequence[State], update: Sequence[bool], bearing
 
 def _mixture_update(x: FloatArray, p: FloatArray, beta_t: FloatArray, measured_rad: FloatArray, sensor_m: FloatArray,
                     sigma_rad: FloatArray, position_sigma_m: FloatArray,
-                    iterations: int) -> tuple[FloatArray, FloatArray]:
+                    iterations: int, centre: FloatArray | None = None) -> tuple[FloatArray, FloatArray]:
     """PDA update of state ``x`` (2d,), covariance ``p`` from one sensor's hypotheses.
 
     Each hypothesis' iterated-EKF posterior, and the prior for "none is the track's", mixed by their
     probabilities (beta_t (H,); the prior takes ``1 - sum``) and reduced to one Gaussian: the mixture's mean
     and covariance (the members' covariances plus the spread of their means). measured_rad : (H, m);
-    sensor_m : (1, 3); sigma_rad, position_sigma_m : (1,).
+    sensor_m : (1, 3); sigma_rad, position_sigma_m : (1,). ``centre`` (2d,): the mean to use instead of the
+    mixture's (the spread is then taken about it).
     """
     live = np.flatnonzero(beta_t > 1e-4)
     w = np.r_[max(0.0, 1.0 - beta_t[live].sum()), beta_t[live]]
@@ -124,7 +140,7 @@ def _mixture_update(x: FloatArray, p: FloatArray, beta_t: FloatArray, measured_r
         ps.append(ph)
     w = w / w.sum()
     xa = np.array(xs)
-    mean = w @ xa
+    mean = w @ xa if centre is None else centre
     dev = xa - mean
     cov = np.einsum("k,kij->ij", w, np.array(ps)) + np.einsum("k,ki,kj->ij", w, dev, dev)
     return mean, 0.5 * (cov + cov.T)

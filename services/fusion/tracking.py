@@ -69,6 +69,8 @@ class TrackerSettings:
         posterior (and the prior, "none is the track's") reduced to one Gaussian, as the JPDA filter has it,
         instead of one update from the probability-weighted mean bearing (``sequential``). Off: it helped
         three sources and hurt four on the tuning seeds (measured in ``sequential``'s docstring).
+    mixture_covariance : without ``mixture_update``, the combined update's mean with the mixture's covariance
+        about it: a track between two likely bearings stays as wide as they are far apart (``sequential``).
     """
 
     dims: int = 2
@@ -93,6 +95,7 @@ class TrackerSettings:
     coast_velocity_tau_s: float = 1.0
     sequential_max_sensors: int = 16
     mixture_update: bool = False
+    mixture_covariance: bool = True
 
     @property
     def window(self) -> int:
@@ -163,7 +166,8 @@ class Tracker:
         one_by_one = len(self.tracks) > 1 and len(bearings.observations) <= self.settings.sequential_max_sensors
         if one_by_one:
             update_sequentially(self.tracks, [len(r) >= self.settings.min_update_sensors for r in claims.rows],
-                                bearings, self.settings.model, self.settings.iterations, self.settings.mixture_update)
+                                bearings, self.settings.model, self.settings.iterations, self.settings.mixture_update,
+                                self.settings.mixture_covariance)
         beta = marginals(bearings, claims.cost, claims.gated) if self.tracks and not one_by_one else None
         for k, (tr, rows) in enumerate(zip(self.tracks, claims.rows, strict=True)):
             llr = scan_llr(claims.worth[k, rows], len(bearings.observations), self.settings.model)

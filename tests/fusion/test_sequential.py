@@ -24,8 +24,9 @@ def _bearings() -> Bearings:
                     np.array([*az, az[3] + math.radians(10.0)]), None)
 
 
-def _error_after_one_scan(sequential_max_sensors: int) -> float:
-    tracker = Tracker(TrackerSettings(sequential_max_sensors=sequential_max_sensors))
+def _error_after_one_scan(sequential_max_sensors: int, mixture_covariance: bool = False) -> float:
+    tracker = Tracker(TrackerSettings(sequential_max_sensors=sequential_max_sensors,
+                                      mixture_covariance=mixture_covariance))
     # a confirmed track on the source, its position known to 1 m (it has coasted a while), and another one
     # far off (a lone track is updated jointly: nobody contests its bearings)
     tracker.tracks = [Track(np.array([*TRUTH, 0.0, 0.0]), np.diag([1.0, 1.0, 0.1, 0.1]), 0, 0, track_id=1,
@@ -41,3 +42,11 @@ def test_a_bearing_near_the_tracks_own_is_told_apart_once_the_other_sensors_plac
     joint, sequential = _error_after_one_scan(0), _error_after_one_scan(16)
     assert sequential < 0.07, "the 10 degree neighbour hardly moves the sharpened track"
     assert joint > 2 * sequential, "weighed against the wide prediction it pulls the track off (the old way)"
+
+
+def test_with_the_mixture_covariance_the_sensors_before_still_tell_the_neighbour_apart() -> None:
+    # The default keeps each sensor's doubt in the covariance, so the track is a little less sharp when s3's
+    # two bearings are weighed (measured: 0.072 m off against 0.053 m with the combined covariance).
+    joint, sequential = _error_after_one_scan(0), _error_after_one_scan(16, mixture_covariance=True)
+    assert sequential < 0.09
+    assert joint > 1.5 * sequential
