@@ -245,7 +245,10 @@ def main() -> None:
 
 
 def merge(parts: list[str]) -> None:
-    """One tracking.json (and PNG) from runs split by scenario (same seeds and duration), parts removed."""
+    """One tracking.json (and PNG) from runs split by scenario (same seeds and duration), parts removed.
+
+    Later parts' rows replace earlier ones' (``--merge tracking new_part`` reruns one tracker's rows).
+    """
     import json
 
     loaded = [json.loads((RESULTS / f"{p}.json").read_text()) for p in parts]
@@ -259,7 +262,8 @@ def merge(parts: list[str]) -> None:
     path = save("tracking", merged)
     plot(merged["scenarios"], str(RESULTS / "tracking.png"))
     for p in parts:
-        (RESULTS / f"{p}.json").unlink()
+        if p != "tracking":  # a saved tracking.json may be a part (keeping rows not rerun): it is the result
+            (RESULTS / f"{p}.json").unlink()
     print(f"saved {path} and {RESULTS / 'tracking.png'}")
 
 
