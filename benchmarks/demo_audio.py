@@ -9,6 +9,7 @@ are scored by ``watch``'s own ``Table`` (ids per source, estimates more than 1 m
 
     python -m benchmarks.demo_audio --scene two_sources --seeds 0 1 2 --duration-s 30
     python -m benchmarks.demo_audio --scene three_d --dims 3 --seeds 0 1 --duration-s 30
+    python -m benchmarks.demo_audio --seeds 0 --trace -1 3   # per scan: each track and the bearings it took
 
 Frames are cached under ``$TMPDIR/doanet-demo-audio`` (the audio takes a few minutes per run, the fusion
 seconds). Tuning seeds are 0-3; seeds 100 on are for evaluation (``benchmarks/demos.py``).
@@ -20,6 +21,7 @@ import argparse
 import io
 import json
 import logging
+import math
 import pickle
 import tempfile
 import zlib
@@ -32,6 +34,7 @@ import numpy as np
 from benchmarks.pipeline_scene import sensor_pose
 from doanet.common.counters import Counters
 from doanet.common.doa.processor import DoaProcessor
+from doanet.common.geometry import wrap_angle
 from doanet.common.messages import Detection, DoaFrame
 from doanet.common.resources import data_path
 from doanet.common.scene import Scene, load_scene
@@ -41,7 +44,9 @@ from doanet.services.doa_agent.detectors import published_ambiguity
 from doanet.services.doa_agent.sim_audio import SceneAudio
 from doanet.services.fusion.config import FusionConfig
 from doanet.services.fusion.core import Fusion, FusionSettings
+from doanet.services.fusion.observations import Bearings
 from doanet.services.fusion.track_ids import TrackIds
+from doanet.services.fusion.tracking import Track
 
 EPOCH_NS = 1_800_000_000 * 1_000_000_000
 RATE_HZ = 10.0
@@ -113,12 +118,50 @@ def fusion_settings(dims: int, **tracker: Any) -> FusionSettings:
     return replace(settings, tracker=replace(settings.tracker, **tracker)) if tracker else settings
 
 
-def run(name: str, seed: int, duration_s: float, dims: int, settings: FusionSettings | None = None
-        ) -> dict[str, Any]:
+def _label(scene: Scene, bearings: Bearings, row: int, t_ns: int) -> str:
+    """``sensor:source error_deg`` of one bearing (the source it points nearest to; ``?`` beyond 15 deg)."""
+    o = bearings.observations[int(bearings.obs[row])]
+    err, sid = min((abs(math.degrees(float(wrap_angle(bearings.azimuth_rad[row] - math.atan2(
+        p[1] - o.position_m[1], p[0] - o.position_m[0]))))), s) for s, p in scene.active_sources(t_ns))
+    return f"{o.sensor_id}:{sid if err < 15 else '?'}{err:.0f}"
+
+
+def traced(fusion: Fusion, scene: Scene, window_s: tuple[float, float]) -> None:
+    """Print, per scan within ``window_s`` (scene seconds from the epoch), every track (id, or ``t`` if
+    tentative; the nearest source and its distance, m; sigma, m; speed, m/s; ``C`` coasting) with the
+    bearings it claimed, then the free bearings. Wraps this fusion's ``tracker.step``."""
+    step = fusion.tracker.step
+
+    def show(t_ns: int, bearings: Bearings, need: int | None = None) -> list[Track]:
+        out = step(t_ns, bearings, need)
+        t_s = (t_ns - EPOCH_NS) / 1e9
+        if not window_s[0] <= t_s <= window_s[1]:
+            return out
+        sources = scene.active_sources(t_ns)
+        parts, taken = [], set()
+        for tr in fusion.tracker.tracks:
+            taken |= set(tr.rows)
+            near = min((float(np.linalg.norm(tr.position_m[:2] - p[:2])), s) for s, p in sources)
+            sd = math.sqrt(float(np.linalg.eigvalsh(tr.covariance_m2).max()))
+            speed = float(np.linalg.norm(tr.x[tr.dims:]))
+            rows = " ".join(_label(scene, bearings, r, t_ns) for r in tr.rows)
+            parts.append(f"[{tr.track_id or 't'} {near[1]} {near[0]:.2f} sd {sd:.2f} v {speed:.1f}"
+                         f"{' C' if tr.coasting else ''}: {rows}]")
+        free = " ".join(_label(scene, bearings, r, t_ns) for r in range(len(bearings)) if r not in taken)
+        print(f"{t_s:7.2f} {' '.join(parts)} free: {free}")
+        return out
+
+    fusion.tracker.step = show  # type: ignore[method-assign]
+
+
+def run(name: str, seed: int, duration_s: float, dims: int, settings: FusionSettings | None = None,
+        trace_s: tuple[float, float] | None = None) -> dict[str, Any]:
     """The fusion on one seed's frames; ``watch``'s summary plus the far estimates' coasting flags."""
     scene = scene_of(name)
     frames = scene_frames(name, seed, duration_s)
     fusion = Fusion(settings or fusion_settings(dims), Counters(logging.getLogger("demo_audio")))
+    if trace_s:
+        traced(fusion, scene, trace_s)
     ids = TrackIds()
     table = Table(scene, io.StringIO())
     sensors = [s.sensor_id for r in scene.robots for s in r.sensors]
@@ -163,6 +206,8 @@ def main() -> None:
     ap.add_argument("--duration-s", type=float, default=30.0)
     ap.add_argument("--far", action="store_true", help="list every estimate more than 1 m off")
     ap.add_argument("--json", default="", help="also save the summaries here")
+    ap.add_argument("--trace", type=float, nargs=2, metavar=("FROM_S", "TO_S"),
+                    help="print every scan between these scene times (s from the epoch): tracks, bearings")
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
                     help="tracker settings to override (TrackerSettings fields, floats), e.g. max_speed_m_s=1e9")
     args = ap.parse_args()
@@ -170,7 +215,7 @@ def main() -> None:
     settings = fusion_settings(args.dims, **tracker)
     out = {}
     for seed in args.seeds:
-        s = run(args.scene, seed, args.duration_s, args.dims, settings)
+        s = run(args.scene, seed, args.duration_s, args.dims, settings, args.trace)
         out[seed] = s
         print(f"{args.scene} seed {seed}: {brief(s)}", flush=True)
         if args.far:

@@ -31,6 +31,7 @@ from doanet.services.fusion.bearing_model import predict_bearings
 from doanet.services.fusion.births import Birth, find_births
 from doanet.services.fusion.claims import ClaimModel, Claims, claim, measured_angles, scan_llr, sensor_arrays
 from doanet.services.fusion.observations import Bearings, FloatArray
+from doanet.services.fusion.reid import Reidentifier, Steady
 from doanet.services.fusion.sequential import update_sequentially
 from doanet.services.fusion.weights import combined, marginals, resplit_twins
 
@@ -62,6 +63,8 @@ class TrackerSettings:
         ``max_speed_m_s`` with probability ``speed_confidence`` (its speed sigma along its velocity) is deleted.
         Such tracks are crossings of different sources' bearings that slide as a robot moves (the audio
         demo's ghosts run off at 2.5-4 m/s), not people.
+    reid_window_ns : a track confirmed within this long of a confirmed track's deletion, where that track
+        could have walked since it last moved like a person, gets the lost track's id (``reid``); 0: never.
     sequential_max_sensors : groups of at most this many sensors update the tracks sensor after sensor
         (``sequential``: each sensor's bearings weighed against the tracks the sensors before it updated);
         larger groups in one joint update (cheaper: the sequential one costs sensors x tracks updates).
@@ -92,6 +95,7 @@ class TrackerSettings:
     speed_confidence: float = 0.9
     coast_velocity_tau_s: float = 1.0
     sequential_max_sensors: int = 16
+    reid_window_ns: int = 2_000_000_000
     mixture_update: bool = False
 
     @property
@@ -119,6 +123,7 @@ class Track:
     residual_rms_rad: float = 0.0
     twin_scans: int = 0
     unheard: int = 0
+    trail: list[Steady] = field(default_factory=list)
 
     @property
     def dims(self) -> int:
@@ -149,6 +154,8 @@ class Tracker:
         self.merged = 0
         self._merge_gate = float(chi2.ppf(0.99, 2 * settings.dims))
         self._speed_z = float(norm.ppf(settings.speed_confidence))
+        self._reid = Reidentifier(settings.reid_window_ns)
+        self._last_id = 0
 
     def step(self, t_ns: int, bearings: Bearings, need: int | None = None) -> list[Track]:
         """Process one group's bearings; every confirmed track afterwards, by id (``rows``: what it claimed)."""
@@ -223,9 +230,15 @@ class Tracker:
         if tr.seen[-1]:
             tr.last_seen_ns = t_ns
         tr.unheard = 0 if tr.seen[-1] or not heard else tr.unheard + 1
+        if tr.seen[-1] and self.settings.reid_window_ns:
+            tr.trail = self._reid.extend(tr.trail, Steady(tr.position_m.copy(), tr.covariance_m2.copy(), t_ns))
         if not tr.track_id and sum(tr.seen) >= self.settings.confirm_hits:
             self.confirmed += 1
-            tr.track_id = self.confirmed
+            live = np.array([o.position_m for o in self.tracks if o.track_id]).reshape(-1, tr.dims)
+            inherited = self._reid.inherit(tr.position_m, t_ns, live) if self.settings.reid_window_ns else 0
+            if not inherited:
+                self._last_id += 1
+            tr.track_id = inherited or self._last_id
 
     def _births(self, bearings: Bearings, claimed_rows: list[int], t_ns: int, need: int) -> None:
         assoc = AssociationSettings(self.settings.dims, "ml", need, self.association.gate_sigma,
@@ -259,6 +272,7 @@ class Tracker:
                 dead = dead or sum(tr.seen) + missing < s.confirm_hits
             if dead:
                 self.deleted += 1
+                self._reid.lose(tr.track_id, tr.trail, t_ns)
             else:
                 keep.append(tr)
         self.tracks = self._merge(keep)
