@@ -41,8 +41,8 @@ ITERATIONS = 6
 def grid_axes(corners_px: FloatArray, rows: int, cols: int) -> FloatArray:
     """Local grid steps (N, 2, 2) px at each corner: ``[:, 0]`` towards the next column, ``[:, 1]`` row."""
     grid = np.asarray(corners_px, dtype=float).reshape(rows, cols, 2)
-    along = np.gradient(grid, axis=1)
-    across = np.gradient(grid, axis=0)
+    along = np.asarray(np.gradient(grid, axis=1))  # one axis: one array (the stubs say a tuple)
+    across = np.asarray(np.gradient(grid, axis=0))
     return np.stack([along.reshape(-1, 2), across.reshape(-1, 2)], axis=1)
 
 
