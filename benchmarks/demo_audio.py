@@ -10,6 +10,7 @@ are scored by ``watch``'s own ``Table`` (ids per source, estimates more than 1 m
     python -m benchmarks.demo_audio --scene two_sources --seeds 0 1 2 --duration-s 30
     python -m benchmarks.demo_audio --scene three_d --dims 3 --seeds 0 1 --duration-s 30
     python -m benchmarks.demo_audio --seeds 0 --trace -1 3   # per scan: each track and the bearings it took
+    python -m benchmarks.demo_audio --scene three_d --dims 3 --drop 0.3   # a loaded machine: frames lost
 
 Frames are cached under ``$TMPDIR/doanet-demo-audio`` (the audio takes a few minutes per run, the fusion
 seconds). Tuning seeds are 0-3; seeds 100 on are for evaluation (``benchmarks/demos.py``).
@@ -119,10 +120,12 @@ def fusion_settings(dims: int, **tracker: Any) -> FusionSettings:
 
 
 def _label(scene: Scene, bearings: Bearings, row: int, t_ns: int) -> str:
-    """``sensor:source error_deg`` of one bearing (the source it points nearest to; ``?`` beyond 15 deg)."""
+    """``sensor:source error_deg`` of one bearing (the source it points nearest to; ``?`` beyond 15 deg or
+    while every source is silent)."""
     o = bearings.observations[int(bearings.obs[row])]
-    err, sid = min((abs(math.degrees(float(wrap_angle(bearings.azimuth_rad[row] - math.atan2(
-        p[1] - o.position_m[1], p[0] - o.position_m[0]))))), s) for s, p in scene.active_sources(t_ns))
+    off = [(abs(math.degrees(float(wrap_angle(bearings.azimuth_rad[row] - math.atan2(
+        p[1] - o.position_m[1], p[0] - o.position_m[0]))))), s) for s, p in scene.active_sources(t_ns)]
+    err, sid = min(off, default=(math.inf, "-"))
     return f"{o.sensor_id}:{sid if err < 15 else '?'}{err:.0f}"
 
 
@@ -141,7 +144,8 @@ def traced(fusion: Fusion, scene: Scene, window_s: tuple[float, float]) -> None:
         parts, taken = [], set()
         for tr in fusion.tracker.tracks:
             taken |= set(tr.rows)
-            near = min((float(np.linalg.norm(tr.position_m[:2] - p[:2])), s) for s, p in sources)
+            near = min(((float(np.linalg.norm(tr.position_m[:2] - p[:2])), s) for s, p in sources),
+                       default=(math.nan, "-"))
             sd = math.sqrt(float(np.linalg.eigvalsh(tr.covariance_m2).max()))
             speed = float(np.linalg.norm(tr.x[tr.dims:]))
             rows = " ".join(_label(scene, bearings, r, t_ns) for r in tr.rows)
@@ -155,8 +159,12 @@ def traced(fusion: Fusion, scene: Scene, window_s: tuple[float, float]) -> None:
 
 
 def run(name: str, seed: int, duration_s: float, dims: int, settings: FusionSettings | None = None,
-        trace_s: tuple[float, float] | None = None) -> dict[str, Any]:
-    """The fusion on one seed's frames; ``watch``'s summary plus the far estimates' coasting flags."""
+        trace_s: tuple[float, float] | None = None, drop: float = 0.0) -> dict[str, Any]:
+    """The fusion on one seed's frames; ``watch``'s summary plus the far estimates' coasting flags.
+
+    drop : probability that a DOA frame is lost (seeded by ``seed``), as a loaded machine's late frames are:
+        the group closes without them (``demo_startup`` does the same to the e2e test's bearings).
+    """
     scene = scene_of(name)
     frames = scene_frames(name, seed, duration_s)
     fusion = Fusion(settings or fusion_settings(dims), Counters(logging.getLogger("demo_audio")))
@@ -171,7 +179,10 @@ def run(name: str, seed: int, duration_s: float, dims: int, settings: FusionSett
     events += [(t, 0, sensor_pose(scene, s, k, t)) for k, t in enumerate(range(t0 - 100_000_000, t1, 33_333_333))
                for s in sensors]
     far: list[dict[str, Any]] = []
+    lost = np.random.default_rng(seed + 1000)
     for arrival, kind, msg in sorted(events, key=lambda e: (e[0], e[1])):
+        if kind and drop and lost.random() < drop:
+            continue
         if kind:
             fusion.on_doa(msg, arrival)
         else:
@@ -204,6 +215,7 @@ def main() -> None:
     ap.add_argument("--dims", type=int, default=2)
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--duration-s", type=float, default=30.0)
+    ap.add_argument("--drop", type=float, default=0.0, help="probability that a DOA frame is lost (loaded machine)")
     ap.add_argument("--far", action="store_true", help="list every estimate more than 1 m off")
     ap.add_argument("--json", default="", help="also save the summaries here")
     ap.add_argument("--trace", type=float, nargs=2, metavar=("FROM_S", "TO_S"),
@@ -215,7 +227,7 @@ def main() -> None:
     settings = fusion_settings(args.dims, **tracker)
     out = {}
     for seed in args.seeds:
-        s = run(args.scene, seed, args.duration_s, args.dims, settings, args.trace)
+        s = run(args.scene, seed, args.duration_s, args.dims, settings, args.trace, args.drop)
         out[seed] = s
         print(f"{args.scene} seed {seed}: {brief(s)}", flush=True)
         if args.far:
