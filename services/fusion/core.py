@@ -137,6 +137,8 @@ class Fusion:
         """Tracks claim the bearings, births come from the rest; every confirmed track, coasting or not."""
         need = min(self.tracker.settings.birth_min_sensors, max(2, len(self.grouper.live_sensors())))
         tracks = self.tracker.step(t_ns, bearings, need)
+        self.counters.inc("held", sum(tr.held for tr in tracks))
+        tracks = [tr for tr in tracks if not tr.held]  # a position the bearings do not give is not published
         self.counters.inc("used", sum(len(tr.rows) for tr in tracks))
         self.counters.inc("coasting", sum(tr.coasting for tr in tracks))
         n_obs = max(1, len(bearings.observations))

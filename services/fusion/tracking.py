@@ -28,8 +28,9 @@ from scipy.stats import chi2, norm
 from doanet.services.fusion.association import AssociationSettings
 from doanet.services.fusion.bearing_filter import iterated_update, transition
 from doanet.services.fusion.bearing_model import predict_bearings
-from doanet.services.fusion.births import Birth, find_births
+from doanet.services.fusion.births import Birth, find_births, unclaimed
 from doanet.services.fusion.claims import ClaimModel, Claims, claim, measured_angles, scan_llr, sensor_arrays
+from doanet.services.fusion.contest import Contest, contested_points
 from doanet.services.fusion.observations import Bearings, FloatArray
 from doanet.services.fusion.reid import Reidentifier, Steady
 from doanet.services.fusion.sequential import update_sequentially
@@ -74,6 +75,8 @@ class TrackerSettings:
         three sources and hurt four on the tuning seeds (measured in ``sequential``'s docstring).
     mixture_covariance : without ``mixture_update``, the combined update's mean with the mixture's covariance
         about it: a track between two likely bearings stays as wide as they are far apart (``sequential``).
+    hold_contested : a confirmed track whose position rests on a bearing that another sensor's free bearing
+        keeps crossing elsewhere is marked ``held`` (``contest``): the fusion does not publish it.
     """
 
     dims: int = 2
@@ -100,6 +103,7 @@ class TrackerSettings:
     reid_window_ns: int = 2_000_000_000
     mixture_update: bool = False
     mixture_covariance: bool = True
+    hold_contested: bool = True
 
     @property
     def window(self) -> int:
@@ -127,6 +131,7 @@ class Track:
     twin_scans: int = 0
     unheard: int = 0
     trail: list[Steady] = field(default_factory=list)
+    contest: Contest = field(default_factory=Contest)
 
     @property
     def dims(self) -> int:
@@ -143,6 +148,11 @@ class Track:
     @property
     def coasting(self) -> bool:
         return not (self.seen and self.seen[-1])
+
+    @property
+    def held(self) -> bool:
+        """Whether its position is not known (``contest``): the fusion does not publish it."""
+        return self.contest.held
 
 
 class Tracker:
@@ -183,6 +193,8 @@ class Tracker:
             else:
                 self._update(tr, bearings, rows, beta if beta is None else beta[k])
             self._life(tr, len(rows), t_ns, need, llr, heard)
+        if self.settings.hold_contested:
+            self._contest(bearings, claims.rows)
         self._births(bearings, [r for rows in claims.rows for r in rows], t_ns, need)
         self._prune(t_ns)
         return sorted((tr for tr in self.tracks if tr.track_id), key=lambda tr: tr.track_id)
@@ -243,6 +255,15 @@ class Tracker:
             if not inherited:
                 self._last_id += 1
             tr.track_id = inherited or self._last_id
+
+    def _contest(self, bearings: Bearings, rows: list[list[int]]) -> None:
+        """Each confirmed track that claimed bearings: is its position contested by a free bearing?"""
+        confirmed = [k for k, tr in enumerate(self.tracks) if tr.track_id]
+        free = [int(r) for r in unclaimed(bearings, [r for k in confirmed for r in rows[k]])]
+        for k in confirmed:
+            tr = self.tracks[k]
+            if rows[k]:
+                tr.contest.update(contested_points(bearings, sorted(rows[k]), free, tr.position_m))
 
     def _births(self, bearings: Bearings, claimed_rows: list[int], t_ns: int, need: int) -> None:
         assoc = AssociationSettings(self.settings.dims, "ml", need, self.association.gate_sigma,
