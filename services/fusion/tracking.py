@@ -27,7 +27,7 @@ from scipy.stats import chi2, norm
 
 from doanet.services.fusion.association import AssociationSettings
 from doanet.services.fusion.bearing_filter import iterated_update, transition
-from doanet.services.fusion.bearing_model import predict_bearings
+from doanet.services.fusion.bearing_model import bearing_noise, predict_bearings, residual
 from doanet.services.fusion.births import Birth, find_births, unclaimed
 from doanet.services.fusion.claims import ClaimModel, Claims, claim, measured_angles, scan_llr, sensor_arrays
 from doanet.services.fusion.contest import Contest, contested_points
@@ -75,6 +75,11 @@ class TrackerSettings:
         three sources and hurt four on the tuning seeds (measured in ``sequential``'s docstring).
     mixture_covariance : without ``mixture_update``, the combined update's mean with the mixture's covariance
         about it: a track between two likely bearings stays as wide as they are far apart (``sequential``).
+    jump_sigmas, jump_after_ns : a confirmed track unseen for ``jump_after_ns`` or more whose bearings, after
+        its update, miss its new position by an rms of more than ``jump_sigmas`` bearing sigmas is ended
+        (deleted at once, its bearings left to births): its source jumped (a speaker who went quiet and spoke
+        again at the next spot) and the update from the old place dragged it somewhere neither place is. A
+        track unseen for less is more likely to have taken a stray bearing; 0 sigmas: never.
     hold_contested : a confirmed track whose position rests on a bearing that another sensor's free bearing
         keeps crossing elsewhere is marked ``held`` (``contest``): the fusion does not publish it.
     """
@@ -104,6 +109,8 @@ class TrackerSettings:
     mixture_update: bool = False
     mixture_covariance: bool = True
     hold_contested: bool = True
+    jump_sigmas: float = 3.0
+    jump_after_ns: int = 500_000_000
 
     @property
     def window(self) -> int:
@@ -132,6 +139,7 @@ class Track:
     unheard: int = 0
     trail: list[Steady] = field(default_factory=list)
     contest: Contest = field(default_factory=Contest)
+    ended: bool = False
 
     @property
     def dims(self) -> int:
@@ -188,14 +196,18 @@ class Tracker:
         beta = marginals(bearings, claims.cost, claims.gated) if self.tracks and not one_by_one else None
         for k, (tr, rows) in enumerate(zip(self.tracks, claims.rows, strict=True)):
             llr = scan_llr(claims.worth[k, rows], len(bearings.observations), self.settings.model)
+            returning = bool(tr.track_id) and t_ns - tr.last_seen_ns >= self.settings.jump_after_ns
             if one_by_one:
                 tr.rows = sorted(rows)
             else:
                 self._update(tr, bearings, rows, beta if beta is None else beta[k])
-            self._life(tr, len(rows), t_ns, need, llr, heard)
+            tr.ended = returning and self._jumped(tr, bearings)
+            if not tr.ended:
+                self._life(tr, len(rows), t_ns, need, llr, heard)
         if self.settings.hold_contested:
             self._contest(bearings, claims.rows)
-        self._births(bearings, [r for rows in claims.rows for r in rows], t_ns, need)
+        kept = [rows for tr, rows in zip(self.tracks, claims.rows, strict=True) if not tr.ended]
+        self._births(bearings, [r for rows in kept for r in rows], t_ns, need)
         self._prune(t_ns)
         return sorted((tr for tr in self.tracks if tr.track_id), key=lambda tr: tr.track_id)
 
@@ -256,9 +268,20 @@ class Tracker:
                 self._last_id += 1
             tr.track_id = inherited or self._last_id
 
+    def _jumped(self, tr: Track, bearings: Bearings) -> bool:
+        """Whether ``tr``'s claimed bearings miss its updated position by more than ``jump_sigmas`` (rms)."""
+        if not self.settings.jump_sigmas or len(tr.rows) < self.settings.min_update_sensors:
+            return False
+        sensors, sigma, pos_sigma = sensor_arrays(bearings)
+        obs = bearings.obs[tr.rows]
+        z_hat, _, rng = predict_bearings(tr.position_m[None, :], sensors[obs])
+        res = residual(measured_angles(bearings, tr.dims)[tr.rows], z_hat[0])  # (K, m)
+        noise = bearing_noise(sigma[obs], pos_sigma[obs], rng)[0]  # (K,) rad^2
+        return float(np.mean(res**2 / noise[:, None])) > self.settings.jump_sigmas**2
+
     def _contest(self, bearings: Bearings, rows: list[list[int]]) -> None:
         """Each confirmed track that claimed bearings: is its position contested by a free bearing?"""
-        confirmed = [k for k, tr in enumerate(self.tracks) if tr.track_id]
+        confirmed = [k for k, tr in enumerate(self.tracks) if tr.track_id and not tr.ended]
         free = [int(r) for r in unclaimed(bearings, [r for k in confirmed for r in rows[k]])]
         for k in confirmed:
             tr = self.tracks[k]
@@ -289,7 +312,7 @@ class Tracker:
         keep = []
         for tr in self.tracks:
             wide = float(np.sqrt(np.max(np.linalg.eigvalsh(tr.covariance_m2)))) > s.max_sigma_m
-            dead = wide or self._too_fast(tr)
+            dead = wide or tr.ended or self._too_fast(tr)
             if tr.track_id:
                 dead = dead or t_ns - tr.last_seen_ns > s.delete_after_ns or tr.unheard >= s.drop_after_scans
             else:
