@@ -5,7 +5,8 @@ takes a minute a run and no two runs are alike. This script makes the same DOA f
 ``DoaProcessor``, exactly what a ``--source sim`` agent computes for a block) on the agents' 10 Hz grid,
 with a seed that sets the sensor noise and the grid's phase against the scene clock, caches them, and feeds
 them with the true poses to ``Fusion`` (``FusionConfig`` defaults, as ``doanet fusion`` runs). The estimates
-are scored by ``watch``'s own ``Table`` (ids per source, estimates more than 1 m from every source).
+are scored by ``watch``'s own ``Table`` (ids per source, estimates more than 1 m from every source); tracks the fusion
+held back (``services/fusion/contest.py``) are counted apart, with how many of them were within 1 m of a source.
 
     python -m benchmarks.demo_audio --scene two_sources --seeds 0 1 2 --duration-s 30
     python -m benchmarks.demo_audio --scene three_d --dims 3 --seeds 0 1 --duration-s 30
@@ -158,6 +159,22 @@ def traced(fusion: Fusion, scene: Scene, window_s: tuple[float, float]) -> None:
     fusion.tracker.step = show  # type: ignore[method-assign]
 
 
+def held_errors(fusion: Fusion, scene: Scene) -> list[float]:
+    """Collects, scan by scan from the epoch on, each held track's distance (m) to the nearest sounding source
+    (the estimates the fusion did not publish: ``contest``). Wraps this fusion's ``tracker.step``."""
+    step, errors = fusion.tracker.step, []
+
+    def recorded(t_ns: int, bearings: Bearings, need: int | None = None) -> list[Track]:
+        out = step(t_ns, bearings, need)
+        sources = scene.active_sources(t_ns) if t_ns >= EPOCH_NS else []
+        errors.extend(min(float(np.linalg.norm(tr.position_m - p[:tr.dims])) for _, p in sources)
+                      for tr in out if tr.held and sources)
+        return out
+
+    fusion.tracker.step = recorded  # type: ignore[method-assign]
+    return errors
+
+
 def run(name: str, seed: int, duration_s: float, dims: int, settings: FusionSettings | None = None,
         trace_s: tuple[float, float] | None = None, drop: float = 0.0) -> dict[str, Any]:
     """The fusion on one seed's frames; ``watch``'s summary plus the far estimates' coasting flags.
@@ -170,6 +187,7 @@ def run(name: str, seed: int, duration_s: float, dims: int, settings: FusionSett
     fusion = Fusion(settings or fusion_settings(dims), Counters(logging.getLogger("demo_audio")))
     if trace_s:
         traced(fusion, scene, trace_s)
+    held = held_errors(fusion, scene)
     ids = TrackIds()
     table = Table(scene, io.StringIO())
     sensors = [s.sensor_id for r in scene.robots for s in r.sensors]
@@ -198,7 +216,8 @@ def run(name: str, seed: int, duration_s: float, dims: int, settings: FusionSett
                      "id": (s.track_id >> 12) % 100000, "xy": [round(v, 2) for v in s.position_m[:2]],
                      "sensors": list(s.sensor_ids)}
                     for s, e in zip(est.sources, errors, strict=False) if e > 1.0]
-    summary: dict[str, Any] = {**table.tally.summary(), "far": far}
+    summary: dict[str, Any] = {**table.tally.summary(), "far": far, "held": len(held),
+                               "held_within_1m": sum(e <= 1.0 for e in held)}
     summary["track_ids"] = len({i for v in table.tally.tracks.values() for i in v})
     return summary
 
@@ -206,7 +225,8 @@ def run(name: str, seed: int, duration_s: float, dims: int, settings: FusionSett
 def brief(s: dict[str, Any]) -> str:
     ids = {k: len(v) for k, v in s["tracks_per_source"].items()}
     return (f"ids/source {ids} far {s['ghost_estimates']} (coasting {sum(f['coasting'] for f in s['far'])}) "
-            f"max {s['max_error_m']} mean {s['mean_error_m']} n {s['estimates']}")
+            f"max {s['max_error_m']} mean {s['mean_error_m']} n {s['estimates']} "
+            f"held {s['held']} ({s['held_within_1m']} within 1 m)")
 
 
 def main() -> None:

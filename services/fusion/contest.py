@@ -27,6 +27,7 @@ import numpy as np
 
 from doanet.common.geometry import direction_from_angles
 from doanet.services.fusion.bearing_model import bearing_noise, predict_bearings
+from doanet.services.fusion.births import WITNESS_RANGE_M
 from doanet.services.fusion.claims import sensor_arrays
 from doanet.services.fusion.observations import Bearings, FloatArray
 
@@ -41,7 +42,7 @@ GAP_SIGMAS = 3.0
 
 @dataclass
 class Contest:
-    """Scans in a row a track was contested near ``point_m`` (None: not contested last scan it was checked)."""
+    """Scans in a row a track was contested near ``point_m``; once held, held until a scan locates it."""
 
     scans: int = 0
     point_m: FloatArray | None = None
@@ -50,13 +51,42 @@ class Contest:
     def held(self) -> bool:
         return self.scans >= HOLD_SCANS
 
-    def update(self, points_m: list[FloatArray]) -> None:
-        """This scan's contested points (none: not contested): the count goes on if one of them is within
-        ``SAME_POINT_M`` of the last contested point, and starts again at 1 from the first one otherwise."""
+    def update(self, points_m: list[FloatArray], located: bool) -> None:
+        """This scan's contested points (none: not contested) and whether its bearings alone locate the track.
+
+        The count goes on if one of the points is within ``SAME_POINT_M`` of the last contested point, and
+        starts again at 1 from the first one otherwise. A held track stays held until a scan neither contests
+        nor fails to locate it: its position came from the contested bearing, and a near-degenerate pair of
+        sensors left to it only carries that position on (``two_sources`` seed 3: 1.3 m off for 0.6 s).
+        """
         same = [p for p in points_m if self.point_m is not None
                 and float(np.linalg.norm(p - self.point_m)) <= SAME_POINT_M]
-        self.scans = self.scans + 1 if same else 1 if points_m else 0
-        self.point_m = same[0] if same else points_m[0] if points_m else None
+        if self.held and (points_m or not located):
+            self.scans += 1
+        else:
+            self.scans = self.scans + 1 if same else 1 if points_m else 0
+        self.point_m = same[0] if same else points_m[0] if points_m else self.point_m if self.held else None
+
+
+def _information(bearings: Bearings, rows: list[int], position_m: FloatArray) -> FloatArray:
+    """(K, d, d) Fisher information about ``position_m`` (d,) of each of ``rows``' bearings; none from a
+    sensor within ``WITNESS_RANGE_M`` of it (every bearing of a sensor fits a point on the sensor: a track
+    that slid onto a kinect would otherwise count as located there)."""
+    d = len(position_m)
+    sensors, sigma, pos_sigma = sensor_arrays(bearings)
+    obs = bearings.obs[rows]
+    _, jac, rng = predict_bearings(position_m[None, :], sensors[obs])
+    noise = bearing_noise(sigma[obs], pos_sigma[obs], rng)[0]
+    away = np.linalg.norm(sensors[obs, :d] - position_m[None, :], axis=1) > WITNESS_RANGE_M
+    info = np.einsum("kad,kae->kde", jac[0], jac[0] / noise[:, None, None]) * away[:, None, None]
+    return np.asarray(info, dtype=float)
+
+
+def locates(bearings: Bearings, rows: list[int], position_m: FloatArray) -> bool:
+    """Whether ``rows``' bearings alone locate ``position_m`` (d,) to ``LOCATED_M`` in every direction."""
+    if not rows:
+        return False
+    return bool(np.linalg.eigvalsh(_information(bearings, rows, position_m).sum(axis=0))[0] * LOCATED_M**2 >= 1.0)
 
 
 def pivotal(bearings: Bearings, rows: list[int], position_m: FloatArray) -> list[int]:
@@ -64,13 +94,8 @@ def pivotal(bearings: Bearings, rows: list[int], position_m: FloatArray) -> list
     locate ``position_m`` (d,) to ``LOCATED_M``: each alone places the track along some direction."""
     if not rows:
         return []
-    sensors, sigma, pos_sigma = sensor_arrays(bearings)
-    obs = bearings.obs[rows]
-    _, jac, rng = predict_bearings(position_m[None, :], sensors[obs])
-    noise = bearing_noise(sigma[obs], pos_sigma[obs], rng)[0]
-    each = np.einsum("kad,kae->kde", jac[0], jac[0] / noise[:, None, None])  # (K, d, d) Fisher information
-    others = each.sum(axis=0)[None] - each
-    lo = np.linalg.eigvalsh(others)[:, 0]
+    each = _information(bearings, rows, position_m)
+    lo = np.linalg.eigvalsh(each.sum(axis=0)[None] - each)[:, 0]
     return [r for r, w in zip(rows, lo, strict=True) if w * LOCATED_M**2 < 1.0]
 
 

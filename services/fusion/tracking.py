@@ -30,7 +30,7 @@ from doanet.services.fusion.bearing_filter import iterated_update, transition
 from doanet.services.fusion.bearing_model import bearing_noise, predict_bearings, residual
 from doanet.services.fusion.births import Birth, find_births, unclaimed
 from doanet.services.fusion.claims import ClaimModel, Claims, claim, measured_angles, scan_llr, sensor_arrays
-from doanet.services.fusion.contest import Contest, contested_points
+from doanet.services.fusion.contest import Contest, contested_points, locates
 from doanet.services.fusion.observations import Bearings, FloatArray
 from doanet.services.fusion.reid import Reidentifier, Steady
 from doanet.services.fusion.sequential import update_sequentially
@@ -280,13 +280,15 @@ class Tracker:
         return float(np.mean(res**2 / noise[:, None])) > self.settings.jump_sigmas**2
 
     def _contest(self, bearings: Bearings, rows: list[list[int]]) -> None:
-        """Each confirmed track that claimed bearings: is its position contested by a free bearing?"""
+        """Each track that claimed bearings (tentative ones too, so that a track confirmed while contested is
+        held from its first estimate): is its position contested by a bearing no confirmed track claimed?"""
         confirmed = [k for k, tr in enumerate(self.tracks) if tr.track_id and not tr.ended]
-        free = [int(r) for r in unclaimed(bearings, [r for k in confirmed for r in rows[k]])]
-        for k in confirmed:
-            tr = self.tracks[k]
-            if rows[k]:
-                tr.contest.update(contested_points(bearings, sorted(rows[k]), free, tr.position_m))
+        free = {int(r) for r in unclaimed(bearings, [r for k in confirmed for r in rows[k]])}
+        for tr, claimed in zip(self.tracks, rows, strict=True):
+            if claimed and not tr.ended:
+                others = sorted(free - set(claimed))
+                tr.contest.update(contested_points(bearings, sorted(claimed), others, tr.position_m),
+                                  locates(bearings, sorted(claimed), tr.position_m))
 
     def _births(self, bearings: Bearings, claimed_rows: list[int], t_ns: int, need: int) -> None:
         assoc = AssociationSettings(self.settings.dims, "ml", need, self.association.gate_sigma,
