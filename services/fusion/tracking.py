@@ -110,7 +110,7 @@ class TrackerSettings:
     mixture_covariance: bool = True
     hold_contested: bool = True
     jump_sigmas: float = 3.0
-    jump_after_ns: int = 500_000_000
+    jump_after_ns: int = 1_000_000_000
 
     @property
     def window(self) -> int:
