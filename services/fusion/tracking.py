@@ -80,6 +80,10 @@ class TrackerSettings:
         (deleted at once, its bearings left to births): its source jumped (a speaker who went quiet and spoke
         again at the next spot) and the update from the old place dragged it somewhere neither place is. A
         track unseen for less is more likely to have taken a stray bearing; 0 sigmas: never.
+    hold_unseen_ns : a confirmed track unseen this long is held (not published) in a scan with bearings in it:
+        its prediction is no position the bearings gave, and while the sensors hear something that is not it,
+        its source has most likely moved (the 3-D speaker's next spot). Through silence it is still published,
+        coasting. 0: never.
     hold_contested : a confirmed track whose position rests on a bearing that another sensor's free bearing
         keeps crossing elsewhere is marked ``held`` (``contest``): the fusion does not publish it.
     """
@@ -111,6 +115,7 @@ class TrackerSettings:
     hold_contested: bool = True
     jump_sigmas: float = 3.0
     jump_after_ns: int = 1_000_000_000
+    hold_unseen_ns: int = 1_000_000_000
 
     @property
     def window(self) -> int:
@@ -140,6 +145,7 @@ class Track:
     trail: list[Steady] = field(default_factory=list)
     contest: Contest = field(default_factory=Contest)
     ended: bool = False
+    stale: bool = False
 
     @property
     def dims(self) -> int:
@@ -159,8 +165,8 @@ class Track:
 
     @property
     def held(self) -> bool:
-        """Whether its position is not known (``contest``): the fusion does not publish it."""
-        return self.contest.held
+        """Whether its position is not known (``contest``, or ``stale``): the fusion does not publish it."""
+        return self.contest.held or self.stale
 
 
 class Tracker:
@@ -204,6 +210,8 @@ class Tracker:
             tr.ended = returning and self._jumped(tr, bearings)
             if not tr.ended:
                 self._life(tr, len(rows), t_ns, need, llr, heard)
+            hold_ns = self.settings.hold_unseen_ns
+            tr.stale = bool(hold_ns) and t_ns - tr.last_seen_ns >= hold_ns and len(bearings) > 0
         if self.settings.hold_contested:
             self._contest(bearings, claims.rows)
         kept = [rows for tr, rows in zip(self.tracks, claims.rows, strict=True) if not tr.ended]

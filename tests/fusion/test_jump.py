@@ -50,3 +50,17 @@ def test_a_track_back_from_a_pause_on_bearings_that_fit_no_one_place_is_ended() 
 
 def test_a_track_unseen_for_a_moment_that_takes_a_stray_bearing_is_kept() -> None:
     assert [tr.track_id for tr in _after_the_pause(TrackerSettings(), 0.5).tracks] == [1]
+
+
+def test_a_track_long_unseen_is_held_while_the_sensors_hear_something_else_and_published_through_silence() -> None:
+    far_away = np.array([5.5, 4.5])  # a new source whose bearings fit no track: nothing for the old one
+    for settings, held in ((TrackerSettings(), True), (TrackerSettings(hold_unseen_ns=0), False)):
+        tracker = Tracker(settings)
+        tracker.tracks.append(Track(np.r_[OLD, 0.0, 0.0], np.diag([0.2, 0.2, 0.3, 0.3]), T_NS,
+                                    T_NS - 1_100_000_000, track_id=1, seen=[False] * 4))
+        silence = Bearings(_bearings([OLD] * 3).observations, np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.intp),
+                           np.zeros(0), None)
+        (tr,) = tracker.step(T_NS + 100_000_000, silence)
+        assert tr.coasting and not tr.held, "through silence a coasting track is still published"
+        (tr,) = tracker.step(T_NS + 200_000_000, _bearings([far_away] * 3))
+        assert tr.coasting and tr.held is held
