@@ -16,6 +16,9 @@ always cross somewhere (clutter does too); a source keeps its crossing where it 
 the scans in a row contested within ``SAME_POINT_M`` of the last contested point, and the fusion holds a
 track back (does not publish it) while that count is ``HOLD_SCANS`` or more. The track itself goes on as
 before (claims, updates, life cycle and id are untouched); only what is published changes.
+
+``misfit_sigmas`` (how far bearings miss a place, in their sigmas) is the tracker's test of a track back from
+a pause: bearings that fit no one place after its update mean its source jumped (``jump_sigmas``).
 """
 
 from __future__ import annotations
@@ -26,9 +29,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from doanet.common.geometry import direction_from_angles
-from doanet.services.fusion.bearing_model import bearing_noise, predict_bearings
+from doanet.services.fusion.bearing_model import bearing_noise, predict_bearings, residual
 from doanet.services.fusion.births import WITNESS_RANGE_M
-from doanet.services.fusion.claims import sensor_arrays
+from doanet.services.fusion.claims import measured_angles, sensor_arrays
 from doanet.services.fusion.observations import Bearings, FloatArray
 
 LOCATED_M = 1.0
@@ -112,6 +115,17 @@ def contested_points(bearings: Bearings, rows: list[int], free_rows: list[int], 
             if p is not None and float(np.linalg.norm(p - position_m)) > APART_M:
                 points.append(p)
     return sorted(points, key=lambda p: float(np.linalg.norm(p - position_m)))
+
+
+def misfit_sigmas(bearings: Bearings, rows: list[int], position_m: FloatArray) -> float:
+    """How far ``rows``' bearings miss ``position_m`` (d,): the rms of their residuals in their own sigmas
+    (about 1 or less for bearings of one source at that place)."""
+    sensors, sigma, pos_sigma = sensor_arrays(bearings)
+    obs = bearings.obs[rows]
+    z_hat, _, rng = predict_bearings(position_m[None, :], sensors[obs])
+    res = residual(measured_angles(bearings, len(position_m))[rows], z_hat[0])  # (K, m) rad
+    noise = bearing_noise(sigma[obs], pos_sigma[obs], rng)[0]  # (K,) rad^2
+    return math.sqrt(float(np.mean(res**2 / noise[:, None])))
 
 
 def _ray(bearings: Bearings, row: int, d: int) -> tuple[FloatArray, FloatArray, float]:

@@ -11,9 +11,11 @@ Driven by pushing data in: ``step(t_ns, bearings, need)`` takes one group's worl
 5. confirms a tentative track when ``confirm_hits`` of its last ``confirm_window`` scans saw it with at least
    ``need`` sensors, deletes a tentative track that can no longer make it, merges confirmed duplicates that
    stay statistically one for ``merge_scans`` scans, and deletes a confirmed track unseen (fewer than
-   ``min_hit_sensors`` bearings) for ``delete_after_ns`` or grown wider than ``max_sigma_m``.
+   ``min_hit_sensors`` bearings) for ``delete_after_ns`` or grown wider than ``max_sigma_m``, or back from a
+   pause on bearings that fit no one place (``jump_sigmas``: ended before births, which get its bearings).
 
-Every confirmed track is reported every scan, ``coasting`` when it was not seen, so ids never flicker. Ids
+Every confirmed track is reported every scan, ``coasting`` when it was not seen, so ids never flicker;
+``held`` marks one whose position is not known (``contest``, ``hold_unseen_ns``), which the fusion leaves out. Ids
 count up from 1 in confirmation order; the same input gives the same ids.
 """
 
@@ -27,10 +29,10 @@ from scipy.stats import chi2, norm
 
 from doanet.services.fusion.association import AssociationSettings
 from doanet.services.fusion.bearing_filter import iterated_update, transition
-from doanet.services.fusion.bearing_model import bearing_noise, predict_bearings, residual
+from doanet.services.fusion.bearing_model import predict_bearings
 from doanet.services.fusion.births import Birth, find_births, unclaimed
 from doanet.services.fusion.claims import ClaimModel, Claims, claim, measured_angles, scan_llr, sensor_arrays
-from doanet.services.fusion.contest import Contest, contested_points, locates
+from doanet.services.fusion.contest import Contest, contested_points, locates, misfit_sigmas
 from doanet.services.fusion.observations import Bearings, FloatArray
 from doanet.services.fusion.reid import Reidentifier, Steady
 from doanet.services.fusion.sequential import update_sequentially
@@ -280,12 +282,7 @@ class Tracker:
         """Whether ``tr``'s claimed bearings miss its updated position by more than ``jump_sigmas`` (rms)."""
         if not self.settings.jump_sigmas or len(tr.rows) < self.settings.min_update_sensors:
             return False
-        sensors, sigma, pos_sigma = sensor_arrays(bearings)
-        obs = bearings.obs[tr.rows]
-        z_hat, _, rng = predict_bearings(tr.position_m[None, :], sensors[obs])
-        res = residual(measured_angles(bearings, tr.dims)[tr.rows], z_hat[0])  # (K, m)
-        noise = bearing_noise(sigma[obs], pos_sigma[obs], rng)[0]  # (K,) rad^2
-        return float(np.mean(res**2 / noise[:, None])) > self.settings.jump_sigmas**2
+        return misfit_sigmas(bearings, tr.rows, tr.position_m) > self.settings.jump_sigmas
 
     def _contest(self, bearings: Bearings, rows: list[list[int]]) -> None:
         """Each track that claimed bearings (tentative ones too, so that a track confirmed while contested is
