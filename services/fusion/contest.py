@@ -9,9 +9,11 @@ kinect-w's free bearing of the radio, crossing that same rover bearing at one po
 
 A claimed bearing is *pivotal* when the track's other bearings of the scan do not locate it (its Fisher
 information without that bearing leaves a direction with a sigma over ``LOCATED_M``). It is *contested* at
-a point ``P`` when a free bearing (a detection no track claimed) of another sensor crosses it there, in
-front of both sensors, at ``CROSS_DEG`` or more, and ``P`` is more than ``APART_M`` from the track: the
-pivotal bearing may be an untracked source's at ``P``, and then the track's position is not known. Two rays
+a point ``P`` when a free bearing (a detection no confirmed track claimed) of a sensor that gave the track
+no bearing this scan crosses it there, in front of both sensors, at ``CROSS_DEG`` or more, and ``P`` is more
+than ``APART_M`` from the track: the pivotal bearing may be an untracked source's at ``P``, and then the
+track's position is not known. (A sensor that does hear the track has its own source's reflections among
+its other detections: in the one-speaker ``default`` scene those held 2-4 % of the good estimates.) Two rays
 always cross somewhere (clutter does too); a source keeps its crossing where it is, so ``Contest`` counts
 the scans in a row contested within ``SAME_POINT_M`` of the last contested point, and the fusion holds a
 track back (does not publish it) while that count is ``HOLD_SCANS`` or more. The track itself goes on as
@@ -104,14 +106,15 @@ def pivotal(bearings: Bearings, rows: list[int], position_m: FloatArray) -> list
 
 def contested_points(bearings: Bearings, rows: list[int], free_rows: list[int], position_m: FloatArray) -> \
         list[FloatArray]:
-    """Where free bearings cross the track's pivotal bearings more than ``APART_M`` from it, nearest first.
-    ``position_m`` (d,) is the track's position, ``rows`` its claimed bearings, ``free_rows`` the bearings of
-    the detections no confirmed track claimed."""
+    """Where free bearings of sensors not in ``rows`` cross the track's pivotal bearings more than ``APART_M``
+    from it, nearest first. ``position_m`` (d,) is the track's position, ``rows`` its claimed bearings,
+    ``free_rows`` the bearings of the detections no confirmed track claimed."""
     d = len(position_m)
+    heard = set(bearings.obs[rows].tolist())
     points = []
     for r in pivotal(bearings, rows, position_m):
         for f in free_rows:
-            p = None if bearings.obs[f] == bearings.obs[r] else _crossing(bearings, r, f, d)
+            p = None if bearings.obs[f] in heard else _crossing(bearings, r, f, d)
             if p is not None and float(np.linalg.norm(p - position_m)) > APART_M:
                 points.append(p)
     return sorted(points, key=lambda p: float(np.linalg.norm(p - position_m)))
