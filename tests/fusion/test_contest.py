@@ -95,6 +95,13 @@ def test_the_rovers_bearing_alone_places_the_track_and_kinect_w_crosses_it_at_th
     points = contested_points(bearings, [e, s, r], [w], on_line)
     assert len(points) == 1 and np.linalg.norm(points[0] - B[:2]) < 0.05
     assert contested_points(bearings, [e, s, r], [], on_line) == []
+    # kinect-e hearing B too: a sensor that hears the track does not contest it (its other detections are
+    # as likely its own source's reflections)
+    e_of_b = math.atan2(B[1] - 4.5, B[0] - 7.7)
+    also_e = Bearings(bearings.observations, np.array([0, 0, 1, 2, 3]), np.array([0, 1, 0, 0, 0]),
+                      np.insert(bearings.azimuth_rad, 1, e_of_b), None)  # rows: e, e (of B), s, r, w
+    assert contested_points(also_e, [0, 2, 3], [1], on_line) == []
+    assert len(contested_points(also_e, [2, 3], [1], on_line)) == 1
 
 
 def test_a_contest_holds_at_one_point_and_lets_go_when_a_scan_locates_the_track() -> None:
