@@ -4,6 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 TSTAMP := $(VENV)/.installed-test
+BSTAMP := $(VENV)/.installed-bench
 
 .PHONY: demo test bench bench-quick clean
 
@@ -28,10 +29,14 @@ test: $(TSTAMP)
 	$(VENV)/bin/mypy -p doanet
 	$(VENV)/bin/pytest
 
-bench: $(TSTAMP)          # every benchmark at full size (tens of minutes); results in benchmarks/results/
+$(BSTAMP): pyproject.toml | $(PY)
+	$(PY) -m pip install --quiet -e '.[test,bench]'
+	touch $@ $(TSTAMP) $(STAMP)
+
+bench: $(BSTAMP)          # every benchmark at full size (hours); results in benchmarks/results/
 	$(PY) -m benchmarks.run_all
 
-bench-quick: $(TSTAMP)    # every benchmark at small size, saved results left as they were
+bench-quick: $(BSTAMP)    # every benchmark at small size, saved results left as they were
 	$(PY) -m benchmarks.run_all --quick
 
 clean:

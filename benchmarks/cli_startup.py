@@ -26,6 +26,7 @@ import sys
 import time
 from pathlib import Path
 
+from benchmarks.provenance import stamp
 from doanet import __version__
 from doanet.services.cli import COMMANDS
 
@@ -80,11 +81,11 @@ def main() -> int:
           f"{'met' if met else 'NOT met'}")
     RESULTS.mkdir(parents=True, exist_ok=True)
     out = RESULTS / "cli_startup.json"
-    out.write_text(json.dumps({
+    out.write_text(json.dumps(stamp({
         "machine": platform.processor() or platform.machine(), "python": platform.python_version(),
         "doanet": __version__, "rounds": args.rounds, "cpus": os.cpu_count(), "load_average": load,
         "target_s": TARGET_S, "slowest_doanet_cpu_median_s": worst, "slowest_doanet_wall_median_s": worst_wall,
-        "target_met": met, "commands": rows}, indent=1))
+        "target_met": met, "commands": rows}), indent=1))
     print(f"saved {out}")
     return 0
 

@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from benchmarks.pipeline_scene import sensor_pose
+from benchmarks.provenance import stamp
 from doanet.common.counters import Counters
 from doanet.common.doa.processor import DoaProcessor
 from doanet.common.geometry import wrap_angle
@@ -221,7 +222,7 @@ def main() -> None:
         if args.far:
             print("   ", s["far"])
     if args.json:
-        Path(args.json).write_text(json.dumps(out, indent=1))
+        Path(args.json).write_text(json.dumps(stamp(out), indent=1))
 
 
 if __name__ == "__main__":

@@ -23,6 +23,7 @@ import numpy as np
 
 from benchmarks.demo_audio import EPOCH_NS, fusion_settings
 from benchmarks.pipeline_scene import scene_messages
+from benchmarks.provenance import stamp
 from doanet.common.counters import Counters
 from doanet.common.messages import DoaFrame, SourceEstimates
 from doanet.common.resources import data_path
@@ -86,7 +87,7 @@ def main() -> None:
     failed = sum(not r["ok"] for r in runs)
     far = sum(r.get("far", 0) for r in runs)
     print(f"drop {args.drop}: {failed} of {len(runs)} runs fail the e2e criterion; {far} estimates > 1 m off")
-    Path(args.out).write_text(json.dumps({"drop": args.drop, "failed": failed, "runs": runs}, indent=1) + "\n")
+    Path(args.out).write_text(json.dumps(stamp({"drop": args.drop, "failed": failed, "runs": runs}), indent=1) + "\n")
 
 
 if __name__ == "__main__":

@@ -25,6 +25,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from benchmarks.provenance import stamp
 from doanet.common.resources import data_path
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -81,7 +82,7 @@ def main() -> None:
             if args.in_process:
                 out["in_process"].append(in_process_run(scene, dims, seed, 30.0))
                 print("in-process", line(out["in_process"][-1]), flush=True)
-    Path(args.out).write_text(json.dumps(out, indent=1) + "\n")
+    Path(args.out).write_text(json.dumps(stamp(out), indent=1) + "\n")
     print(f"saved {args.out}")
 
 

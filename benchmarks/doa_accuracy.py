@@ -39,6 +39,7 @@ import pyroomacoustics as pra
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
+from benchmarks.provenance import stamp
 from doanet.common.acoustics import Room, SimSource, add_sensor_noise, make_signal, simulate_array
 from doanet.common.doa import DoaConfig, DoaProcessor, StreamState, get_array
 
@@ -280,7 +281,7 @@ def main() -> None:
     config = DoaConfig(**parse_overrides(args.doanet))  # type: ignore[arg-type]
     result = run(args.trials, args.rt60, args.snr, args.signals, args.seed, config)
     args.out_dir.mkdir(parents=True, exist_ok=True)
-    (args.out_dir / "doa_accuracy.json").write_text(json.dumps(result, indent=1))
+    (args.out_dir / "doa_accuracy.json").write_text(json.dumps(stamp(result), indent=1))
     plot(result, args.out_dir / "doa_accuracy.png")
     print(json.dumps({"real_time_factor": result["real_time_factor"], "targets": result["targets"]}, indent=1))
 

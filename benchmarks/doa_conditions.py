@@ -51,6 +51,7 @@ from benchmarks.doa_accuracy import (
     azimuth_error_deg,
     summarise,
 )
+from benchmarks.provenance import stamp
 from doanet.common.acoustics import Room, SimSource, add_sensor_noise, make_signal, simulate_array
 from doanet.common.doa import DoaConfig, DoaProcessor, get_array
 
@@ -192,7 +193,7 @@ def main() -> None:
                             "room_m": ROOM_M, "array": "kinect", "conditions_run": args.conditions,
                             "complete": len(rows) == len(args.conditions) * len(args.signals)},
                   "conditions": rows, "targets": targets(rows)}
-        (args.out_dir / "doa_conditions.json").write_text(json.dumps(result, indent=1) + "\n")
+        (args.out_dir / "doa_conditions.json").write_text(json.dumps(stamp(result), indent=1) + "\n")
 
     rows = run(args.trials, args.seed, args.conditions, args.signals, save)
     print(json.dumps(targets(rows), indent=1))

@@ -53,6 +53,7 @@ from benchmarks.doa_accuracy import (  # noqa: E402
     parse_overrides,
     pra_estimator,
 )
+from benchmarks.provenance import stamp  # noqa: E402
 from doanet.common.acoustics import add_sensor_noise  # noqa: E402
 from doanet.common.doa import DoaConfig, DoaProcessor, StreamState, get_array  # noqa: E402
 
@@ -201,7 +202,7 @@ def main() -> None:
         os.sched_setaffinity(0, {args.core})
     result = measure(args.trials, args.rounds, args.seed, config)
     args.out_dir.mkdir(parents=True, exist_ok=True)
-    (args.out_dir / "doa_speed.json").write_text(json.dumps(result, indent=1))
+    (args.out_dir / "doa_speed.json").write_text(json.dumps(stamp(result), indent=1))
     plot(result, args.out_dir / "doa_speed.png")
     print(json.dumps(result["targets"], indent=1))
 

@@ -27,6 +27,7 @@ from benchmarks.doa_accuracy import (
     stream_estimator,
     summarise,
 )
+from benchmarks.provenance import stamp
 from doanet.common.acoustics import add_sensor_noise
 from doanet.common.doa import DoaConfig, DoaProcessor, get_array
 
@@ -81,8 +82,8 @@ def main() -> None:
                                 "stream_mean_deg": float(np.mean([r["stream"][v]["mean_deg"] for r in rows]))}
                for v in args.variants}
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps({"setup": {"seeds": TUNING_SEEDS, "trials_per_cell": args.trials},
-                                    "summary": summary, "rows": rows}, indent=1) + "\n")
+    args.out.write_text(json.dumps(stamp({"setup": {"seeds": TUNING_SEEDS, "trials_per_cell": args.trials},
+                                    "summary": summary, "rows": rows}), indent=1) + "\n")
     print(json.dumps(summary, indent=1))
 
 

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from benchmarks.pipeline_load import SITE, Layout, sensor_id
+from benchmarks.provenance import stamp
 from doanet.common import keys
 from doanet.common.codec import encode
 from doanet.common.counters import Counters
@@ -159,7 +160,7 @@ def main() -> None:
                                 str(b["sensors"]): round(b["cpu_ms_per_scan"] / max(1e-9, r["cpu_ms_per_scan"]), 1)
                                 for b in before["rows"] for r in rows if r["sensors"] == b["sensors"]}}
     RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / f"{args.out}.json").write_text(json.dumps(result, indent=2))
+    (RESULTS / f"{args.out}.json").write_text(json.dumps(stamp(result), indent=2))
     print(json.dumps(result, indent=2))
 
 

@@ -21,6 +21,7 @@ within 2 s. Run: ``nice -n 10 .venv/bin/python -m benchmarks.hostile``; results 
 
 from __future__ import annotations
 
+import argparse
 import json
 import multiprocessing
 import os
@@ -34,6 +35,7 @@ from typing import Any
 import numpy as np
 import zenoh
 
+from benchmarks.provenance import stamp
 from doanet.common import keys
 from doanet.common.codec import decode, encode
 from doanet.common.config import ServiceConfig
@@ -123,10 +125,10 @@ class Attacker:
             self.put(keys.doa(SITE, fake), encode(frame), "fake_ids")
 
 
-def run_phases(attacker: Attacker) -> list[tuple[str, float, float]]:
+def run_phases(attacker: Attacker, phase_s: dict[str, float]) -> list[tuple[str, float, float]]:
     """Each phase for its duration, the attack ticking at 10 Hz; (phase, start, end) in time_ns/1e9."""
     spans = []
-    for phase, duration in PHASE_S.items():
+    for phase, duration in phase_s.items():
         start = time.time_ns()
         attack = getattr(attacker, phase, None)
         k = 0
@@ -140,12 +142,12 @@ def run_phases(attacker: Attacker) -> list[tuple[str, float, float]]:
 
 
 def attack_process(endpoint: str, victim: str, victim_position: tuple[float, float, float],
-                   out: Any) -> None:
+                   phase_s: dict[str, float], out: Any) -> None:
     """The hostile client in its own process and session (spawned), so its sending never delays the
     observer's clock readings; puts (phase spans, messages sent) its results on ``out``."""
     with open_session(ServiceConfig(connect=(endpoint,))) as session:
         attacker = Attacker(session, victim, victim_position)
-        spans = run_phases(attacker)
+        spans = run_phases(attacker, phase_s)
         out.put((spans, attacker.sent))
 
 
@@ -212,6 +214,13 @@ def judge(phases: dict[str, dict[str, Any]], memory_growth_mb: float, exits: dic
 
 
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--scale", type=float, default=1.0,
+                        help="every phase this many times its length (the figures: 1; a check that it runs: 0.25)")
+    parser.add_argument("--out", type=Path, default=RESULTS)
+    args = parser.parse_args()
+    for phase in PHASE_S:
+        PHASE_S[phase] *= args.scale
     group = ProcessGroup(Path(tempfile.mkdtemp(prefix="doanet-hostile-")))
     load_start = os.getloadavg()[0]  # the machine is shared: its load is part of every figure here
     epoch = time.time_ns()
@@ -232,7 +241,7 @@ def main() -> None:
             time.sleep(3.0)  # tracks confirmed before the clean reference starts
             ctx = multiprocessing.get_context("spawn")  # zenoh breaks after fork
             results = ctx.Queue()
-            hostile = ctx.Process(target=attack_process, args=(endpoint, victim, victim_pose, results))
+            hostile = ctx.Process(target=attack_process, args=(endpoint, victim, victim_pose, dict(PHASE_S), results))
             hostile.start()
             spans, sent = results.get(timeout=sum(PHASE_S.values()) + 120)
             hostile.join(30)
@@ -259,8 +268,8 @@ def main() -> None:
               "fusion_known_sensors": status.get("known_sensors"), "fusion_errors": {
                   k: v for k, v in status.items() if k.startswith("errors_")}}
     result["targets_met"] = judge(phases, growth, exits)
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text(json.dumps(result, indent=2))
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(stamp(result), indent=2))
     print(json.dumps(result, indent=2))
 
 

@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.special import ellipe
 
+from benchmarks.provenance import stamp
 from doanet.common.localization.inputs import observations
 from doanet.common.localization.model import crb_covariance
 
@@ -96,5 +97,5 @@ def save(name: str, payload: dict[str, Any]) -> Path:
     payload = {"machine": platform.processor() or platform.machine(), "python": platform.python_version(),
                "numpy": np.__version__, **payload}
     path = RESULTS / f"{name}.json"
-    path.write_text(json.dumps(payload, indent=1, default=float))
+    path.write_text(json.dumps(stamp(payload), indent=1, default=float))
     return path

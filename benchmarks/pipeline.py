@@ -40,6 +40,7 @@ from benchmarks.pipeline_load import (
     sensor_id,
 )
 from benchmarks.pipeline_motion import compare
+from benchmarks.provenance import stamp
 from doanet.common import keys
 from doanet.common.config import ServiceConfig
 from doanet.common.zenoh_session import open_session
@@ -180,7 +181,7 @@ def main() -> None:
     if not args.no_motion:
         result["motion"] = compare()
     RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / f"{args.out}.json").write_text(json.dumps(result, indent=2))
+    (RESULTS / f"{args.out}.json").write_text(json.dumps(stamp(result), indent=2))
     plot(result, RESULTS / f"{args.out}.png")
     print(json.dumps(result, indent=2))
 

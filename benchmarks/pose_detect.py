@@ -52,6 +52,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
+from benchmarks.provenance import stamp
 from doanet.common.geometry import Pose
 from doanet.services.pose_agent.board import Board
 from doanet.services.pose_agent.board_tracker import BoardTracker
@@ -295,7 +296,7 @@ def main() -> None:
     print(json.dumps(result["targets"], indent=1))
     args.out_dir.mkdir(parents=True, exist_ok=True)
     name = "pose_detect.json" if args.seed == 1 else f"pose_detect_seed{args.seed}.json"
-    (args.out_dir / name).write_text(json.dumps(result, indent=1) + "\n")
+    (args.out_dir / name).write_text(json.dumps(stamp(result), indent=1) + "\n")
 
 
 def targets(cells: list[dict]) -> dict[str, object]:

@@ -29,6 +29,7 @@ import numpy as np  # noqa: E402
 from numpy.typing import NDArray  # noqa: E402
 
 from benchmarks.pose_detect import nudged  # noqa: E402
+from benchmarks.provenance import stamp  # noqa: E402
 from doanet.common.geometry import Pose, wrap_angle  # noqa: E402
 from doanet.services.pose_agent.board_tracker import BoardTracker  # noqa: E402
 from doanet.services.pose_agent.chain import board_chain  # noqa: E402
@@ -90,7 +91,7 @@ def main() -> int:
     print(json.dumps(result, indent=2))
     out = ROOT / "benchmarks" / "results" / "pose_speed.json"
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2) + "\n")
+    out.write_text(json.dumps(stamp(result), indent=2) + "\n")
     return 0
 
 

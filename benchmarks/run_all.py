@@ -1,4 +1,10 @@
-"""``make bench``: every benchmark, one after the other (they share the machine's two cores).
+"""``make bench``: every benchmark the README quotes, one after the other (they share the machine's two cores;
+hours in all, most of it the localization and DOA accuracy runs).
+
+Left out, as investigations rather than figures: ``doa_tuning`` (the tuning seeds' sweeps),
+``localization_exact_ml`` (needs an older checkout to compare with), ``demo_audio`` (``demos --in-process``
+runs it on the evaluation seeds) and the pipeline's helper modules. ``pipeline`` and ``hostile`` want the
+machine to themselves.
 
 Each script prints its figures and saves JSON (and PNG) under ``benchmarks/results/``. ``--quick`` runs
 each with small counts, to check they work, and puts the saved results back as they were afterwards:
@@ -29,7 +35,11 @@ FULL: list[list[str]] = [
     ["pose_detect", "--seed", "4"],
     ["calibration"],
     ["pipeline"],
-    ["tracking"],
+    ["fusion_scale"],
+    ["hostile"],
+    ["tracking", "--seeds", "100", "101", "102", "--duration", "60"],
+    ["demos", "--in-process"],
+    ["demo_startup"],
     ["cli_startup"],
 ]
 QUICK: dict[str, list[str]] = {
@@ -44,7 +54,11 @@ QUICK: dict[str, list[str]] = {
     "pose_detect": ["--frames", "1"],
     "calibration": ["--bearing-stops", "10", "--audio-stops", "3"],
     "pipeline": ["--sensors", "50", "--duration", "5"],
+    "fusion_scale": ["--sensors", "5", "50", "--duration", "5", "--warmup", "2"],
+    "hostile": ["--scale", "0.25"],
     "tracking": ["--quick"],
+    "demos": ["--duration-s", "8", "--no-real"],
+    "demo_startup": ["--seeds", "0"],
     "cli_startup": ["--rounds", "2"],
 }
 

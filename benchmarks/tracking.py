@@ -252,7 +252,11 @@ def merge(parts: list[str]) -> None:
     import json
 
     loaded = [json.loads((RESULTS / f"{p}.json").read_text()) for p in parts]
-    merged = {k: v for k, v in loaded[0].items() if k not in ("machine", "python", "numpy", "scenarios")}
+    merged = {k: v for k, v in loaded[0].items()
+              if k not in ("machine", "python", "numpy", "scenarios", "provenance", "parts")}
+    merged["parts"] = {}  # where each part's rows came from (a merged part brings its own parts)
+    for name, part in zip(parts, loaded, strict=True):
+        merged["parts"].update(part.get("parts", {}) if "parts" in part else {name: part.get("provenance")})
     merged["scenarios"] = {}
     for part in loaded:  # parts may split by scenario or by tracker: a row gathers its trackers
         for name, row in part["scenarios"].items():
