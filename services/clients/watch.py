@@ -116,12 +116,17 @@ class Table:
         return s
 
 
-def run(session: object, cfg: WatchConfig, stop: threading.Event, out: TextIO = sys.stdout) -> Table:
+def run(session: object, cfg: WatchConfig, stop: threading.Event, out: TextIO = sys.stdout,
+        scene: Scene | None = None) -> Table:
+    """Print every estimate ``cfg.site`` publishes until ``stop`` or ``cfg.duration_s``; ``scene`` (loaded
+    before connecting, so a bad scene file stops start-up) gives the truth to score against."""
+    if scene is None and cfg.scene:
+        scene = load_scene(cfg.scene, cfg.scene_epoch_ns)
     counters = Counters(log)
     inbox = Inbox(counters)
     presence = Presence(session, cfg, "watch", inbox)  # type: ignore[arg-type]
     inbox.subscribe(session, keys.sources(cfg.site), "sources")  # type: ignore[arg-type]
-    table = Table(load_scene(cfg.scene, cfg.scene_epoch_ns) if cfg.scene else None, out)
+    table = Table(scene, out)
     print(f"watching {keys.sources(cfg.site)}", file=out, flush=True)
     deadline = time.monotonic() + cfg.duration_s if cfg.duration_s else math.inf
     try:
@@ -143,7 +148,8 @@ def run(session: object, cfg: WatchConfig, stop: threading.Event, out: TextIO = 
 
 
 def main(cfg: WatchConfig) -> int:
-    table = serve(cfg, run)
+    scene = load_scene(cfg.scene, cfg.scene_epoch_ns) if cfg.scene else None  # a bad file: before connecting
+    table = serve(cfg, lambda session, cfg, stop: run(session, cfg, stop, scene=scene))
     summary = table.print_summary()
     if cfg.summary_json:
         with open(cfg.summary_json, "w") as fh:

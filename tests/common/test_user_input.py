@@ -91,3 +91,13 @@ def test_readme_paths_fall_back_to_packaged_data_outside_the_checkout(tmp_path: 
         assert user_path("nowhere.toml") == Path("nowhere.toml")
     finally:
         os.chdir(old)
+
+
+def test_watch_names_a_bad_scene_before_it_connects(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from doanet.services.cli import main
+
+    path = tmp_path / "s.toml"
+    path.write_text('name = "s"\n')
+    # Nothing listens on port 1: a watch that connected first would fail on the connection (exit 3), not here.
+    assert main(["watch", "--scene", str(path), "--connect", "tcp/127.0.0.1:1", "--duration-s", "1"]) == 2
+    assert "missing key 'room_m'" in capsys.readouterr().err
