@@ -7,8 +7,8 @@ sounding source, mean/max error) is kept per run, with the machine's load averag
 ``results/demos.json``. ``--in-process`` adds the same scenes through ``benchmarks/demo_audio.py`` (the
 sim audio agents' DOAs fed to the fusion core, no processes, no timing) on the same seeds.
 
-    python -m benchmarks.demos                      # two_sources x 3, three_d (--dims 3) x 2, seeds 100-102
-    python -m benchmarks.demos --in-process         # and the in-process figures for the same seeds
+    python -m benchmarks.demos               # default x 2, two_sources x 3, three_d (--dims 3) x 2, seeds 100-102
+    python -m benchmarks.demos --in-process  # and the in-process figures for the same seeds
 
 Seeds 100 and up are evaluation seeds: the fusion was tuned on ``demo_audio`` seeds 0-3 only.
 """
@@ -29,7 +29,7 @@ from benchmarks.provenance import stamp
 from doanet.common.resources import data_path
 
 RESULTS = Path(__file__).resolve().parent / "results"
-RUNS = (("two_sources", 2, (100, 101, 102)), ("three_d", 3, (100, 101)))
+RUNS = (("default", 2, (100, 101)), ("two_sources", 2, (100, 101, 102)), ("three_d", 3, (100, 101)))
 
 
 def real_run(scene: str, dims: int, seed: int, duration_s: float) -> dict[str, Any]:
