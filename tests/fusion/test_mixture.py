@@ -1,11 +1,17 @@
-"""Combined mean, mixture covariance: the default sequential update (``TrackerSettings.mixture_covariance``).
+"""The sequential update's two ways with a PDA mixture (issue 11's JPDA coalescence).
 
-The track moves as the combined update moves it (one update on the probability-weighted bearing), which
-pulls a track that drifted off its source back as far as its bearings say; the full PDA mixture moved it
-less and four sources' tracks drifted apart from their sources after an encounter (issue 11). Its
-covariance is the mixture's about that mean: between two likely bearings the track stays as wide as they
-are far apart, where the combined covariance sharpened it across them and two tracks on close sources
-were pulled together.
+Two tracks on close sources each take a good share of both sources' bearings. Combined into one bearing at
+their probability-weighted mean (with their spread added to the noise), the plain combined update sharpens
+the track across them as if the sensor had said where it is; it said only "one of these two", and the two
+tracks were pulled together.
+
+* Combined mean, mixture covariance (``TrackerSettings.mixture_covariance``, the default): the track moves
+  as the combined update moves it, which pulls a track that drifted off its source back as far as its
+  bearings say, and its covariance is the mixture's about that mean, so it stays as wide across two likely
+  bearings as they are far apart.
+* The full mixture (``TrackerSettings.mixture_update``, off: four sources' tracks drifted apart from their
+  sources after an encounter on the tuning seeds): each hypothesis' posterior (and "neither is the track's")
+  mixed and reduced to one Gaussian, mean included.
 """
 
 import math
@@ -28,7 +34,7 @@ class _State:
         self.height_m = 0.0
 
 
-def _updated(azimuths_deg: list[float], mixture: bool, covariance: bool) -> _State:
+def _updated(azimuths_deg: list[float], mixture: bool = False, covariance: bool = False) -> _State:
     sensor = np.array([0.0, 0.0, 1.0])
     obs = (Observation("s0", 0, sensor, math.radians(5.0), 0.0),)
     n = len(azimuths_deg)
@@ -59,3 +65,17 @@ def test_a_doubtful_bearing_pulls_the_track_as_far_as_the_combined_update() -> N
 def test_it_is_the_default() -> None:
     settings = TrackerSettings()
     assert settings.mixture_covariance and not settings.mixture_update
+
+
+def test_the_full_mixture_leaves_two_bearings_either_side_as_wide_across_them() -> None:
+    state = _updated([-8.0, 8.0], mixture=True)
+    assert abs(state.x[1]) < 1e-6, "symmetric: neither side wins"
+    assert math.sqrt(state.p[1, 1]) >= 0.95 * PRIOR_SIGMA_M, "'one of these two' does not say where it is"
+    combined = _updated([-8.0, 8.0], mixture=False, covariance=False)
+    assert math.sqrt(combined.p[1, 1]) < 0.9 * PRIOR_SIGMA_M, "the combined update does sharpen it"
+
+
+def test_the_full_mixture_still_sharpens_on_one_bearing() -> None:
+    state = _updated([8.0], mixture=True)
+    assert math.sqrt(state.p[1, 1]) < 0.9 * PRIOR_SIGMA_M
+    assert state.x[1] > 0.1, "pulled towards the bearing"
