@@ -53,7 +53,7 @@ class Block:
     envelopes: tuple[Envelope, ...]
 
 
-def blocks(n_sensors: int, duration_s: float, seed: int = 7) -> list[Block]:
+def blocks(n_sensors: int, duration_s: float, seed: int = 7, start_ns: int = START_NS) -> list[Block]:
     """The encoded input of ``duration_s`` at ``RATE_HZ``, as :func:`benchmarks.pipeline_load.publish` makes it."""
     layout = Layout(n_sensors, seed=seed)
     positions, yaws = layout.sensors()
@@ -62,7 +62,7 @@ def blocks(n_sensors: int, duration_s: float, seed: int = 7) -> list[Block]:
     period = int(S / RATE_HZ)
     out = []
     for k in range(int(duration_s * RATE_HZ)):
-        t = START_NS + k * period
+        t = start_ns + k * period
         env = []
         if k % round(RATE_HZ) == 0:
             for i in range(n_sensors):

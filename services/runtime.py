@@ -137,7 +137,7 @@ class Inbox:
             if reason is not None:
                 self._counters.reject(reason, key, "dropped on arrival")
                 return
-            self._put(Envelope(tag, key, sample.payload.to_bytes(), time.time_ns()))
+            self.put(Envelope(tag, key, sample.payload.to_bytes(), time.time_ns()))
 
         subscriber = session.declare_subscriber(key_expr, _on_sample)
         self._declared.append(subscriber)
@@ -149,7 +149,7 @@ class Inbox:
 
     def serve_queries(self, session: zenoh.Session, key_expr: str, tag: str = "status") -> None:
         def _on_query(query: zenoh.Query) -> None:
-            self._put(Envelope(tag, str(query.key_expr), b"", time.time_ns(), query))
+            self.put(Envelope(tag, str(query.key_expr), b"", time.time_ns(), query))
 
         self._declared.append(session.declare_queryable(key_expr, _on_query))
 
@@ -167,7 +167,8 @@ class Inbox:
             entity.undeclare()
         self._declared.clear()
 
-    def _put(self, envelope: Envelope) -> None:
+    def put(self, envelope: Envelope) -> None:
+        """Queue one envelope, as the callbacks do (or count it ``inbox_full``)."""
         size = len(envelope.payload)
         with self._lock:
             full = self._bytes + size > self._max_bytes
