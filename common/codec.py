@@ -201,10 +201,11 @@ _PARSERS: dict[type, Any] = {DoaFrame: _parse_doa, SensorPose: _parse_pose, Sour
 
 
 def _field(raw: dict[str, Any], name: str, kind: type) -> Any:
-    if name not in raw:
-        raise DecodeError("missing_field", f"{name} is required")
-    value = raw[name]
-    if not isinstance(value, kind) or (kind is int and isinstance(value, bool)):
+    try:
+        value = raw[name]
+    except KeyError:
+        raise DecodeError("missing_field", f"{name} is required") from None
+    if type(value) is not kind and (not isinstance(value, kind) or (kind is int and isinstance(value, bool))):
         raise DecodeError("bad_type", f"{name} must be {kind.__name__}, got {type(value).__name__}")
     return value
 
@@ -222,13 +223,18 @@ def _id(raw: dict[str, Any], name: str) -> str:
 
 
 def _float(raw: dict[str, Any], name: str) -> float:
-    if name not in raw:
-        raise DecodeError("missing_field", f"{name} is required")
-    return _finite(raw[name], name)
+    try:
+        value = raw[name]
+    except KeyError:
+        raise DecodeError("missing_field", f"{name} is required") from None
+    return _finite(value, name)
 
 
 def _finite(value: Any, name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
+    if type(value) is float:  # the usual case first: every frame has several (x - x is nan for nan and inf)
+        if value - value == 0.0:
+            return value
+    elif isinstance(value, bool) or not isinstance(value, int | float):
         raise DecodeError("bad_type", f"{name} must be a number, got {type(value).__name__}")
     if not math.isfinite(value):
         raise DecodeError("not_finite", f"{name} is {value}")
