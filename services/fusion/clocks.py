@@ -43,6 +43,7 @@ class _Sensor:
     low_ns: int
     frames: int = 1
     done: dict[int, int] = field(default_factory=dict)  # finished epoch -> its lowest lag
+    measured: tuple[int, int | None] | None = None  # (site version, offset) of the last measurement
 
 
 class Clocks:
@@ -51,7 +52,9 @@ class Clocks:
     Every frame asks for its sensor's offset, and every sensor finishes an epoch once a second, so the
     site-wide figures an offset is drawn from are kept up to date as epochs finish (per epoch the sorted
     lowest lags, per newest finished epoch how many sensors have it) and each offset is read off them when
-    asked: the cost per frame does not grow with the number of sensors.
+    asked: the cost per frame does not grow with the number of sensors. A sensor's offset changes only when
+    those figures do (its own epochs are among them), so it is kept with their version and measured again
+    only after a change: once per sensor and second, not per frame.
     """
 
     def __init__(self, settings: ClockSettings | None = None) -> None:
@@ -60,6 +63,7 @@ class Clocks:
         self._lows: dict[int, list[int]] = {}  # finished epoch -> every sensor's lowest lag in it, sorted
         self._latest: dict[int, int] = {}  # newest finished epoch of a sensor -> how many sensors
         self._site_epoch: int | None = None  # cached; None after a change
+        self._version = 0  # counts the changes of the site-wide figures
 
     def observe(self, sensor_id: str, t_ns: int, arrival_ns: int) -> None:
         """One frame's capture stamp and arrival time (receiver clock)."""
@@ -86,7 +90,7 @@ class Clocks:
         if s.done:
             newest = max(s.done)
             self._latest[newest] = self._latest.get(newest, 0) + 1
-        self._site_epoch = None
+        self._changed()
 
     def _withdraw(self, s: _Sensor) -> None:
         """Take a sensor's finished epochs out of the site-wide figures (before they change, or it goes)."""
@@ -100,7 +104,11 @@ class Clocks:
             self._latest[newest] -= 1
             if not self._latest[newest]:
                 del self._latest[newest]
+        self._changed()
+
+    def _changed(self) -> None:
         self._site_epoch = None
+        self._version += 1
 
     def _site(self) -> tuple[int, int] | None:
         """The newest epoch most sensors have finished (the upper median of each sensor's newest), and the
@@ -119,6 +127,12 @@ class Clocks:
         return self._site_epoch, max(2, (n + 1) // 2)  # no sensor is measured against itself alone
 
     def _offset(self, s: _Sensor) -> int | None:
+        """The sensor's offset: measured again only if the site-wide figures changed since it last was."""
+        if s.measured is None or s.measured[0] != self._version:
+            s.measured = (self._version, self._measure(s))
+        return s.measured[1]
+
+    def _measure(self, s: _Sensor) -> int | None:
         """The upper median of the lowest lags of the sensor's newest epoch shared by a quorum, minus its own."""
         site = self._site()
         if site is None or not s.done:

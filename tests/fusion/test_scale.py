@@ -203,3 +203,26 @@ def test_a_group_held_open_by_a_sensor_behind_is_not_rebuilt_at_every_poll(monke
         closed += grouper.pop_ready()
     assert [g.closed_by for g in closed[-3:]] == ["complete"] * 3 and len(closed[-1].frames) == 300
     assert members[0] < 5 * 400 + 40  # after the start-up: a few times per group, not once per input
+
+
+def test_a_clock_offset_is_measured_once_per_change_of_the_site_not_per_frame(monkeypatch: pytest.MonkeyPatch) -> None:
+    clocks = Clocks(ClockSettings(min_samples=3))
+    measured = _counting(monkeypatch, clocks, "_site")  # once per measurement
+    sensors = [f"s{i:03d}" for i in range(200)]
+    asked = 0
+    for k in range(30):  # 3 epochs of 10 frames per sensor, every frame asks for its offset (as the intake does)
+        t = T0 + k * 100_000_000
+        for i, s in enumerate(sensors):
+            clocks.observe(s, t, t + 2_000_000 + i * 10_000)
+            asked += clocks.offset_ns(s) is not None
+    assert asked > 1000  # the offsets asked for were measured ones
+    for s in ("s000", "s007", "s199"):
+        assert clocks.offset_ns(s) == _reference_offset(clocks, s)
+    # Measured when the site's figures changed (each sensor's epoch change, in the first two blocks of a
+    # second) or for the first time: about 5 times per sensor here, not at each of its 28 frames past probation.
+    assert measured[0] <= 5 * len(sensors)
+    calls = measured[0]
+    for s in sensors:
+        clocks.observe(s, T0 + 2_950_000_000, T0 + 2_952_000_000)  # still the third epoch
+        clocks.offset_ns(s)
+    assert measured[0] == calls  # no epoch changed: every offset read off its last measurement
