@@ -107,7 +107,7 @@ def _parse_doa(raw: dict[str, Any]) -> DoaFrame:
         sensor_id=_id(raw, "sensor_id"),
         seq=_int(raw, "seq"),
         t_ns=_int(raw, "t_ns"),
-        detections=tuple(_parse_detection(d) for d in dets),
+        detections=tuple([_parse_detection(d) for d in dets]),
         sigma_rad=sigma,
         ambiguity=ambiguity,
         mirror_normal=_mirror_normal(raw, ambiguity),

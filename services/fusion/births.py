@@ -42,9 +42,8 @@ class Birth:
 
 def unclaimed(bearings: Bearings, claimed_rows: list[int]) -> IntArray:
     """Rows of every detection none of whose hypotheses was claimed."""
-    taken = {(int(bearings.obs[r]), int(bearings.det[r])) for r in claimed_rows}
-    keep = [r for r in range(len(bearings)) if (int(bearings.obs[r]), int(bearings.det[r])) not in taken]
-    return np.array(keep, dtype=np.intp)
+    detection = bearings.obs * (int(bearings.det.max(initial=0)) + 1) + bearings.det  # one number per detection
+    return np.flatnonzero(~np.isin(detection, detection[np.asarray(claimed_rows, dtype=np.intp)])).astype(np.intp)
 
 
 def subset(bearings: Bearings, rows: IntArray) -> Bearings:

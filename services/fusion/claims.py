@@ -60,10 +60,8 @@ def measured_angles(bearings: Bearings, dims: int) -> FloatArray:
 
 
 def sensor_arrays(bearings: Bearings) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """(N, 3) positions, (N,) bearing sigmas and (N,) position sigmas of the group's observations."""
-    obs = bearings.observations
-    return (np.array([o.position_m for o in obs], dtype=float).reshape(-1, 3),
-            np.array([o.sigma_rad for o in obs], dtype=float), np.array([o.position_sigma_m for o in obs], dtype=float))
+    """(N, 3) positions, (N,) bearing sigmas and (N,) position sigmas of the group's observations (read-only)."""
+    return bearings.sensors
 
 
 def pair_costs(bearings: Bearings, positions_m: FloatArray, covariances_m2: FloatArray,
@@ -141,8 +139,8 @@ def _claim_single(rows: IntArray, sensor: IntArray, worth: FloatArray, priority:
         order = np.lexsort((best, sensor))  # stable: per sensor its cheapest hypothesis, the first of ties
         heads = order[np.r_[True, np.diff(sensor[order]) != 0]]
         won = heads[best[heads] < 0]
-        for h in won:
-            claimed[tracks[int(best_track[h])]].append(int(rows[h]))
+        for k, row in zip(best_track[won].tolist(), rows[won].tolist(), strict=True):
+            claimed[tracks[k]].append(row)
         keep = ~np.isin(sensor, sensor[won])
         rows, sensor = rows[keep], sensor[keep]
 

@@ -135,14 +135,14 @@ class Fusion:
 
     def _tracked(self, t_ns: int, bearings: Bearings) -> list[SourceEstimate]:
         """Tracks claim the bearings, births come from the rest; every confirmed track, coasting or not."""
-        need = min(self.tracker.settings.birth_min_sensors, max(2, len(self.grouper.live_sensors())))
+        need = min(self.tracker.settings.birth_min_sensors, max(2, self.grouper.live_count()))
         tracks = self.tracker.step(t_ns, bearings, need)
         self.counters.inc("used", sum(len(tr.rows) for tr in tracks))
         self.counters.inc("coasting", sum(tr.coasting for tr in tracks))
         n_obs = max(1, len(bearings.observations))
         out = []
         for tr in tracks:
-            ids = tuple(bearings.observations[int(bearings.obs[r])].sensor_id for r in tr.rows)
+            ids = tuple([bearings.observations[o].sensor_id for o in bearings.obs[tr.rows].tolist()])
             pos = _padded(tr.position_m, tr.height_m)
             out.append(SourceEstimate(tr.track_id, pos, _cov9(tr.covariance_m2), ids, len(ids),
                                       tr.residual_rms_rad if ids else 0.0, len(ids) / n_obs, tr.coasting))

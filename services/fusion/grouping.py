@@ -26,6 +26,7 @@ from __future__ import annotations
 import bisect
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from doanet.common.messages import DoaFrame
 
@@ -47,14 +48,14 @@ class Group:
     closed_by: str
 
 
-@dataclass(frozen=True)
-class _Pending:
-    frame: DoaFrame
+class _Pending(NamedTuple):
+    """A queued frame; tuples order as the queue does (time, then sensor: unique among queued frames)."""
+
+    t_ns: int
+    sensor_id: str
+    seq: int
     arrival_ns: int
-
-
-def _order(p: _Pending) -> tuple[int, str, int]:
-    return (p.frame.t_ns, p.frame.sensor_id, p.frame.seq)
+    frame: DoaFrame
 
 
 class Grouper:
@@ -81,21 +82,24 @@ class Grouper:
 
     def add(self, frame: DoaFrame, arrival_ns: int = 0) -> str:
         """Queue a frame: "ok", or "late" (its window is closed) or "duplicate" (same sensor and time queued)."""
-        self._note_last(frame.sensor_id, frame.t_ns)
-        self._gone.discard(frame.sensor_id)
-        self.watermark_ns = frame.t_ns if self.watermark_ns is None else max(self.watermark_ns, frame.t_ns)
-        self._first_t_ns = frame.t_ns if self._first_t_ns is None else min(self._first_t_ns, frame.t_ns)
-        if self._closed_until_ns is not None and frame.t_ns < self._closed_until_ns:
+        sensor_id, t_ns = frame.sensor_id, frame.t_ns
+        self._note_last(sensor_id, t_ns)
+        self._gone.discard(sensor_id)
+        if self.watermark_ns is None or t_ns > self.watermark_ns:
+            self.watermark_ns = t_ns
+        if self._first_t_ns is None or t_ns < self._first_t_ns:
+            self._first_t_ns = t_ns
+        if self._closed_until_ns is not None and t_ns < self._closed_until_ns:
             return "late"
-        key = (frame.sensor_id, frame.t_ns)
+        key = (sensor_id, t_ns)
         if key in self._keys:
             return "duplicate"
         self._keys.add(key)
-        pending = _Pending(frame, arrival_ns)
-        if not self._pending or _order(self._pending[-1]) <= _order(pending):
+        pending = _Pending(t_ns, sensor_id, frame.seq, arrival_ns, frame)
+        if not self._pending or self._pending[-1] <= pending:
             self._pending.append(pending)  # frames mostly come in time order: no search
         else:
-            bisect.insort(self._pending, pending, key=_order)
+            bisect.insort(self._pending, pending)
         return "ok"
 
     def sensor_gone(self, sensor_id: str) -> None:
@@ -137,11 +141,19 @@ class Grouper:
         horizon = self.watermark_ns - self.sensor_timeout_ns
         return sorted(s for s, t in self._last_t.items() if s not in self._gone and t >= horizon)
 
+    def live_count(self) -> int:
+        """``len(live_sensors())`` without listing them: the fusion asks at every scan."""
+        if self.watermark_ns is None:
+            return 0
+        lo = bisect.bisect_left(self._by_last, (self.watermark_ns - self.sensor_timeout_ns, ""))
+        gone = sum(1 for s in self._gone if self._last_t[s] >= self.watermark_ns - self.sensor_timeout_ns)
+        return len(self._by_last) - lo - gone
+
     def pop_ready(self, now_ns: int | None = None) -> list[Group]:
         """Every group ready to close, oldest first; ``now_ns`` (wall clock) only when the caller is idle."""
         groups = []
         while self._pending:
-            t0 = self._pending[0].frame.t_ns
+            t0 = self._pending[0].t_ns
             assert self.watermark_ns is not None
             if (now_ns is None and self.watermark_ns < t0 + self.window_ns + self.latency_ns
                     and self._someone_behind(t0)):
@@ -162,13 +174,13 @@ class Grouper:
         return groups
 
     def _members(self) -> tuple[list[int], int]:
-        end = self._pending[0].frame.t_ns + self.window_ns
+        end = self._pending[0].t_ns + self.window_ns
         members, seen = [], set()
         for i, p in enumerate(self._pending):
-            if p.frame.t_ns >= end:
+            if p.t_ns >= end:
                 break
-            if p.frame.sensor_id not in seen:
-                seen.add(p.frame.sensor_id)
+            if p.sensor_id not in seen:
+                seen.add(p.sensor_id)
                 members.append(i)
         return members, end
 
@@ -191,18 +203,26 @@ class Grouper:
         assert self._first_t_ns is not None
         if len(inside) < self.min_members or frames[0].t_ns < self._first_t_ns + self.latency_ns:
             return False  # at start-up every sensor is new: let the watermark gather them first
-        waiting = any(self._last_t[s] < end for s in self.live_sensors() if s not in inside)
+        waiting = any(s not in inside for s in self._behind(end))
         return not waiting and all(self._settled(f.sensor_id, f.t_ns) for f in frames)
+
+    def _behind(self, t_ns: int) -> list[str]:
+        """Live sensors whose latest frame is older than ``t_ns`` (a slice of the sorted last times, not a
+        pass over every sensor)."""
+        assert self.watermark_ns is not None
+        lo = bisect.bisect_left(self._by_last, (self.watermark_ns - self.sensor_timeout_ns, ""))
+        hi = bisect.bisect_left(self._by_last, (t_ns, ""))
+        return [sensor_id for _, sensor_id in self._by_last[lo:hi] if sensor_id not in self._gone]
 
     def _close(self, members: list[int], end: int, reason: str) -> Group:
         chosen = [self._pending[i] for i in members]
         taken = set(members)
         self._pending = [p for i, p in enumerate(self._pending) if i not in taken]
         for p in chosen:
-            self._keys.discard((p.frame.sensor_id, p.frame.t_ns))
+            self._keys.discard((p.sensor_id, p.t_ns))
         self._closed_until_ns = end if self._closed_until_ns is None else max(self._closed_until_ns, end)
         frames = tuple(sorted((p.frame for p in chosen), key=lambda f: f.sensor_id))
-        return Group(chosen[0].frame.t_ns, frames, max(p.arrival_ns for p in chosen), reason)
+        return Group(chosen[0].t_ns, frames, max(p.arrival_ns for p in chosen), reason)
 
     def __len__(self) -> int:
         return len(self._pending)

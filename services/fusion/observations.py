@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
@@ -55,6 +56,18 @@ class Bearings:
         o's rows are ``starts[o]:starts[o + 1]``."""
         return np.asarray(np.searchsorted(self.obs, np.arange(len(self.observations) + 1)), dtype=np.intp)
 
+    @cached_property
+    def sensors(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """(N, 3) positions, (N,) bearing sigmas and (N,) position sigmas of the observations, read-only and
+        made once: the claims, the update and the births all need them (hundreds of sensors per group)."""
+        obs = self.observations
+        arrays = (np.array([o.position_m for o in obs], dtype=float).reshape(-1, 3),
+                  np.array([o.sigma_rad for o in obs], dtype=float),
+                  np.array([o.position_sigma_m for o in obs], dtype=float))
+        for a in arrays:
+            a.flags.writeable = False
+        return arrays
+
 
 _FRONT_BACK_NORMAL = (1.0, 0.0, 0.0)  # a linear array along y: a -> pi - a reflects the x component
 _NO_NORMAL = (0.0, 0.0, 0.0)
@@ -62,19 +75,19 @@ _NO_NORMAL = (0.0, 0.0, 0.0)
 
 def _rows(frames: list[DoaFrame]) -> tuple[IntArray, IntArray, FloatArray, FloatArray]:
     """Per detection: observation, detection index, sensor-frame unit direction (K, 3), mirror normal (K, 3)."""
-    obs, det, az, el, normals = [], [], [], [], []
-    for o, frame in enumerate(frames):
-        normal = (_FRONT_BACK_NORMAL if frame.ambiguity == "front_back" else
-                  frame.mirror_normal or _NO_NORMAL if frame.ambiguity == "mirror" else _NO_NORMAL)
-        for d, detection in enumerate(frame.detections):
-            obs.append(o)
-            det.append(d)
+    counts, az, el, normals = [], [], [], []
+    for frame in frames:  # one pass over hundreds of frames: only what differs per detection is listed per detection
+        normals.append(_FRONT_BACK_NORMAL if frame.ambiguity == "front_back" else
+                       frame.mirror_normal or _NO_NORMAL if frame.ambiguity == "mirror" else _NO_NORMAL)
+        counts.append(len(frame.detections))
+        for detection in frame.detections:
             az.append(detection.azimuth_rad)
             el.append(detection.elevation_rad or 0.0)
-            normals.append(normal)
+    n = np.array(counts, dtype=np.intp)
+    obs = np.repeat(np.arange(len(frames), dtype=np.intp), n)
+    det = np.arange(len(obs), dtype=np.intp) - np.repeat(np.cumsum(n) - n, n)
     local = direction_from_angles(np.array(az, dtype=float), np.array(el, dtype=float)).reshape(-1, 3)
-    return (np.array(obs, dtype=np.intp), np.array(det, dtype=np.intp), local,
-            np.array(normals, dtype=float).reshape(-1, 3))
+    return obs, det, local, np.repeat(np.array(normals, dtype=float).reshape(-1, 3), n, axis=0)
 
 
 def _twins(local: FloatArray, normals: FloatArray, dims: int) -> tuple[NDArray[np.bool_], FloatArray]:
@@ -105,9 +118,8 @@ def observe_all(items: list[tuple[DoaFrame, PoseAt]], dims: int) -> Bearings:
     obs, det, local = obs[order], det[order], local[order]
     quats = np.array([p.pose.orientation_xyzw for _, p in items], dtype=float).reshape(-1, 4)
     world = np.einsum("hij,hj->hi", rotation_matrices(quats)[obs], local) if len(obs) else local
-    observations = tuple(
-        Observation(f.sensor_id, f.t_ns, np.asarray(p.pose.position_m, dtype=float),
-                    math.hypot(f.sigma_rad, p.yaw_sigma_rad), p.position_sigma_m) for f, p in items)
+    observations = tuple([Observation(f.sensor_id, f.t_ns, p.position_m, math.hypot(f.sigma_rad, p.yaw_sigma_rad),
+                                      p.position_sigma_m) for f, p in items])
     elevation = np.arctan2(world[:, 2], np.hypot(world[:, 0], world[:, 1])) if dims == 3 else None
     return Bearings(observations, obs, det, np.arctan2(world[:, 1], world[:, 0]), elevation)
 

@@ -4,9 +4,15 @@ from __future__ import annotations
 
 import bisect
 from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+from numpy.typing import NDArray
 
 from doanet.common.geometry import Pose, interpolate_pose
 from doanet.common.messages import SensorPose
+
+FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
@@ -16,6 +22,14 @@ class PoseAt:
     pose: Pose
     position_sigma_m: float
     yaw_sigma_rad: float
+
+    @cached_property
+    def position_m(self) -> FloatArray:
+        """``pose.position_m`` as a read-only (3,) array, made once: a pose serves every DOA of its sensor
+        until the next one (ten a second, hundreds of sensors)."""
+        position = np.array(self.pose.position_m, dtype=float)
+        position.flags.writeable = False
+        return position
 
 
 class PoseHistory:
@@ -89,8 +103,8 @@ class PoseHistory:
                 return a
             pose = a.pose if still else interpolate_pose(times[i - 1], a.pose, times[i], b.pose, t_ns)
             return PoseAt(pose, max(a.position_sigma_m, b.position_sigma_m), max(a.yaw_sigma_rad, b.yaw_sigma_rad))
-        candidates = [j for j in (i - 1, i) if 0 <= j < len(times)]
-        j = min(candidates, key=lambda k: abs(times[k] - t_ns))
+        # The nearest pose (the earlier of two as near); after the newest pose is the usual case.
+        j = i - 1 if i == len(times) or (i > 0 and t_ns - times[i - 1] <= times[i] - t_ns) else i
         if abs(times[j] - t_ns) > self.tolerance_ns:
             return None
         return made[j]

@@ -20,7 +20,7 @@ from doanet.common.codec import encode
 from doanet.common.counters import Counters
 from doanet.common.geometry import Pose
 from doanet.common.messages import Detection, DoaFrame, SensorPose
-from doanet.services.fusion import claims, weights
+from doanet.services.fusion import births, claims, weights
 from doanet.services.fusion.bearing_filter import iterated_update
 from doanet.services.fusion.bearing_model import bearing_noise, predict_bearings, residual
 from doanet.services.fusion.clocks import Clocks, ClockSettings
@@ -28,7 +28,7 @@ from doanet.services.fusion.core import Fusion, FusionSettings
 from doanet.services.fusion.grouping import Grouper
 from doanet.services.fusion.intake import Intake, IntakeSettings
 from doanet.services.fusion.observations import Bearings, observe_all
-from doanet.services.fusion.poses import PoseAt
+from doanet.services.fusion.poses import PoseAt, PoseHistory
 from doanet.services.fusion.subscriptions import Subscriptions
 from doanet.services.runtime import Envelope, Inbox
 
@@ -226,3 +226,58 @@ def test_a_clock_offset_is_measured_once_per_change_of_the_site_not_per_frame(mo
         clocks.observe(s, T0 + 2_950_000_000, T0 + 2_952_000_000)  # still the third epoch
         clocks.offset_ns(s)
     assert measured[0] == calls  # no epoch changed: every offset read off its last measurement
+
+
+def test_a_group_s_sensor_arrays_are_made_once_and_read_only() -> None:
+    bearings = _group(50)
+    sensors, sigma, pos_sigma = claims.sensor_arrays(bearings)
+    np.testing.assert_array_equal(pos_sigma, [o.position_sigma_m for o in bearings.observations])
+    assert claims.sensor_arrays(bearings)[0] is sensors  # the claims, the update and the births share them
+    np.testing.assert_array_equal(sensors, [o.position_m for o in bearings.observations])
+    np.testing.assert_array_equal(sigma, [o.sigma_rad for o in bearings.observations])
+    with pytest.raises(ValueError):
+        sensors[0, 0] = 1.0
+
+
+def test_a_static_pose_s_position_array_serves_every_scan() -> None:
+    """Observations of one sensor at two scans share the position array of the one pose both looked up."""
+    poses = PoseHistory(1_500_000_000)
+    poses.add(SensorPose("s1", 1, T0, (1.0, 2.0, 0.5), (0.0, 0.0, 0.0, 1.0), 0.0, 0.0, "static"))
+    a, b = (observe_all([(DoaFrame("s1", k, T0 + k * 100_000_000, (Detection(0.1),), 0.05),
+                          poses.at("s1", T0 + k * 100_000_000))], 2) for k in (1, 2))  # type: ignore[list-item]
+    assert a.observations[0].position_m is b.observations[0].position_m
+    np.testing.assert_array_equal(a.observations[0].position_m, [1.0, 2.0, 0.5])
+
+
+def test_unclaimed_detections_match_the_definition() -> None:
+    """Rows of every detection none of whose hypotheses was claimed (mirror pairs: both rows or neither)."""
+    rng = np.random.default_rng(5)
+    obs = np.repeat(np.arange(40), 3)
+    det = np.tile([0, 0, 1], 40)  # per sensor a mirror pair (detection 0) and a single detection (1)
+    bearings = Bearings(_group(40).observations, obs, det, rng.uniform(-3, 3, len(obs)), None)
+    claimed = sorted(rng.choice(len(obs), 30, replace=False).tolist())
+    taken = {(int(obs[r]), int(det[r])) for r in claimed}
+    expected = [r for r in range(len(obs)) if (int(obs[r]), int(det[r])) not in taken]
+    assert births.unclaimed(bearings, claimed).tolist() == expected
+    assert births.unclaimed(bearings, []).tolist() == list(range(len(obs)))
+    assert 0 < len(expected) < len(obs) - 30
+
+
+def test_a_scan_lists_no_sensor_beyond_its_group(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Whether a group is complete, and how many sensors are live, are read off the sorted last frame
+    times: no scan sorts every live sensor's id (500 of them, ten times a second)."""
+    fusion = Fusion(FusionSettings("lab", pose_tolerance_ns=5 * S), Counters(logging.getLogger("test")))
+    listed = _counting(monkeypatch, fusion.grouper, "live_sensors")
+    rng = np.random.default_rng(3)
+    xy = rng.uniform(0, 20, (30, 2))
+    for i in range(30):
+        fusion.on_pose(SensorPose(f"s{i:02d}", 1, T0, (*xy[i], 0.0), (0.0, 0.0, 0.0, 1.0), 0.0, 0.0, "static"))
+    out = []
+    for k in range(20):
+        t = T0 + k * 100_000_000
+        for i in range(30):
+            az = math.atan2(SOURCE[1] - xy[i, 1], SOURCE[0] - xy[i, 0]) + rng.normal(0, 0.03)
+            fusion.on_doa(DoaFrame(f"s{i:02d}", k + 1, t, (Detection(az),), 0.05), t)
+        out += fusion.poll(None)
+    assert len(out) >= 10 and out[-1].closed_by == "complete" and out[-1].estimates.sources
+    assert listed[0] == 0
