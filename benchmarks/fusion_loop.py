@@ -2,13 +2,15 @@
 
 The input of :mod:`benchmarks.fusion_scale` (N bearings sensors at 10 Hz, 1 Hz static poses, one source),
 stamped on this host's clock, is put into the service's real ``Inbox`` by a feeder thread at its block
-times, one block's DOAs back to back as a publisher puts them (the thread takes the GIL as zenoh's
-callback threads do), and the service's real ``Loop`` drains, polls and "publishes" in this thread.
-Reported: the fusion's latency as its status reports it (last DOA of a group into the inbox -> estimate
-out, ``Loop.latency_ms``) over the blocks after ``warmup``, how the groups closed, and the process CPU.
-No zenoh, no router, no publisher processes: what is left is the fusion's own cost and scheduling.
+times, one block's samples back to back, and the service's real ``Loop`` drains, polls and "publishes" in
+this thread, its heap frozen as ``service.run`` freezes it (``--no-freeze``: each case without, too).
+Reported over the blocks after ``warmup``: the fusion's latency as its status reports it (last DOA of a
+group into the inbox -> estimate out, ``latency_ms``; from the block time, ``age_ms``), loop passes a
+second, the process CPU (feeder included), how groups closed, and the full garbage collections (count,
+longest). No zenoh, router or publisher processes: what is left is the fusion's own cost and scheduling.
 
     python -m benchmarks.fusion_loop [--sensors 500] [--duration 12] [--warmup 4] [--batch 2000]
+        [--repeat 1] [--no-freeze]
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from doanet.common.counters import Counters
 from doanet.services.fusion.config import FusionConfig
 from doanet.services.fusion.core import Fusion
 from doanet.services.fusion.intake import Intake
+from doanet.services.fusion.metrics import Collections, Percentiles
 from doanet.services.fusion.service import Loop
 from doanet.services.runtime import Envelope, Inbox
 
@@ -48,14 +51,19 @@ def payloads(n_sensors: int, duration_s: float, start_ns: int) -> list[tuple[int
 
 
 def feed(inbox: Inbox, input_blocks: list[tuple[int, list[tuple[str, str, bytes]]]]) -> None:
-    """Put every block's envelopes at its time, stamped with their arrival as the subscriber callback does."""
+    """Put every block's envelopes at its time, stamped with their arrival as the subscriber callback does.
+
+    A block goes in as one burst (this thread keeps the GIL for its switch interval): zenoh's callback
+    threads take the GIL once per sample, and a feeder that does so too (``time.sleep(0)`` per sample)
+    falls seconds behind on the shared machine, so the wait of a sample for the GIL is not modelled here.
+    """
     for t_ns, samples in input_blocks:
         time.sleep(max(0.0, (t_ns - time.time_ns()) / 1e9))
         for tag, key, payload in samples:
             inbox.put(Envelope(tag, key, payload, time.time_ns()))
 
 
-def run(n_sensors: int, duration_s: float, warmup_s: float, batch: int) -> dict[str, Any]:
+def run(n_sensors: int, duration_s: float, warmup_s: float, batch: int, freeze: bool = True) -> dict[str, Any]:
     cfg = config(n_sensors, batch)
     fusion = Fusion(cfg.settings(), Counters(log))
     inbox = Inbox(fusion.counters)
@@ -65,19 +73,31 @@ def run(n_sensors: int, duration_s: float, warmup_s: float, batch: int) -> dict[
     start_ns = (time.time_ns() // S + 2) * S
     input_blocks = payloads(n_sensors, duration_s, start_ns)
     gc.collect()
+    loop.collections = Collections()
+    if freeze:
+        loop.collections.freeze()  # as ``service.run`` does
+    else:
+        gc.unfreeze()
     feeder = threading.Thread(target=feed, args=(inbox, input_blocks), daemon=True)
     feeder.start()
     warm_ns, end_ns = start_ns + int(warmup_s * S), start_ns + int((duration_s + 1.0) * S)
     while time.time_ns() < warm_ns:
         loop.once(0.01)
-    loop.latency_ms = type(loop.latency_ms)()  # count only the sustained part
+    loop.latency_ms, loop.age_ms = Percentiles(), Percentiles()  # count only the sustained part
+    loop.collections.close()
+    loop.collections = Collections()
     c0 = time.process_time()
+    passes = 0
     while time.time_ns() < end_ns:
         loop.once(0.01)
+        passes += 1
     cpu_s = time.process_time() - c0
     feeder.join()
+    loop.collections.close()
     snap = fusion.counters.snapshot()
-    return {"sensors": n_sensors, "batch": batch, "latency_ms": loop.latency_ms.summary(),
+    return {"sensors": n_sensors, "batch": batch, "freeze": freeze, "latency_ms": loop.latency_ms.summary(),
+            "gc": loop.collections.summary(),
+            "age_ms": loop.age_ms.summary(), "passes_per_s": round(passes / ((end_ns - warm_ns) / S)),
             "cpu_share": round(cpu_s / ((end_ns - warm_ns) / S), 3),
             "closed": {k: v for k, v in snap.items() if k.startswith("closed_")},
             "estimates": snap.get("estimates", 0), "rejected": snap["rejected"]}
@@ -89,9 +109,13 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=12.0)
     parser.add_argument("--warmup", type=float, default=4.0)
     parser.add_argument("--batch", type=int, nargs="+", default=[FusionConfig.batch])
+    parser.add_argument("--repeat", type=int, default=1, help="runs of each case, alternated")
+    parser.add_argument("--no-freeze", action="store_true", help="also run every case without freezing the heap")
     parser.add_argument("--out", default="")
     args = parser.parse_args()
-    rows = [run(n, args.duration, args.warmup, b) for n in args.sensors for b in args.batch]
+    freezes = (True, False) if args.no_freeze else (True,)
+    rows = [run(n, args.duration, args.warmup, b, f)
+            for _ in range(args.repeat) for n in args.sensors for b in args.batch for f in freezes]
     result = {"duration_s": args.duration, "warmup_s": args.warmup, "rows": rows}
     if args.out:
         RESULTS.mkdir(parents=True, exist_ok=True)

@@ -18,7 +18,7 @@ from doanet.common.messages import DoaFrame, SourceEstimates
 from doanet.services.fusion.config import FusionConfig
 from doanet.services.fusion.core import Emission, Fusion
 from doanet.services.fusion.intake import Intake, decode_input
-from doanet.services.fusion.metrics import Percentiles
+from doanet.services.fusion.metrics import Collections, Percentiles
 from doanet.services.fusion.replica import Replica
 from doanet.services.fusion.seq_watch import SeqWatch
 from doanet.services.fusion.silence import Silence
@@ -90,11 +90,14 @@ class Loop:
             replica.gate if replica is not None else TrackIds().relabel)
         self.latency_ms = Percentiles()
         self.age_ms = Percentiles()
+        self.collections: Collections | None = None  # the garbage collector's pauses, when ``run`` watches them
         self.silence = Silence(cfg.min_sensors, cfg.dims)
 
     def status(self) -> dict[str, object]:
         return {**self.fusion.counters.snapshot(), "latency_ms": self.latency_ms.summary(),
-                "age_ms": self.age_ms.summary(), "live_sensors": len(self.fusion.grouper.live_sensors()),
+                "age_ms": self.age_ms.summary(),
+                **({"gc": self.collections.summary()} if self.collections is not None else {}),
+                "live_sensors": len(self.fusion.grouper.live_sensors()),
                 "pending": len(self.fusion.grouper), "tracks": len(self.fusion.tracker.tracks),
                 "silent_because": self.silence.reason, "inbox_bytes": self.inbox.queued_bytes,
                 **self.intake.status(), "seq": self.seqs.per_sensor(),
@@ -149,6 +152,8 @@ def run(session: zenoh.Session, cfg: FusionConfig, stop: threading.Event) -> Non
     loop = Loop(fusion, cfg, inbox, presence, publisher.put, stop, intake, replica)
     log.info("fusing %s and %s with %s in %dD", keys.doa(cfg.site), keys.pose(cfg.site), cfg.method, cfg.dims)
     next_look = time.monotonic()
+    loop.collections = Collections()
+    loop.collections.freeze()
     try:
         while not stop.is_set():
             loop.once(0.01)
@@ -162,6 +167,7 @@ def run(session: zenoh.Session, cfg: FusionConfig, stop: threading.Event) -> Non
                 log.info("sensor %s left (liveliness token gone)", sensor_id)
                 fusion.sensor_gone(sensor_id)
     finally:
+        loop.collections.close()
         if replica is not None:
             replica.close()
         departures.close()

@@ -64,6 +64,7 @@ def test_estimates_and_status_over_zenoh(running_fusion: None, client: zenoh.Ses
     assert replies and replies[0]["role"] == "fusion"
     assert replies[0]["rejected"]["bad_msgpack"] == 1
     assert replies[0]["estimates"] >= 1
+    assert replies[0]["gc"]["frozen_objects"] > 10_000  # modules and start-up state are out of full collections
 
 
 def _status(client: zenoh.Session) -> dict[str, Any]:
