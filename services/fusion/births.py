@@ -15,11 +15,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.stats import chi2
 
 from doanet.services.fusion.association import AssociationSettings, associate
 from doanet.services.fusion.bearing_model import bearing_noise, predict_bearings, residual
-from doanet.services.fusion.claims import ClaimModel, measured_angles, pair_costs, sensor_arrays
+from doanet.services.fusion.claims import ClaimModel, chi2_gate, measured_angles, pair_costs, sensor_arrays
 from doanet.services.fusion.observations import Bearings, FloatArray, IntArray
 
 # A source nearer a sensor than this is inside the robot: that sensor's bearing is no witness of a birth.
@@ -42,8 +41,10 @@ class Birth:
 
 def unclaimed(bearings: Bearings, claimed_rows: list[int]) -> IntArray:
     """Rows of every detection none of whose hypotheses was claimed."""
-    detection = bearings.obs * (int(bearings.det.max(initial=0)) + 1) + bearings.det  # one number per detection
-    return np.flatnonzero(~np.isin(detection, detection[np.asarray(claimed_rows, dtype=np.intp)])).astype(np.intp)
+    claimed = np.asarray(claimed_rows, dtype=np.intp)
+    taken = np.zeros((len(bearings.observations), int(bearings.det.max(initial=0)) + 1), dtype=bool)
+    taken[bearings.obs[claimed], bearings.det[claimed]] = True
+    return np.flatnonzero(~taken[bearings.obs, bearings.det]).astype(np.intp)
 
 
 def subset(bearings: Bearings, rows: IntArray) -> Bearings:
@@ -132,4 +133,4 @@ def _explained(free: Bearings, members: IntArray, tracks_m: FloatArray, tracks_c
     """Whether some track's predicted bearings fit all the candidate's bearings (chi-square over them)."""
     _, d2 = pair_costs(free, tracks_m, tracks_cov_m2, model)
     total = d2[:, members].sum(axis=1)
-    return bool(np.any(total <= chi2.ppf(model.gate_probability, len(members) * model.angles)))
+    return bool(np.any(total <= chi2_gate(model.gate_probability, len(members) * model.angles)))

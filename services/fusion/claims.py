@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
@@ -49,7 +50,14 @@ class ClaimModel:
 
     @property
     def gate(self) -> float:
-        return float(chi2.ppf(self.gate_probability, self.angles))
+        return chi2_gate(self.gate_probability, self.angles)
+
+
+@lru_cache(maxsize=1024)
+def chi2_gate(probability: float, dof: int) -> float:
+    """``chi2.ppf(probability, dof)``, remembered: scipy takes ~80 us a call, and the claims ask every scan
+    (the sequential update once per sensor)."""
+    return float(chi2.ppf(probability, dof))
 
 
 def measured_angles(bearings: Bearings, dims: int) -> FloatArray:
@@ -78,8 +86,12 @@ def pair_costs(bearings: Bearings, positions_m: FloatArray, covariances_m2: Floa
     rows = bearings.obs
     nu = residual(measured_angles(bearings, model.dims)[None, :, :], z_hat[:, rows])
     s_rows = s[:, rows]
-    d2 = np.einsum("tha,tha->th", nu, np.linalg.solve(s_rows, nu[..., None])[..., 0])
-    _, logdet = np.linalg.slogdet(2 * math.pi * s_rows)
+    if m == 1:  # (1, 1) systems: the division and log LAPACK's solve and slogdet come to, without a call per matrix
+        d2 = nu[..., 0] * (nu[..., 0] / s_rows[..., 0, 0])
+        logdet = np.log(2 * math.pi * s_rows[..., 0, 0])
+    else:
+        d2 = np.einsum("tha,tha->th", nu, np.linalg.solve(s_rows, nu[..., None])[..., 0])
+        _, logdet = np.linalg.slogdet(2 * math.pi * s_rows)
     cost = 0.5 * d2 + 0.5 * logdet + math.log(model.clutter_density * (1 - model.pd) / model.pd)
     return np.asarray(cost, dtype=float), np.asarray(d2, dtype=float)
 

@@ -281,3 +281,33 @@ def test_a_scan_lists_no_sensor_beyond_its_group(monkeypatch: pytest.MonkeyPatch
         out += fusion.poll(None)
     assert len(out) >= 10 and out[-1].closed_by == "complete" and out[-1].estimates.sources
     assert listed[0] == 0
+
+
+def test_the_claims_gate_is_looked_up_once_not_computed_per_scan(monkeypatch: pytest.MonkeyPatch) -> None:
+    ppf = _counting(monkeypatch, claims.chi2, "ppf")
+    claims.chi2_gate.cache_clear()
+    bearings = _group(20)
+    model = claims.ClaimModel()
+    for _ in range(30):
+        claims.claim(bearings, SOURCE[None], np.eye(2)[None] * 0.3, model, [[0]])
+    assert ppf[0] == 1
+    assert model.gate == pytest.approx(10.827566, abs=1e-6)  # chi2.ppf(0.999, 1)
+
+
+def test_one_angle_costs_equal_the_general_solve() -> None:
+    """2-D pairs (1 x 1 innovation covariances) take a division and a log: the same numbers as the solve."""
+    bearings = _group(80, extra={3: 0.5}, seed=6)
+    tracks = SOURCE + np.array([[0.0, 0.0], [1.0, -0.5]])
+    covs = np.array([[[0.3, 0.1], [0.1, 0.2]], np.eye(2) * 0.6])
+    cost, d2 = claims.pair_costs(bearings, tracks, covs, claims.ClaimModel())
+    sensors, sigma, pos_sigma = claims.sensor_arrays(bearings)
+    z_hat, jac, rng = predict_bearings(tracks, sensors)
+    s = np.einsum("tnad,tde,tnbe->tnab", jac, covs, jac) + bearing_noise(sigma, pos_sigma, rng)[..., None, None]
+    nu = residual(bearings.azimuth_rad[None, :, None], z_hat[:, bearings.obs])
+    s_rows = s[:, bearings.obs]
+    expected = np.einsum("tha,tha->th", nu, np.linalg.solve(s_rows, nu[..., None])[..., 0])
+    np.testing.assert_array_equal(d2, expected)
+    model = claims.ClaimModel()
+    logdet = np.linalg.slogdet(2 * math.pi * s_rows)[1]
+    np.testing.assert_array_equal(cost, 0.5 * expected + 0.5 * logdet
+                                  + math.log(model.clutter_density * (1 - model.pd) / model.pd))
