@@ -79,6 +79,7 @@ class Grouper:
         self._closed_until_ns: int | None = None
         self.watermark_ns: int | None = None
         self._first_t_ns: int | None = None
+        self._first_arrival_ns: int | None = None  # the earliest arrival of any queued frame
 
     def add(self, frame: DoaFrame, arrival_ns: int = 0) -> str:
         """Queue a frame: "ok", or "late" (its window is closed) or "duplicate" (same sensor and time queued)."""
@@ -96,6 +97,8 @@ class Grouper:
             return "duplicate"
         self._keys.add(key)
         pending = _Pending(t_ns, sensor_id, frame.seq, arrival_ns, frame)
+        if self._first_arrival_ns is None or arrival_ns < self._first_arrival_ns:
+            self._first_arrival_ns = arrival_ns
         if not self._pending or self._pending[-1] <= pending:
             self._pending.append(pending)  # frames mostly come in time order: no search
         else:
@@ -155,15 +158,23 @@ class Grouper:
         while self._pending:
             t0 = self._pending[0].t_ns
             assert self.watermark_ns is not None
-            if (now_ns is None and self.watermark_ns < t0 + self.window_ns + self.latency_ns
+            if (self.watermark_ns < t0 + self.window_ns + self.latency_ns and not self._may_time_out(now_ns)
                     and self._someone_behind(t0)):
-                break  # neither watermark nor complete (nor timeout: no clock given) without building the group
+                break  # neither watermark, complete nor timeout, without building the group
             members, end = self._members()
             reason = self._ready(members, end, now_ns)
             if not reason:
                 break
             groups.append(self._close(members, end, reason))
         return groups
+
+    def _may_time_out(self, now_ns: int | None) -> bool:
+        """Whether the head group's idle timeout may have passed: its first frame arrived no earlier than any
+        queued frame did, so before that frame's deadline it has not (the service polls with the clock
+        whenever its inbox ran dry, after every sample or two while a block trickles in)."""
+        if now_ns is None or self._first_arrival_ns is None:
+            return now_ns is not None
+        return now_ns >= self._first_arrival_ns + self.window_ns + self.latency_ns + self.timeout_ns
 
     def flush(self) -> list[Group]:
         """Close every pending group now (end of a replay or shutdown)."""
@@ -218,6 +229,7 @@ class Grouper:
         chosen = [self._pending[i] for i in members]
         taken = set(members)
         self._pending = [p for i, p in enumerate(self._pending) if i not in taken]
+        self._first_arrival_ns = min((p.arrival_ns for p in self._pending), default=None)
         for p in chosen:
             self._keys.discard((p.sensor_id, p.t_ns))
         self._closed_until_ns = end if self._closed_until_ns is None else max(self._closed_until_ns, end)

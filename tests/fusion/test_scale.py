@@ -311,3 +311,29 @@ def test_one_angle_costs_equal_the_general_solve() -> None:
     logdet = np.linalg.slogdet(2 * math.pi * s_rows)[1]
     np.testing.assert_array_equal(cost, 0.5 * expected + 0.5 * logdet
                                   + math.log(model.clutter_density * (1 - model.pd) / model.pd))
+
+
+def test_an_idle_poll_does_not_rebuild_a_group_that_cannot_close_yet(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The service polls with the wall clock whenever its inbox ran dry, after every sample or two while a
+    block's frames trickle in: as long as the idle timeout cannot have passed, such a poll is the same lookup
+    as one without a clock, not a pass over the group's frames (hundreds, at every sample)."""
+    timeout = 300_000_000
+    grouper = Grouper(60_000_000, 150_000_000, timeout)
+    members = _counting(monkeypatch, grouper, "_members")
+    period = 100_000_000
+    sensors = [f"s{i:03d}" for i in range(300)]
+    closed = []
+    for k in range(8):
+        t = T0 + k * period
+        calls = members[0]
+        for s in sensors:
+            grouper.add(DoaFrame(s, k + 1, t, (Detection(0.0),), 0.05), t + 1_000_000)
+            closed += grouper.pop_ready(t + 2_000_000)  # idle after every input: the wall clock is given
+        if k >= 5:  # (the start-up groups wait for the start-up latency, which the shortcut does not decide)
+            assert members[0] - calls <= 3  # the group built when its last frame came, not at every input
+    assert [g.closed_by for g in closed[-3:]] == ["complete"] * 3 and len(closed[-1].frames) == 300
+    late = T0 + 8 * period
+    grouper.add(DoaFrame(sensors[0], 9, late, (Detection(0.0),), 0.05), late)  # the last block: one sensor
+    assert grouper.pop_ready(late + 60_000_000 + 150_000_000 + timeout - 1) == []
+    [last] = grouper.pop_ready(late + 60_000_000 + 150_000_000 + timeout)
+    assert last.closed_by == "timeout" and len(last.frames) == 1
