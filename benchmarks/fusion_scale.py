@@ -8,7 +8,8 @@ draining its inbox. CPU time (``time.process_time``) is split into intake (per f
 grouping, poses, claims, the track update, births). The first ``warmup`` seconds of message time (clock
 probation, track confirmation) are not counted.
 
-    python -m benchmarks.fusion_scale [--sensors 5 50 500] [--duration 8] [--warmup 3] [--profile N]
+    python -m benchmarks.fusion_scale [--sensors 5 50 500] [--duration 8] [--warmup 3] [--poll-every K]
+        [--profile N]
 """
 
 from __future__ import annotations
@@ -87,8 +88,12 @@ def service(n_sensors: int) -> tuple[Fusion, Intake]:
     return fusion, intake
 
 
-def run(n_sensors: int, duration_s: float, warmup_s: float) -> dict[str, Any]:
-    """CPU seconds of intake and poll over the counted blocks, per frame and per scan, and what came out."""
+def run(n_sensors: int, duration_s: float, warmup_s: float, poll_every: int = 0) -> dict[str, Any]:
+    """CPU seconds of intake and poll over the counted blocks, per frame and per scan, and what came out.
+
+    ``poll_every`` K > 0: also poll after every K inputs, with the clock (the last arrival), as the service
+    does whenever its inbox runs dry (zenoh delivers a block's samples one by one); 0: once per block.
+    """
     fusion, intake = service(n_sensors)
     intake_s = poll_s = 0.0
     frames = scans = 0
@@ -96,17 +101,22 @@ def run(n_sensors: int, duration_s: float, warmup_s: float) -> dict[str, Any]:
     for block in blocks(n_sensors, duration_s):
         counted = block.t_ns >= START_NS + int(warmup_s * S)
         c0 = time.process_time()
-        for envelope in block.envelopes:
+        emissions, c_polls = [], 0.0
+        for i, envelope in enumerate(block.envelopes):
             intake.handle(envelope)
+            if poll_every and (i + 1) % poll_every == 0:
+                p0 = time.process_time()
+                emissions += fusion.poll(envelope.t_recv_ns)
+                c_polls += time.process_time() - p0
         c1 = time.process_time()
-        emissions = fusion.poll(None)
+        emissions += fusion.poll(None)
         c2 = time.process_time()
         if counted:
-            intake_s, poll_s = intake_s + c1 - c0, poll_s + c2 - c1
+            intake_s, poll_s = intake_s + c1 - c0 - c_polls, poll_s + c2 - c1 + c_polls
             frames, scans = frames + len(block.envelopes), scans + len(emissions)
             errors += sum(_error_m(e.estimates.sources, n_sensors) for e in emissions)
     snap = fusion.counters.snapshot()
-    return {"sensors": n_sensors, "scans": scans, "frames": frames,
+    return {"sensors": n_sensors, "poll_every": poll_every, "scans": scans, "frames": frames,
             "intake_us_per_frame": round(1e6 * intake_s / max(1, frames), 2),
             "poll_ms_per_scan": round(1e3 * poll_s / max(1, scans), 3),
             "cpu_ms_per_scan": round(1e3 * (intake_s + poll_s) / max(1, scans), 3),
@@ -137,6 +147,8 @@ def main() -> None:
     parser.add_argument("--sensors", type=int, nargs="+", default=[5, 50, 500])
     parser.add_argument("--duration", type=float, default=8.0)
     parser.add_argument("--warmup", type=float, default=3.0)
+    parser.add_argument("--poll-every", type=int, default=0,
+                        help="also poll (with the clock) after every K inputs, as the service does; 0: once a block")
     parser.add_argument("--profile", type=int, default=0, help="cProfile a run with this many sensors instead")
     parser.add_argument("--out", default="fusion_scale")
     parser.add_argument("--before", help="a JSON this script saved on older code: its rows kept as 'before'")
@@ -144,7 +156,7 @@ def main() -> None:
     if args.profile:
         profile(args.profile, args.duration)
         return
-    rows = [run(n, args.duration, args.warmup) for n in args.sensors]
+    rows = [run(n, args.duration, args.warmup, args.poll_every) for n in args.sensors]
     base = rows[0]
     for row in rows:
         row["cpu_per_scan_vs_first"] = round(row["cpu_ms_per_scan"] / max(1e-9, base["cpu_ms_per_scan"]), 2)

@@ -133,7 +133,9 @@ class Grouper:
         assert self.watermark_ns is not None
         lo = bisect.bisect_left(self._by_last, (self.watermark_ns - self.sensor_timeout_ns, ""))
         hi = bisect.bisect_left(self._by_last, (t_ns, ""))
-        return any(sensor_id not in self._gone for _, sensor_id in self._by_last[lo:hi])
+        if not self._gone:  # the usual case: no departures, nothing to skip (and no slice of hundreds)
+            return hi > lo
+        return any(self._by_last[i][1] not in self._gone for i in range(lo, hi))
 
     def known_sensors(self) -> int:
         return len(self._last_t)
