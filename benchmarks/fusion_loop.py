@@ -2,15 +2,16 @@
 
 The input of :mod:`benchmarks.fusion_scale` (N bearings sensors at 10 Hz, 1 Hz static poses, one source),
 stamped on this host's clock, is put into the service's real ``Inbox`` by a feeder thread at its block
-times, one block's samples back to back, and the service's real ``Loop`` drains, polls and "publishes" in
-this thread, its heap frozen as ``service.run`` freezes it (``--no-freeze``: each case without, too).
+times, and the service's real ``Loop`` drains, polls and "publishes" in this thread, its heap frozen as
+``service.run`` freezes it (``--no-freeze``: each case without, too). The feeder lets go of the GIL after
+each sample, as zenoh's callback threads take it once per sample (``--feeder burst``: a block in one go).
 Reported over the blocks after ``warmup``: the fusion's latency as its status reports it (last DOA of a
 group into the inbox -> estimate out, ``latency_ms``; from the block time, ``age_ms``), loop passes a
 second, the process CPU (feeder included), how groups closed, and the full garbage collections (count,
 longest). No zenoh, router or publisher processes: what is left is the fusion's own cost and scheduling.
 
     python -m benchmarks.fusion_loop [--sensors 500] [--duration 12] [--warmup 4] [--batch 2000]
-        [--repeat 1] [--no-freeze]
+        [--repeat 1] [--no-freeze] [--feeder sample|burst|both] [--out NAME]
 """
 
 from __future__ import annotations
@@ -50,20 +51,23 @@ def payloads(n_sensors: int, duration_s: float, start_ns: int) -> list[tuple[int
             for b in blocks(n_sensors, duration_s, start_ns=start_ns)]
 
 
-def feed(inbox: Inbox, input_blocks: list[tuple[int, list[tuple[str, str, bytes]]]]) -> None:
+def feed(inbox: Inbox, input_blocks: list[tuple[int, list[tuple[str, str, bytes]]]], per_sample: bool) -> None:
     """Put every block's envelopes at its time, stamped with their arrival as the subscriber callback does.
 
-    A block goes in as one burst (this thread keeps the GIL for its switch interval): zenoh's callback
-    threads take the GIL once per sample, and a feeder that does so too (``time.sleep(0)`` per sample)
-    falls seconds behind on the shared machine, so the wait of a sample for the GIL is not modelled here.
+    ``per_sample``: let go of the GIL after every sample and take it again, as zenoh's callback threads do
+    (one ``with_gil`` per sample), so the loop takes a block sample by sample, a pass each; else the block
+    goes in as one burst (this thread keeps the GIL for its switch interval).
     """
     for t_ns, samples in input_blocks:
         time.sleep(max(0.0, (t_ns - time.time_ns()) / 1e9))
         for tag, key, payload in samples:
             inbox.put(Envelope(tag, key, payload, time.time_ns()))
+            if per_sample:
+                time.sleep(0)
 
 
-def run(n_sensors: int, duration_s: float, warmup_s: float, batch: int, freeze: bool = True) -> dict[str, Any]:
+def run(n_sensors: int, duration_s: float, warmup_s: float, batch: int, freeze: bool = True,
+        per_sample: bool = True) -> dict[str, Any]:
     cfg = config(n_sensors, batch)
     fusion = Fusion(cfg.settings(), Counters(log))
     inbox = Inbox(fusion.counters)
@@ -78,7 +82,7 @@ def run(n_sensors: int, duration_s: float, warmup_s: float, batch: int, freeze: 
         loop.collections.freeze()  # as ``service.run`` does
     else:
         gc.unfreeze()
-    feeder = threading.Thread(target=feed, args=(inbox, input_blocks), daemon=True)
+    feeder = threading.Thread(target=feed, args=(inbox, input_blocks, per_sample), daemon=True)
     feeder.start()
     warm_ns, end_ns = start_ns + int(warmup_s * S), start_ns + int((duration_s + 1.0) * S)
     while time.time_ns() < warm_ns:
@@ -95,7 +99,8 @@ def run(n_sensors: int, duration_s: float, warmup_s: float, batch: int, freeze: 
     feeder.join()
     loop.collections.close()
     snap = fusion.counters.snapshot()
-    return {"sensors": n_sensors, "batch": batch, "freeze": freeze, "latency_ms": loop.latency_ms.summary(),
+    return {"sensors": n_sensors, "batch": batch, "freeze": freeze, "per_sample": per_sample,
+            "latency_ms": loop.latency_ms.summary(),
             "gc": loop.collections.summary(),
             "age_ms": loop.age_ms.summary(), "passes_per_s": round(passes / ((end_ns - warm_ns) / S)),
             "cpu_share": round(cpu_s / ((end_ns - warm_ns) / S), 3),
@@ -111,11 +116,14 @@ def main() -> None:
     parser.add_argument("--batch", type=int, nargs="+", default=[FusionConfig.batch])
     parser.add_argument("--repeat", type=int, default=1, help="runs of each case, alternated")
     parser.add_argument("--no-freeze", action="store_true", help="also run every case without freezing the heap")
+    parser.add_argument("--feeder", choices=("sample", "burst", "both"), default="sample",
+                        help="the GIL let go per sample (as zenoh's callbacks) or kept through a block's burst")
     parser.add_argument("--out", default="")
     args = parser.parse_args()
     freezes = (True, False) if args.no_freeze else (True,)
-    rows = [run(n, args.duration, args.warmup, b, f)
-            for _ in range(args.repeat) for n in args.sensors for b in args.batch for f in freezes]
+    feeders = {"sample": (True,), "burst": (False,), "both": (True, False)}[args.feeder]
+    rows = [run(n, args.duration, args.warmup, b, f, p) for _ in range(args.repeat) for n in args.sensors
+            for b in args.batch for f in freezes for p in feeders]
     result = {"duration_s": args.duration, "warmup_s": args.warmup, "rows": rows}
     if args.out:
         RESULTS.mkdir(parents=True, exist_ok=True)
