@@ -47,6 +47,7 @@ class PoseHistory:
         self._times: dict[str, list[int]] = {}
         self._poses: dict[str, list[SensorPose]] = {}
         self._at: dict[str, list[PoseAt]] = {}  # each message's PoseAt, made once (a pose serves many DOAs)
+        self._settled_until: dict[str, int] = {}  # the latest DOA time no pose still to come can change
 
     def add(self, msg: SensorPose) -> None:
         times = self._times.setdefault(msg.sensor_id, [])
@@ -55,18 +56,22 @@ class PoseHistory:
         i = bisect.bisect_right(times, msg.t_ns)
         if i > 0 and times[i - 1] == msg.t_ns:
             poses[i - 1], made[i - 1] = msg, _pose_at(msg)  # a re-sent pose replaces its twin
-            return
-        times.insert(i, msg.t_ns)
-        poses.insert(i, msg)
-        made.insert(i, _pose_at(msg))
-        cut = bisect.bisect_left(times, times[-1] - self._horizon_ns)
-        if cut:
-            del times[:cut], poses[:cut], made[:cut]
+        else:
+            times.insert(i, msg.t_ns)
+            poses.insert(i, msg)
+            made.insert(i, _pose_at(msg))
+            cut = bisect.bisect_left(times, times[-1] - self._horizon_ns)
+            if cut:
+                del times[:cut], poses[:cut], made[:cut]
+        last = poses[-1]
+        still = last.source == "static" or (len(poses) > 1 and _same_place(poses[-2], last))
+        self._settled_until[msg.sensor_id] = times[-1] + (self.tolerance_ns if still else 0)
 
     def forget(self, sensor_id: str) -> None:
         self._times.pop(sensor_id, None)
         self._poses.pop(sensor_id, None)
         self._at.pop(sensor_id, None)
+        self._settled_until.pop(sensor_id, None)
 
     def __len__(self) -> int:
         """Sensors with a pose history."""
@@ -77,16 +82,10 @@ class PoseHistory:
 
         That is when a pose at or after ``t_ns`` is already here, or the sensor is known to stand still
         (its latest pose is ``static``, or equals the one before it) and that pose is within tolerance.
+        Kept per sensor as the latest such time when a pose comes (asked for every frame of every group).
         """
-        times = self._times.get(sensor_id)
-        if not times:
-            return False
-        if times[-1] >= t_ns:
-            return True
-        poses = self._poses[sensor_id]
-        last = poses[-1]
-        still = last.source == "static" or (len(poses) > 1 and _same_place(poses[-2], last))
-        return still and t_ns - times[-1] <= self.tolerance_ns
+        until = self._settled_until.get(sensor_id)
+        return until is not None and t_ns <= until
 
     def at(self, sensor_id: str, t_ns: int) -> PoseAt | None:
         times = self._times.get(sensor_id)

@@ -337,3 +337,35 @@ def test_an_idle_poll_does_not_rebuild_a_group_that_cannot_close_yet(monkeypatch
     assert grouper.pop_ready(late + 60_000_000 + 150_000_000 + timeout - 1) == []
     [last] = grouper.pop_ready(late + 60_000_000 + 150_000_000 + timeout)
     assert last.closed_by == "timeout" and len(last.frames) == 1
+
+
+def _reference_settled(poses: PoseHistory, sensor_id: str, t_ns: int) -> bool:
+    """``PoseHistory.settled``'s rule from the stored poses (what it computed at every call)."""
+    times, stored = poses._times.get(sensor_id), poses._poses.get(sensor_id)
+    if not times or not stored:
+        return False
+    if times[-1] >= t_ns:
+        return True
+    still = stored[-1].source == "static" or (len(stored) > 1 and stored[-2].position_m == stored[-1].position_m
+                                              and stored[-2].orientation_xyzw == stored[-1].orientation_xyzw)
+    return still and t_ns - times[-1] <= poses.tolerance_ns
+
+
+def test_settled_is_kept_as_a_time_per_sensor_and_matches_its_rule() -> None:
+    rng = np.random.default_rng(9)
+    poses = PoseHistory(200_000_000, horizon_ns=2 * S)
+    checked = 0
+    for step in range(600):
+        sensor = f"s{rng.integers(4)}"
+        t = T0 + int(rng.integers(0, 40)) * 100_000_000  # out of order, re-sent twins, cuts by the horizon
+        place = (float(rng.integers(2)), 0.0, 0.0)
+        source = str(rng.choice(["static", "slam", "checkerboard"]))
+        poses.add(SensorPose(sensor, step, t, place, (0.0, 0.0, 0.0, 1.0), 0.0, 0.0, source))  # type: ignore[arg-type]
+        if rng.random() < 0.02:
+            poses.forget(f"s{rng.integers(4)}")
+        for s in ("s0", "s1", "s2", "s3", "s9"):
+            for dt in (-50_000_000, 0, 150_000_000, 250_000_000):
+                probe = (poses._times[s][-1] if s in poses._times else T0) + dt
+                assert poses.settled(s, probe) == _reference_settled(poses, s, probe), (step, s, dt)
+                checked += poses.settled(s, probe)
+    assert checked > 2000
