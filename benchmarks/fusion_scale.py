@@ -3,13 +3,15 @@
 The same layout as :mod:`benchmarks.pipeline_load` (a 20 m square site, N bearings sensors with random
 positions and yaws, one source, 3 deg noise, 10 Hz DOAs, 1 Hz static poses), encoded as the publishers
 encode it and pushed through the service's own ``Intake`` (decode, time bounds, sensor table, clocks,
-sequence watch) into the ``Fusion`` core, which is polled once per block as the service loop does after
-draining its inbox. CPU time (``time.process_time``) is split into intake (per frame) and poll (per scan:
-grouping, poses, claims, the track update, births). The first ``warmup`` seconds of message time (clock
-probation, track confirmation) are not counted.
+sequence watch) into the ``Fusion`` core, which is polled once per block (``--poll-every K``: also after
+every K inputs with the clock, as the service loop polls whenever its inbox runs dry, which zenoh's
+sample-by-sample delivery makes every sample or two). CPU time (``time.process_time``) is split into intake
+(per frame) and poll (per scan: grouping, poses, claims, the track update, births; with ``--poll-every``
+the timer calls around each poll too). The first ``warmup`` seconds of message time (clock probation,
+track confirmation) are not counted. ``--repeat R`` keeps, per size, the run of least CPU.
 
-    python -m benchmarks.fusion_scale [--sensors 5 50 500] [--duration 8] [--warmup 3] [--poll-every K]
-        [--profile N]
+    python -m benchmarks.fusion_scale [--sensors 5 50 500] [--duration 8] [--warmup 3] [--repeat R]
+        [--poll-every K] [--before JSON] [--out NAME] [--profile N]
 """
 
 from __future__ import annotations
@@ -147,6 +149,8 @@ def main() -> None:
     parser.add_argument("--sensors", type=int, nargs="+", default=[5, 50, 500])
     parser.add_argument("--duration", type=float, default=8.0)
     parser.add_argument("--warmup", type=float, default=3.0)
+    parser.add_argument("--repeat", type=int, default=1,
+                        help="runs per size; the one of least CPU is kept (on a shared machine others only add)")
     parser.add_argument("--poll-every", type=int, default=0,
                         help="also poll (with the clock) after every K inputs, as the service does; 0: once a block")
     parser.add_argument("--profile", type=int, default=0, help="cProfile a run with this many sensors instead")
@@ -156,14 +160,15 @@ def main() -> None:
     if args.profile:
         profile(args.profile, args.duration)
         return
-    rows = [run(n, args.duration, args.warmup, args.poll_every) for n in args.sensors]
+    rows = [min((run(n, args.duration, args.warmup, args.poll_every) for _ in range(args.repeat)),
+                key=lambda r: r["cpu_ms_per_scan"]) for n in args.sensors]
     base = rows[0]
     for row in rows:
         row["cpu_per_scan_vs_first"] = round(row["cpu_ms_per_scan"] / max(1e-9, base["cpu_ms_per_scan"]), 2)
         row["cpu_per_scan_per_sensor_vs_first"] = round(
             row["cpu_per_scan_vs_first"] * base["sensors"] / row["sensors"], 3)
     result: dict[str, Any] = {"rate_hz": RATE_HZ, "duration_s": args.duration, "warmup_s": args.warmup,
-                              "rows": rows}
+                              "repeat": args.repeat, "poll_every": args.poll_every, "rows": rows}
     if args.before:
         before = json.loads(Path(args.before).read_text())
         result["before"] = {"source": args.before, "rows": before["rows"],
