@@ -8,20 +8,29 @@ every K inputs with the clock, as the service loop polls whenever its inbox runs
 sample-by-sample delivery makes every sample or two). CPU time (``time.process_time``) is split into intake
 (per frame) and poll (per scan: grouping, poses, claims, the track update, births; with ``--poll-every``
 the timer calls around each poll too). The first ``warmup`` seconds of message time (clock probation,
-track confirmation) are not counted. ``--repeat R`` keeps, per size, the run of least CPU.
+track confirmation) are not counted. ``--repeat R`` keeps, per size, the run of least CPU; ``--against REV``
+measures the code at git revision REV and this tree's in turns, R runs each (the machine is shared, so a
+before/after ratio means something only within one run).
 
     python -m benchmarks.fusion_scale [--sensors 5 50 500] [--duration 8] [--warmup 3] [--repeat R]
-        [--poll-every K] [--before JSON] [--out NAME] [--profile N]
+        [--poll-every K] [--against REV | --before JSON] [--out NAME] [--profile N]
 """
 
 from __future__ import annotations
 
 import argparse
 import cProfile
+import io
 import json
 import logging
 import math
+import os
 import pstats
+import shutil
+import subprocess
+import sys
+import tarfile
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -144,6 +153,36 @@ def profile(n_sensors: int, duration_s: float, top: int = 30) -> None:
         pstats.Stats(prof).sort_stats(order).print_stats(top)
 
 
+def _rows_in(tree: Path, args: argparse.Namespace) -> list[dict[str, Any]]:
+    """One run per size of this benchmark on the code of ``tree`` (a fresh process), its rows."""
+    cmd = [sys.executable, "-m", "benchmarks.fusion_scale", "--rows", "--sensors", *map(str, args.sensors),
+           "--duration", str(args.duration), "--warmup", str(args.warmup), "--poll-every", str(args.poll_every)]
+    out = subprocess.run(cmd, cwd=tree, env={**os.environ, "PYTHONPATH": str(tree)}, capture_output=True,
+                         text=True, check=True)
+    rows: list[dict[str, Any]] = json.loads(out.stdout)
+    return rows
+
+
+def alternate(revision: str, args: argparse.Namespace) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """Rows of the code at ``revision`` and of this tree, measured in turns ``repeat`` times each, the run of
+    least CPU per size kept for each: on a shared machine a ratio means something only within one run.
+    ``revision`` is extracted with ``git archive``; this benchmark's own files run on both."""
+    root = Path(__file__).resolve().parents[1]
+    runs: dict[str, list[list[dict[str, Any]]]] = {"before": [], "now": []}
+    with tempfile.TemporaryDirectory(prefix="fusion-scale-") as tmp:
+        archive = subprocess.run(["git", "-C", str(root), "archive", revision], capture_output=True, check=True)
+        with tarfile.open(fileobj=io.BytesIO(archive.stdout)) as tar:
+            tar.extractall(tmp, filter="data")
+        for name in ("fusion_scale.py", "pipeline_load.py"):
+            shutil.copy(root / "benchmarks" / name, Path(tmp) / "benchmarks" / name)
+        for _ in range(args.repeat):
+            runs["before"].append(_rows_in(Path(tmp), args))
+            runs["now"].append(_rows_in(root, args))
+    best = {k: [min((r[i] for r in v), key=lambda row: row["cpu_ms_per_scan"]) for i in range(len(args.sensors))]
+            for k, v in runs.items()}
+    return best["before"], best["now"]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sensors", type=int, nargs="+", default=[5, 50, 500])
@@ -156,12 +195,22 @@ def main() -> None:
     parser.add_argument("--profile", type=int, default=0, help="cProfile a run with this many sensors instead")
     parser.add_argument("--out", default="fusion_scale")
     parser.add_argument("--before", help="a JSON this script saved on older code: its rows kept as 'before'")
+    parser.add_argument("--against", help="a git revision (e.g. main): its code and this tree's measured in turns "
+                                          "(--repeat times each), its rows kept as 'before'")
+    parser.add_argument("--rows", action="store_true", help=argparse.SUPPRESS)  # one run, rows printed, nothing saved
     args = parser.parse_args()
     if args.profile:
         profile(args.profile, args.duration)
         return
-    rows = [min((run(n, args.duration, args.warmup, args.poll_every) for _ in range(args.repeat)),
-                key=lambda r: r["cpu_ms_per_scan"]) for n in args.sensors]
+    if args.rows:
+        print(json.dumps([run(n, args.duration, args.warmup, args.poll_every) for n in args.sensors]))
+        return
+    before_rows = None
+    if args.against:
+        before_rows, rows = alternate(args.against, args)
+    else:
+        rows = [min((run(n, args.duration, args.warmup, args.poll_every) for _ in range(args.repeat)),
+                    key=lambda r: r["cpu_ms_per_scan"]) for n in args.sensors]
     base = rows[0]
     for row in rows:
         row["cpu_per_scan_vs_first"] = round(row["cpu_ms_per_scan"] / max(1e-9, base["cpu_ms_per_scan"]), 2)
@@ -169,9 +218,10 @@ def main() -> None:
             row["cpu_per_scan_vs_first"] * base["sensors"] / row["sensors"], 3)
     result: dict[str, Any] = {"rate_hz": RATE_HZ, "duration_s": args.duration, "warmup_s": args.warmup,
                               "repeat": args.repeat, "poll_every": args.poll_every, "rows": rows}
-    if args.before:
-        before = json.loads(Path(args.before).read_text())
-        result["before"] = {"source": args.before, "rows": before["rows"],
+    if args.before or before_rows is not None:
+        before = {"rows": before_rows} if before_rows is not None else json.loads(Path(args.before).read_text())
+        result["before"] = {"source": f"git {args.against}, in turns" if args.against else args.before,
+                            "rows": before["rows"],
                             "cpu_per_scan_before_over_now": {
                                 str(b["sensors"]): round(b["cpu_ms_per_scan"] / max(1e-9, r["cpu_ms_per_scan"]), 1)
                                 for b in before["rows"] for r in rows if r["sensors"] == b["sensors"]}}
