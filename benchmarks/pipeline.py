@@ -138,7 +138,7 @@ def report(arrivals: Arrivals, status: dict[str, Any], sent: int, n_sensors: int
         "estimates_without_doas": missing,
         "pipeline_latency_ms": pipeline, "raw_hop_ms": percentiles_ms(hops),
         "publisher_behind_ms": percentiles_ms(behind), "load_average_1m": round(os.getloadavg()[0], 2),
-        "fusion_latency_ms": status.get("latency_ms"), "window_ms": WINDOW_S * 1e3,
+        "fusion_latency_ms": status.get("latency_ms"), "fusion_gc": status.get("gc"), "window_ms": WINDOW_S * 1e3,
         "target_p99_ms": WINDOW_S * 1e3 + 5.0,
         "meets_zero_loss": lost == 0 and not status.get("rejected"),
         "meets_p99": bool(pipeline.get("p99", 1e9) <= WINDOW_S * 1e3 + 5.0),
