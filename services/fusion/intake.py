@@ -47,11 +47,13 @@ class IntakeSettings:
     clocks: ClockSettings = field(default_factory=ClockSettings)
 
 
-def decode_input(envelope: Envelope) -> DoaFrame | SensorPose:
-    """The message of a ``doa`` or ``pose`` envelope; DecodeError if malformed or mislabelled."""
+def decode_input(envelope: Envelope, key_id: str | None = None) -> DoaFrame | SensorPose:
+    """The message of a ``doa`` or ``pose`` envelope; DecodeError if malformed or mislabelled.
+
+    ``key_id``: the key's last chunk, when the caller has it already."""
     doa = envelope.tag == "doa"
     msg: DoaFrame | SensorPose = decode(envelope.payload, DoaFrame) if doa else decode(envelope.payload, SensorPose)
-    if msg.sensor_id != keys.last_chunk(envelope.key):
+    if msg.sensor_id != (key_id if key_id is not None else keys.last_chunk(envelope.key)):
         raise DecodeError("key_mismatch", f"sensor_id {msg.sensor_id!r} on key {envelope.key}")
     return msg
 
@@ -70,16 +72,20 @@ class Intake:
     def admit(self, key: str) -> str | None:
         """Why a sample on ``key`` is refused before decoding (None: it is not). Safe from zenoh's threads:
         it only reads the sensor table, so a flood of new ids costs a lookup per message."""
-        if keys.last_chunk(key) not in self.sensors and len(self.sensors) >= self.settings.max_sensors:
+        return self._admit(keys.last_chunk(key))
+
+    def _admit(self, key_id: str) -> str | None:
+        if key_id not in self.sensors and len(self.sensors) >= self.settings.max_sensors:
             return "too_many_sensors"
         return None
 
     def handle(self, envelope: Envelope) -> None:
         self.counters.inc("received")
         try:
-            if (reason := self.admit(envelope.key)) is not None:  # the table may have filled since arrival
+            key_id = keys.last_chunk(envelope.key)
+            if (reason := self._admit(key_id)) is not None:  # the table may have filled since arrival
                 raise DecodeError(reason, f"{len(self.sensors)} sensors known, the most allowed")
-            msg = decode_input(envelope)
+            msg = decode_input(envelope, key_id)
             if isinstance(msg, DoaFrame):  # arrived, even if refused below (clock probation, bounds)
                 self.counters.inc("doas_arrived")
                 if self.seqs is not None:

@@ -23,13 +23,16 @@ class SensorTable:
 
     def admit(self, sensor_id: str, arrival_ns: int) -> bool:
         """Note that ``sensor_id`` spoke at ``arrival_ns``; False if it is new and the table is full."""
-        if sensor_id in self._last:
+        last = self._last.get(sensor_id)
+        if last is not None:
             self._last.move_to_end(sensor_id)
-        elif len(self._last) >= self.max_sensors:
+            if arrival_ns > last:
+                self._last[sensor_id] = arrival_ns
+            return True
+        if len(self._last) >= self.max_sensors:
             return False
-        else:
-            self.version += 1
-        self._last[sensor_id] = max(arrival_ns, self._last.get(sensor_id, arrival_ns))
+        self.version += 1
+        self._last[sensor_id] = arrival_ns
         return True
 
     def expire(self, now_ns: int) -> list[str]:

@@ -25,7 +25,7 @@ class SeqWatch:
         self._last: OrderedDict[str, tuple[int, int, int]] = OrderedDict()  # sensor -> (last seq, received, missed)
 
     def see(self, sensor_id: str, seq: int) -> None:
-        last, received, missed = self._last.pop(sensor_id, (0, 0, 0))
+        last, received, missed = self._last.get(sensor_id, (0, 0, 0))
         if seq <= last:  # the agent restarted (or an old duplicate): count from here
             self._counters.inc("seq_restarts")
             last = seq - 1
@@ -33,6 +33,7 @@ class SeqWatch:
         if gap > 0:
             self._counters.inc("doas_missed", gap)
         self._last[sensor_id] = (seq, received + 1, missed + max(gap, 0))
+        self._last.move_to_end(sensor_id)  # most recently heard last: the oldest is forgotten first
         if len(self._last) > self._max:
             self._last.popitem(last=False)
 
