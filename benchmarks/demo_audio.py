@@ -5,11 +5,13 @@ takes a minute a run and no two runs are alike. This script makes the same DOA f
 ``DoaProcessor``, exactly what a ``--source sim`` agent computes for a block) on the agents' 10 Hz grid,
 with a seed that sets the sensor noise and the grid's phase against the scene clock, caches them, and feeds
 them with the true poses to ``Fusion`` (``FusionConfig`` defaults, as ``doanet fusion`` runs). The estimates
-are scored by ``watch``'s own ``Table`` (ids per source, estimates more than 1 m from every source).
+are scored by ``watch``'s own ``Table`` (ids per source, estimates more than 1 m from every source); tracks the fusion
+held back (``services/fusion/contest.py``) are counted apart, with how many of them were within 1 m of a source.
 
     python -m benchmarks.demo_audio --scene two_sources --seeds 0 1 2 --duration-s 30
     python -m benchmarks.demo_audio --scene three_d --dims 3 --seeds 0 1 --duration-s 30
     python -m benchmarks.demo_audio --seeds 0 --trace -1 3   # per scan: each track and the bearings it took
+    python -m benchmarks.demo_audio --scene three_d --dims 3 --drop 0.3   # a loaded machine: frames lost
 
 Frames are cached under ``$TMPDIR/doanet-demo-audio`` (the audio takes a few minutes per run, the fusion
 seconds). Tuning seeds are 0-3; seeds 100 on are for evaluation (``benchmarks/demos.py``).
@@ -32,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from benchmarks.pipeline_scene import sensor_pose
+from benchmarks.provenance import stamp
 from doanet.common.counters import Counters
 from doanet.common.doa.processor import DoaProcessor
 from doanet.common.geometry import wrap_angle
@@ -119,10 +122,12 @@ def fusion_settings(dims: int, **tracker: Any) -> FusionSettings:
 
 
 def _label(scene: Scene, bearings: Bearings, row: int, t_ns: int) -> str:
-    """``sensor:source error_deg`` of one bearing (the source it points nearest to; ``?`` beyond 15 deg)."""
+    """``sensor:source error_deg`` of one bearing (the source it points nearest to; ``?`` beyond 15 deg or
+    while every source is silent)."""
     o = bearings.observations[int(bearings.obs[row])]
-    err, sid = min((abs(math.degrees(float(wrap_angle(bearings.azimuth_rad[row] - math.atan2(
-        p[1] - o.position_m[1], p[0] - o.position_m[0]))))), s) for s, p in scene.active_sources(t_ns))
+    off = [(abs(math.degrees(float(wrap_angle(bearings.azimuth_rad[row] - math.atan2(
+        p[1] - o.position_m[1], p[0] - o.position_m[0]))))), s) for s, p in scene.active_sources(t_ns)]
+    err, sid = min(off, default=(math.inf, "-"))
     return f"{o.sensor_id}:{sid if err < 15 else '?'}{err:.0f}"
 
 
@@ -141,7 +146,8 @@ def traced(fusion: Fusion, scene: Scene, window_s: tuple[float, float]) -> None:
         parts, taken = [], set()
         for tr in fusion.tracker.tracks:
             taken |= set(tr.rows)
-            near = min((float(np.linalg.norm(tr.position_m[:2] - p[:2])), s) for s, p in sources)
+            near = min(((float(np.linalg.norm(tr.position_m[:2] - p[:2])), s) for s, p in sources),
+                       default=(math.nan, "-"))
             sd = math.sqrt(float(np.linalg.eigvalsh(tr.covariance_m2).max()))
             speed = float(np.linalg.norm(tr.x[tr.dims:]))
             rows = " ".join(_label(scene, bearings, r, t_ns) for r in tr.rows)
@@ -154,14 +160,35 @@ def traced(fusion: Fusion, scene: Scene, window_s: tuple[float, float]) -> None:
     fusion.tracker.step = show  # type: ignore[method-assign]
 
 
+def held_errors(fusion: Fusion, scene: Scene) -> list[float]:
+    """Collects, scan by scan from the epoch on, each held track's distance (m) to the nearest sounding source
+    (the estimates the fusion did not publish: ``contest``). Wraps this fusion's ``tracker.step``."""
+    step, errors = fusion.tracker.step, []
+
+    def recorded(t_ns: int, bearings: Bearings, need: int | None = None) -> list[Track]:
+        out = step(t_ns, bearings, need)
+        sources = scene.active_sources(t_ns) if t_ns >= EPOCH_NS else []
+        errors.extend(min(float(np.linalg.norm(tr.position_m - p[:tr.dims])) for _, p in sources)
+                      for tr in out if tr.held and sources)
+        return out
+
+    fusion.tracker.step = recorded  # type: ignore[method-assign]
+    return errors
+
+
 def run(name: str, seed: int, duration_s: float, dims: int, settings: FusionSettings | None = None,
-        trace_s: tuple[float, float] | None = None) -> dict[str, Any]:
-    """The fusion on one seed's frames; ``watch``'s summary plus the far estimates' coasting flags."""
+        trace_s: tuple[float, float] | None = None, drop: float = 0.0) -> dict[str, Any]:
+    """The fusion on one seed's frames; ``watch``'s summary plus the far estimates' coasting flags.
+
+    drop : probability that a DOA frame is lost (seeded by ``seed``), as a loaded machine's late frames are:
+        the group closes without them (``demo_startup`` does the same to the e2e test's bearings).
+    """
     scene = scene_of(name)
     frames = scene_frames(name, seed, duration_s)
     fusion = Fusion(settings or fusion_settings(dims), Counters(logging.getLogger("demo_audio")))
     if trace_s:
         traced(fusion, scene, trace_s)
+    held = held_errors(fusion, scene)
     ids = TrackIds()
     table = Table(scene, io.StringIO())
     sensors = [s.sensor_id for r in scene.robots for s in r.sensors]
@@ -171,7 +198,10 @@ def run(name: str, seed: int, duration_s: float, dims: int, settings: FusionSett
     events += [(t, 0, sensor_pose(scene, s, k, t)) for k, t in enumerate(range(t0 - 100_000_000, t1, 33_333_333))
                for s in sensors]
     far: list[dict[str, Any]] = []
+    lost = np.random.default_rng(seed + 1000)
     for arrival, kind, msg in sorted(events, key=lambda e: (e[0], e[1])):
+        if kind and drop and lost.random() < drop:
+            continue
         if kind:
             fusion.on_doa(msg, arrival)
         else:
@@ -187,7 +217,8 @@ def run(name: str, seed: int, duration_s: float, dims: int, settings: FusionSett
                      "id": (s.track_id >> 12) % 100000, "xy": [round(v, 2) for v in s.position_m[:2]],
                      "sensors": list(s.sensor_ids)}
                     for s, e in zip(est.sources, errors, strict=False) if e > 1.0]
-    summary: dict[str, Any] = {**table.tally.summary(), "far": far}
+    summary: dict[str, Any] = {**table.tally.summary(), "far": far, "held": len(held),
+                               "held_within_1m": sum(e <= 1.0 for e in held)}
     summary["track_ids"] = len({i for v in table.tally.tracks.values() for i in v})
     return summary
 
@@ -195,7 +226,8 @@ def run(name: str, seed: int, duration_s: float, dims: int, settings: FusionSett
 def brief(s: dict[str, Any]) -> str:
     ids = {k: len(v) for k, v in s["tracks_per_source"].items()}
     return (f"ids/source {ids} far {s['ghost_estimates']} (coasting {sum(f['coasting'] for f in s['far'])}) "
-            f"max {s['max_error_m']} mean {s['mean_error_m']} n {s['estimates']}")
+            f"max {s['max_error_m']} mean {s['mean_error_m']} n {s['estimates']} "
+            f"held {s['held']} ({s['held_within_1m']} within 1 m)")
 
 
 def main() -> None:
@@ -204,6 +236,7 @@ def main() -> None:
     ap.add_argument("--dims", type=int, default=2)
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--duration-s", type=float, default=30.0)
+    ap.add_argument("--drop", type=float, default=0.0, help="probability that a DOA frame is lost (loaded machine)")
     ap.add_argument("--far", action="store_true", help="list every estimate more than 1 m off")
     ap.add_argument("--json", default="", help="also save the summaries here")
     ap.add_argument("--trace", type=float, nargs=2, metavar=("FROM_S", "TO_S"),
@@ -215,13 +248,13 @@ def main() -> None:
     settings = fusion_settings(args.dims, **tracker)
     out = {}
     for seed in args.seeds:
-        s = run(args.scene, seed, args.duration_s, args.dims, settings, args.trace)
+        s = run(args.scene, seed, args.duration_s, args.dims, settings, args.trace, args.drop)
         out[seed] = s
         print(f"{args.scene} seed {seed}: {brief(s)}", flush=True)
         if args.far:
             print("   ", s["far"])
     if args.json:
-        Path(args.json).write_text(json.dumps(out, indent=1))
+        Path(args.json).write_text(json.dumps(stamp(out), indent=1))
 
 
 if __name__ == "__main__":

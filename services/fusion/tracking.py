@@ -11,9 +11,11 @@ Driven by pushing data in: ``step(t_ns, bearings, need)`` takes one group's worl
 5. confirms a tentative track when ``confirm_hits`` of its last ``confirm_window`` scans saw it with at least
    ``need`` sensors, deletes a tentative track that can no longer make it, merges confirmed duplicates that
    stay statistically one for ``merge_scans`` scans, and deletes a confirmed track unseen (fewer than
-   ``min_hit_sensors`` bearings) for ``delete_after_ns`` or grown wider than ``max_sigma_m``.
+   ``min_hit_sensors`` bearings) for ``delete_after_ns`` or grown wider than ``max_sigma_m``, or back from a
+   pause on bearings that fit no one place (``jump_sigmas``: ended before births, which get its bearings).
 
-Every confirmed track is reported every scan, ``coasting`` when it was not seen, so ids never flicker. Ids
+Every confirmed track is reported every scan, ``coasting`` when it was not seen, so ids never flicker;
+``held`` marks one whose position is not known (``contest``, ``hold_unseen_ns``), which the fusion leaves out. Ids
 count up from 1 in confirmation order; the same input gives the same ids.
 """
 
@@ -28,8 +30,9 @@ from scipy.stats import chi2, norm
 from doanet.services.fusion.association import AssociationSettings
 from doanet.services.fusion.bearing_filter import iterated_update, transition
 from doanet.services.fusion.bearing_model import predict_bearings
-from doanet.services.fusion.births import Birth, find_births
+from doanet.services.fusion.births import Birth, find_births, unclaimed
 from doanet.services.fusion.claims import ClaimModel, Claims, claim, measured_angles, scan_llr, sensor_arrays
+from doanet.services.fusion.contest import Contest, contested_points, locates, misfit_sigmas
 from doanet.services.fusion.observations import Bearings, FloatArray
 from doanet.services.fusion.reid import Reidentifier, Steady
 from doanet.services.fusion.sequential import update_sequentially
@@ -74,6 +77,17 @@ class TrackerSettings:
         three sources and hurt four on the tuning seeds (measured in ``sequential``'s docstring).
     mixture_covariance : without ``mixture_update``, the combined update's mean with the mixture's covariance
         about it: a track between two likely bearings stays as wide as they are far apart (``sequential``).
+    jump_sigmas, jump_after_ns : a confirmed track unseen for ``jump_after_ns`` or more whose bearings, after
+        its update, miss its new position by an rms of more than ``jump_sigmas`` bearing sigmas is ended
+        (deleted at once, its bearings left to births): its source jumped (a speaker who went quiet and spoke
+        again at the next spot) and the update from the old place dragged it somewhere neither place is. A
+        track unseen for less is more likely to have taken a stray bearing; 0 sigmas: never.
+    hold_unseen_ns : a confirmed track unseen this long is held (not published) in a scan with bearings in it:
+        its prediction is no position the bearings gave, and while the sensors hear something that is not it,
+        its source has most likely moved (the 3-D speaker's next spot). Through silence it is still published,
+        coasting. 0: never.
+    hold_contested : a confirmed track whose position rests on a bearing that another sensor's free bearing
+        keeps crossing elsewhere is marked ``held`` (``contest``): the fusion does not publish it.
     """
 
     dims: int = 2
@@ -100,6 +114,10 @@ class TrackerSettings:
     reid_window_ns: int = 2_000_000_000
     mixture_update: bool = False
     mixture_covariance: bool = True
+    hold_contested: bool = True
+    jump_sigmas: float = 3.0
+    jump_after_ns: int = 1_000_000_000
+    hold_unseen_ns: int = 1_000_000_000
 
     @property
     def window(self) -> int:
@@ -127,6 +145,9 @@ class Track:
     twin_scans: int = 0
     unheard: int = 0
     trail: list[Steady] = field(default_factory=list)
+    contest: Contest = field(default_factory=Contest)
+    ended: bool = False
+    stale: bool = False
 
     @property
     def dims(self) -> int:
@@ -143,6 +164,11 @@ class Track:
     @property
     def coasting(self) -> bool:
         return not (self.seen and self.seen[-1])
+
+    @property
+    def held(self) -> bool:
+        """Whether its position is not known (``contest``, or ``stale``): the fusion does not publish it."""
+        return self.contest.held or self.stale
 
 
 class Tracker:
@@ -178,12 +204,20 @@ class Tracker:
         beta = marginals(bearings, claims.cost, claims.gated) if self.tracks and not one_by_one else None
         for k, (tr, rows) in enumerate(zip(self.tracks, claims.rows, strict=True)):
             llr = scan_llr(claims.worth[k, rows], len(bearings.observations), self.settings.model)
+            returning = bool(tr.track_id) and t_ns - tr.last_seen_ns >= self.settings.jump_after_ns
             if one_by_one:
                 tr.rows = sorted(rows)
             else:
                 self._update(tr, bearings, rows, beta if beta is None else beta[k])
-            self._life(tr, len(rows), t_ns, need, llr, heard)
-        self._births(bearings, [r for rows in claims.rows for r in rows], t_ns, need)
+            tr.ended = returning and self._jumped(tr, bearings)
+            if not tr.ended:
+                self._life(tr, len(rows), t_ns, need, llr, heard)
+            hold_ns = self.settings.hold_unseen_ns
+            tr.stale = bool(hold_ns) and t_ns - tr.last_seen_ns >= hold_ns and len(bearings) > 0
+        if self.settings.hold_contested:
+            self._contest(bearings, claims.rows)
+        kept = [rows for tr, rows in zip(self.tracks, claims.rows, strict=True) if not tr.ended]
+        self._births(bearings, [r for rows in kept for r in rows], t_ns, need)
         self._prune(t_ns)
         return sorted((tr for tr in self.tracks if tr.track_id), key=lambda tr: tr.track_id)
 
@@ -244,6 +278,23 @@ class Tracker:
                 self._last_id += 1
             tr.track_id = inherited or self._last_id
 
+    def _jumped(self, tr: Track, bearings: Bearings) -> bool:
+        """Whether ``tr``'s claimed bearings miss its updated position by more than ``jump_sigmas`` (rms)."""
+        if not self.settings.jump_sigmas or len(tr.rows) < self.settings.min_update_sensors:
+            return False
+        return misfit_sigmas(bearings, tr.rows, tr.position_m) > self.settings.jump_sigmas
+
+    def _contest(self, bearings: Bearings, rows: list[list[int]]) -> None:
+        """Each track that claimed bearings (tentative ones too, so that a track confirmed while contested is
+        held from its first estimate): is its position contested by a bearing no confirmed track claimed?"""
+        confirmed = [k for k, tr in enumerate(self.tracks) if tr.track_id and not tr.ended]
+        free = {int(r) for r in unclaimed(bearings, [r for k in confirmed for r in rows[k]])}
+        for tr, claimed in zip(self.tracks, rows, strict=True):
+            if claimed and not tr.ended:
+                others = sorted(free - set(claimed))
+                tr.contest.update(contested_points(bearings, sorted(claimed), others, tr.position_m),
+                                  locates(bearings, sorted(claimed), tr.position_m))
+
     def _births(self, bearings: Bearings, claimed_rows: list[int], t_ns: int, need: int) -> None:
         assoc = AssociationSettings(self.settings.dims, "ml", need, self.association.gate_sigma,
                                     self.association.max_sources, self.association.anchors, false_alarm=None,
@@ -268,7 +319,7 @@ class Tracker:
         keep = []
         for tr in self.tracks:
             wide = float(np.sqrt(np.max(np.linalg.eigvalsh(tr.covariance_m2)))) > s.max_sigma_m
-            dead = wide or self._too_fast(tr)
+            dead = wide or tr.ended or self._too_fast(tr)
             if tr.track_id:
                 dead = dead or t_ns - tr.last_seen_ns > s.delete_after_ns or tr.unheard >= s.drop_after_scans
             else:
