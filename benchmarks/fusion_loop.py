@@ -26,6 +26,7 @@ from typing import Any
 
 from benchmarks.fusion_scale import RESULTS, S, blocks
 from benchmarks.pipeline_load import SITE
+from benchmarks.provenance import stamp
 from doanet.common.counters import Counters
 from doanet.services.fusion.config import FusionConfig
 from doanet.services.fusion.core import Fusion
@@ -127,7 +128,7 @@ def main() -> None:
     result = {"duration_s": args.duration, "warmup_s": args.warmup, "rows": rows}
     if args.out:
         RESULTS.mkdir(parents=True, exist_ok=True)
-        (RESULTS / f"{args.out}.json").write_text(json.dumps(result, indent=2))
+        (RESULTS / f"{args.out}.json").write_text(json.dumps(stamp(result), indent=2))
     print(json.dumps(result, indent=2))
 
 

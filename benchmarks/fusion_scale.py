@@ -174,7 +174,7 @@ def alternate(revision: str, args: argparse.Namespace) -> tuple[list[dict[str, A
         archive = subprocess.run(["git", "-C", str(root), "archive", revision], capture_output=True, check=True)
         with tarfile.open(fileobj=io.BytesIO(archive.stdout)) as tar:
             tar.extractall(tmp, filter="data")
-        for name in ("fusion_scale.py", "pipeline_load.py"):
+        for name in ("fusion_scale.py", "pipeline_load.py", "provenance.py"):
             shutil.copy(root / "benchmarks" / name, Path(tmp) / "benchmarks" / name)
         for _ in range(args.repeat):
             runs["before"].append(_rows_in(Path(tmp), args))
