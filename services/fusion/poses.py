@@ -4,9 +4,15 @@ from __future__ import annotations
 
 import bisect
 from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+from numpy.typing import NDArray
 
 from doanet.common.geometry import Pose, interpolate_pose
 from doanet.common.messages import SensorPose
+
+FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
@@ -16,6 +22,14 @@ class PoseAt:
     pose: Pose
     position_sigma_m: float
     yaw_sigma_rad: float
+
+    @cached_property
+    def position_m(self) -> FloatArray:
+        """``pose.position_m`` as a read-only (3,) array, made once: a pose serves every DOA of its sensor
+        until the next one (ten a second, hundreds of sensors)."""
+        position = np.array(self.pose.position_m, dtype=float)
+        position.flags.writeable = False
+        return position
 
 
 class PoseHistory:
@@ -33,6 +47,7 @@ class PoseHistory:
         self._times: dict[str, list[int]] = {}
         self._poses: dict[str, list[SensorPose]] = {}
         self._at: dict[str, list[PoseAt]] = {}  # each message's PoseAt, made once (a pose serves many DOAs)
+        self._settled_until: dict[str, int] = {}  # the latest DOA time no pose still to come can change
 
     def add(self, msg: SensorPose) -> None:
         times = self._times.setdefault(msg.sensor_id, [])
@@ -41,18 +56,22 @@ class PoseHistory:
         i = bisect.bisect_right(times, msg.t_ns)
         if i > 0 and times[i - 1] == msg.t_ns:
             poses[i - 1], made[i - 1] = msg, _pose_at(msg)  # a re-sent pose replaces its twin
-            return
-        times.insert(i, msg.t_ns)
-        poses.insert(i, msg)
-        made.insert(i, _pose_at(msg))
-        cut = bisect.bisect_left(times, times[-1] - self._horizon_ns)
-        if cut:
-            del times[:cut], poses[:cut], made[:cut]
+        else:
+            times.insert(i, msg.t_ns)
+            poses.insert(i, msg)
+            made.insert(i, _pose_at(msg))
+            cut = bisect.bisect_left(times, times[-1] - self._horizon_ns)
+            if cut:
+                del times[:cut], poses[:cut], made[:cut]
+        last = poses[-1]
+        still = last.source == "static" or (len(poses) > 1 and _same_place(poses[-2], last))
+        self._settled_until[msg.sensor_id] = times[-1] + (self.tolerance_ns if still else 0)
 
     def forget(self, sensor_id: str) -> None:
         self._times.pop(sensor_id, None)
         self._poses.pop(sensor_id, None)
         self._at.pop(sensor_id, None)
+        self._settled_until.pop(sensor_id, None)
 
     def __len__(self) -> int:
         """Sensors with a pose history."""
@@ -63,16 +82,10 @@ class PoseHistory:
 
         That is when a pose at or after ``t_ns`` is already here, or the sensor is known to stand still
         (its latest pose is ``static``, or equals the one before it) and that pose is within tolerance.
+        Kept per sensor as the latest such time when a pose comes (asked for every frame of every group).
         """
-        times = self._times.get(sensor_id)
-        if not times:
-            return False
-        if times[-1] >= t_ns:
-            return True
-        poses = self._poses[sensor_id]
-        last = poses[-1]
-        still = last.source == "static" or (len(poses) > 1 and _same_place(poses[-2], last))
-        return still and t_ns - times[-1] <= self.tolerance_ns
+        until = self._settled_until.get(sensor_id)
+        return until is not None and t_ns <= until
 
     def at(self, sensor_id: str, t_ns: int) -> PoseAt | None:
         times = self._times.get(sensor_id)
@@ -89,8 +102,8 @@ class PoseHistory:
                 return a
             pose = a.pose if still else interpolate_pose(times[i - 1], a.pose, times[i], b.pose, t_ns)
             return PoseAt(pose, max(a.position_sigma_m, b.position_sigma_m), max(a.yaw_sigma_rad, b.yaw_sigma_rad))
-        candidates = [j for j in (i - 1, i) if 0 <= j < len(times)]
-        j = min(candidates, key=lambda k: abs(times[k] - t_ns))
+        # The nearest pose (the earlier of two as near); after the newest pose is the usual case.
+        j = i - 1 if i == len(times) or (i > 0 and t_ns - times[i - 1] <= times[i] - t_ns) else i
         if abs(times[j] - t_ns) > self.tolerance_ns:
             return None
         return made[j]
