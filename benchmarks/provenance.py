@@ -18,7 +18,7 @@ def _git(*args: str) -> str:
         done = subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True, timeout=10)
     except (OSError, subprocess.SubprocessError):
         return ""
-    return done.stdout.strip() if done.returncode == 0 else ""
+    return done.stdout if done.returncode == 0 else ""  # not stripped: a status line starts with a space
 
 
 def _module(script: str) -> str:
@@ -34,7 +34,7 @@ def provenance() -> dict[str, Any]:
     """The commit (``""`` outside a git checkout), ``dirty`` (uncommitted changes to tracked code, results
     files aside), the command line, the UTC time and the 1-minute load average at the time of saving."""
     changed = [line[3:] for line in _git("status", "--porcelain", "--untracked-files=no").splitlines()]
-    return {"commit": _git("rev-parse", "HEAD"),
+    return {"commit": _git("rev-parse", "HEAD").strip(),
             "dirty": any(not path.startswith("benchmarks/results/") for path in changed),
             "argv": ["python", "-m", _module(sys.argv[0]), *sys.argv[1:]] if sys.argv and sys.argv[0] else [],
             "utc": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
