@@ -71,7 +71,8 @@ class State(Protocol):
 
 
 def update_sequentially(tracks: Sequence[State], update: Sequence[bool], bearings: Bearings, model: ClaimModel,
-                        iterations: int, mixture: bool = False, mixture_covariance: bool = False) -> None:
+                        iterations: int, mixture: bool | Sequence[bool] = False, mixture_covariance: bool = False,
+                        contested: float = 0.0) -> None:
     """Update ``tracks`` in place, sensor after sensor, from their JPDA-weighted bearings.
 
     Every track competes for each sensor's detections; only those with ``update[k]`` are updated (the
@@ -83,6 +84,7 @@ def update_sequentially(tracks: Sequence[State], update: Sequence[bool], bearing
     if not any(update) or not len(bearings):
         return
     d = model.dims
+    full = [mixture] * len(tracks) if isinstance(mixture, bool) else list(mixture)
     sensors, sigma, pos_sigma = sensor_arrays(bearings)
     measured = measured_angles(bearings, d)
     used: list[list[tuple[int, FloatArray]]] = [[] for _ in tracks]
@@ -96,19 +98,24 @@ def update_sequentially(tracks: Sequence[State], update: Sequence[bool], bearing
         if beta is None:  # too many joint events at this sensor: its bearings are not used
             continue
         # Front/back pairs keep the combined update: mirror posteriors would not mix.
-        mix = (mixture or mixture_covariance) and len(np.unique(one.det)) == len(rows)
+        no_twins = len(np.unique(one.det)) == len(rows)
+        overlap = np.minimum(beta[:, None, :], beta[None, :, :]).sum(axis=-1)
+        np.fill_diagonal(overlap, 0.0)
+        shared = overlap.max(axis=1) > contested if contested > 0 and len(tracks) > 1 else np.zeros(len(tracks), bool)
         for k, tr in enumerate(tracks):
             if not update[k] or beta[k].sum() <= 1e-4:
                 continue
             predicted, _, _ = predict_bearings(tr.x[None, :d], sensors)
             obs, z, w, spread = combined(beta[k], one, measured[rows], predicted[0])
+            whole = full[k] or bool(shared[k])
+            mix = (whole or mixture_covariance) and no_twins
             x_c, p_c = tr.x, tr.p
-            if not (mix and mixture):
+            if not (mix and whole):
                 x_c, p_c, _ = iterated_update(tr.x, tr.p, z, sensors[obs], sigma[obs], pos_sigma[obs], iterations,
                                               w, spread)
             if mix:
                 x_c, p_c = _mixture_update(tr.x, tr.p, beta[k], measured[rows], sensors[o:o + 1], sigma[o:o + 1],
-                                           pos_sigma[o:o + 1], iterations, None if mixture else x_c)
+                                           pos_sigma[o:o + 1], iterations, None if whole else x_c)
             tr.x, tr.p = x_c, p_c
             used[k].append((int(obs[0]), z[0]))
     for tr, pairs in zip(tracks, used, strict=True):

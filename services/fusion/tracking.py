@@ -100,6 +100,8 @@ class TrackerSettings:
     reid_window_ns: int = 2_000_000_000
     mixture_update: bool = False
     mixture_covariance: bool = True
+    encounter_m: float = 0.0
+    contested: float = 0.0
 
     @property
     def window(self) -> int:
@@ -173,8 +175,8 @@ class Tracker:
         one_by_one = len(self.tracks) > 1 and len(bearings.observations) <= self.settings.sequential_max_sensors
         if one_by_one:
             update_sequentially(self.tracks, [len(r) >= self.settings.min_update_sensors for r in claims.rows],
-                                bearings, self.settings.model, self.settings.iterations, self.settings.mixture_update,
-                                self.settings.mixture_covariance)
+                                bearings, self.settings.model, self.settings.iterations, self._mixture(),
+                                self.settings.mixture_covariance, self.settings.contested)
         beta = marginals(bearings, claims.cost, claims.gated) if self.tracks and not one_by_one else None
         for k, (tr, rows) in enumerate(zip(self.tracks, claims.rows, strict=True)):
             llr = scan_llr(claims.worth[k, rows], len(bearings.observations), self.settings.model)
@@ -186,6 +188,13 @@ class Tracker:
         self._births(bearings, [r for rows in claims.rows for r in rows], t_ns, need)
         self._prune(t_ns)
         return sorted((tr for tr in self.tracks if tr.track_id), key=lambda tr: tr.track_id)
+
+    def _mixture(self) -> list[bool]:
+        if self.settings.mixture_update or not self.settings.encounter_m:
+            return [self.settings.mixture_update] * len(self.tracks)
+        pos = np.array([tr.position_m for tr in self.tracks])
+        dist = np.linalg.norm(pos[:, None] - pos[None], axis=-1) + np.diag(np.full(len(pos), np.inf))
+        return list(np.min(dist, axis=1) < self.settings.encounter_m)
 
     def _predict(self, tr: Track, t_ns: int) -> None:
         dt_s = (t_ns - tr.t_ns) / 1e9
