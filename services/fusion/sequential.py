@@ -42,6 +42,16 @@ mixture adds is the width: between two likely bearings, or one doubtful one, the
 as the hypotheses are far apart, and the next sensors and scans tell them apart instead of a sharpened
 midpoint pulling two tracks together. CPU: every hypothesis' update is run besides the combined one.
 
+Where that sharpened midpoint does its harm, in an encounter, the mixture's mean is used after all
+(``TrackerSettings.encounter_m``: a track within 1 m of another confirmed track, ``mixture`` per track):
+there the bearings a track shares are another source's, and moving the whole way to their combined mean
+pulls both tracks together, where the mixture moves each only by the probability that a bearing is its
+own and keeps the rest of its motion. Measured (3 sources at 5 deg, 60 s, tuning seeds 0-8): OSPA 0.291 ->
+0.290, ID switches 2.2 -> 2.0 (seeds 0-2: 0.282 / 1.3 -> 0.283 / 0; the two mid-run swaps of seeds 0 and
+1 are gone, a new one on seed 6); the same for 0.8-1.2 m. Everywhere (the mixture's mean on every track,
+or on every sensor whose bearings two tracks share) it drifted: a track pulled off its source at an
+encounter's end finds its bearings doubtful, the prior keeps their weight, and the track runs on.
+
 The cost grows as sensors x tracks filter updates, so a large group (hundreds of sensors) is left to the
 joint update (``Tracker._update``); see ``TrackerSettings.sequential_max_sensors``.
 """
@@ -71,20 +81,21 @@ class State(Protocol):
 
 
 def update_sequentially(tracks: Sequence[State], update: Sequence[bool], bearings: Bearings, model: ClaimModel,
-                        iterations: int, mixture: bool | Sequence[bool] = False, mixture_covariance: bool = False,
-                        contested: float = 0.0) -> None:
+                        iterations: int, mixture: bool | Sequence[bool] = False,
+                        mixture_covariance: bool = False) -> None:
     """Update ``tracks`` in place, sensor after sensor, from their JPDA-weighted bearings.
 
     Every track competes for each sensor's detections; only those with ``update[k]`` are updated (the
     others keep their prediction: too few bearings this scan). Each updated track's ``residual_rms_rad``
     (its combined bearings at its final state) and ``height_m`` (mean height of those sensors) are set.
-    ``mixture``: the PDA mixture's mean and covariance; else ``mixture_covariance``: the combined update's
-    mean with the mixture's covariance about it; neither: the combined update alone.
+    ``mixture`` (one flag, or one per track): the PDA mixture's mean and covariance; else
+    ``mixture_covariance``: the combined update's mean with the mixture's covariance about it; neither: the
+    combined update alone.
     """
     if not any(update) or not len(bearings):
         return
     d = model.dims
-    full = [mixture] * len(tracks) if isinstance(mixture, bool) else list(mixture)
+    mixed = [mixture] * len(tracks) if isinstance(mixture, bool) else list(mixture)
     sensors, sigma, pos_sigma = sensor_arrays(bearings)
     measured = measured_angles(bearings, d)
     used: list[list[tuple[int, FloatArray]]] = [[] for _ in tracks]
@@ -99,23 +110,19 @@ def update_sequentially(tracks: Sequence[State], update: Sequence[bool], bearing
             continue
         # Front/back pairs keep the combined update: mirror posteriors would not mix.
         no_twins = len(np.unique(one.det)) == len(rows)
-        overlap = np.minimum(beta[:, None, :], beta[None, :, :]).sum(axis=-1)
-        np.fill_diagonal(overlap, 0.0)
-        shared = overlap.max(axis=1) > contested if contested > 0 and len(tracks) > 1 else np.zeros(len(tracks), bool)
         for k, tr in enumerate(tracks):
             if not update[k] or beta[k].sum() <= 1e-4:
                 continue
             predicted, _, _ = predict_bearings(tr.x[None, :d], sensors)
             obs, z, w, spread = combined(beta[k], one, measured[rows], predicted[0])
-            whole = full[k] or bool(shared[k])
-            mix = (whole or mixture_covariance) and no_twins
+            mix = (mixed[k] or mixture_covariance) and no_twins
             x_c, p_c = tr.x, tr.p
-            if not (mix and whole):
+            if not (mix and mixed[k]):
                 x_c, p_c, _ = iterated_update(tr.x, tr.p, z, sensors[obs], sigma[obs], pos_sigma[obs], iterations,
                                               w, spread)
             if mix:
                 x_c, p_c = _mixture_update(tr.x, tr.p, beta[k], measured[rows], sensors[o:o + 1], sigma[o:o + 1],
-                                           pos_sigma[o:o + 1], iterations, None if whole else x_c)
+                                           pos_sigma[o:o + 1], iterations, None if mixed[k] else x_c)
             tr.x, tr.p = x_c, p_c
             used[k].append((int(obs[0]), z[0]))
     for tr, pairs in zip(tracks, used, strict=True):

@@ -74,6 +74,9 @@ class TrackerSettings:
         three sources and hurt four on the tuning seeds (measured in ``sequential``'s docstring).
     mixture_covariance : without ``mixture_update``, the combined update's mean with the mixture's covariance
         about it: a track between two likely bearings stays as wide as they are far apart (``sequential``).
+    encounter_m : a confirmed track within this distance of another confirmed track takes the mixture's mean
+        too (``mixture_update`` for that track and scan): sources that close share their bearings, and the
+        combined mean pulled both tracks to the middle and let them leave swapped (``sequential``); 0: never.
     """
 
     dims: int = 2
@@ -100,8 +103,7 @@ class TrackerSettings:
     reid_window_ns: int = 2_000_000_000
     mixture_update: bool = False
     mixture_covariance: bool = True
-    encounter_m: float = 0.0
-    contested: float = 0.0
+    encounter_m: float = 1.0
 
     @property
     def window(self) -> int:
@@ -175,8 +177,8 @@ class Tracker:
         one_by_one = len(self.tracks) > 1 and len(bearings.observations) <= self.settings.sequential_max_sensors
         if one_by_one:
             update_sequentially(self.tracks, [len(r) >= self.settings.min_update_sensors for r in claims.rows],
-                                bearings, self.settings.model, self.settings.iterations, self._mixture(),
-                                self.settings.mixture_covariance, self.settings.contested)
+                                bearings, self.settings.model, self.settings.iterations, self._mixed(),
+                                self.settings.mixture_covariance)
         beta = marginals(bearings, claims.cost, claims.gated) if self.tracks and not one_by_one else None
         for k, (tr, rows) in enumerate(zip(self.tracks, claims.rows, strict=True)):
             llr = scan_llr(claims.worth[k, rows], len(bearings.observations), self.settings.model)
@@ -189,12 +191,16 @@ class Tracker:
         self._prune(t_ns)
         return sorted((tr for tr in self.tracks if tr.track_id), key=lambda tr: tr.track_id)
 
-    def _mixture(self) -> list[bool]:
+    def _mixed(self) -> list[bool]:
+        """Per track, whether its sequential update takes the PDA mixture's mean: every track with
+        ``mixture_update``, else the confirmed tracks in an encounter (within ``encounter_m`` of another)."""
         if self.settings.mixture_update or not self.settings.encounter_m:
             return [self.settings.mixture_update] * len(self.tracks)
-        pos = np.array([tr.position_m for tr in self.tracks])
-        dist = np.linalg.norm(pos[:, None] - pos[None], axis=-1) + np.diag(np.full(len(pos), np.inf))
-        return list(np.min(dist, axis=1) < self.settings.encounter_m)
+        confirmed = [tr for tr in self.tracks if tr.track_id]
+        pos = np.array([tr.position_m for tr in confirmed]).reshape(len(confirmed), self.settings.dims)
+        near = np.linalg.norm(pos[:, None] - pos[None], axis=-1) < self.settings.encounter_m
+        met = {id(tr) for tr, row in zip(confirmed, near, strict=True) if row.sum() > 1}  # itself, and another
+        return [id(tr) in met for tr in self.tracks]
 
     def _predict(self, tr: Track, t_ns: int) -> None:
         dt_s = (t_ns - tr.t_ns) / 1e9
