@@ -47,8 +47,9 @@ Where that sharpened midpoint does its harm, in an encounter, the mixture's mean
 there the bearings a track shares are another source's, and moving the whole way to their combined mean
 pulls both tracks together, where the mixture moves each only by the probability that a bearing is its
 own and keeps the rest of its motion. Measured (3 sources at 5 deg, 60 s, tuning seeds 0-8): OSPA 0.291 ->
-0.290, ID switches 2.2 -> 2.0 (seeds 0-2: 0.282 / 1.3 -> 0.283 / 0; the two mid-run swaps of seeds 0 and
-1 are gone, a new one on seed 6); the same for 0.8-1.2 m. Everywhere (the mixture's mean on every track,
+0.290, ID switches 2.2 -> 2.0 (seeds 0-2: 0.2820 / 1.3 -> 0.2825 / 0; the mid-run swaps of seeds 0 and
+1 are gone, a new one on seed 6); three sources the same for 0.8-1.2 m, but at 0.8 m four sources' seed 0
+drifted after a three-source encounter (60 s, 0.199 -> 0.273). Everywhere (the mixture's mean on every track,
 or on every sensor whose bearings two tracks share) it drifted: a track pulled off its source at an
 encounter's end finds its bearings doubtful, the prior keeps their weight, and the track runs on.
 
