@@ -89,9 +89,17 @@ def _information(bearings: Bearings, rows: list[int], position_m: FloatArray) ->
 
 def locates(bearings: Bearings, rows: list[int], position_m: FloatArray) -> bool:
     """Whether ``rows``' bearings alone locate ``position_m`` (d,) to ``LOCATED_M`` in every direction."""
+    return bool(rows) and unseen_directions(bearings, rows, position_m).shape[1] == 0
+
+
+def unseen_directions(bearings: Bearings, rows: list[int], position_m: FloatArray) -> FloatArray:
+    """(d, k) orthonormal directions along which ``rows``' bearings leave ``position_m`` (d,) a sigma over
+    ``LOCATED_M`` (k = 0: they locate it; no rows: every direction)."""
+    d = len(position_m)
     if not rows:
-        return False
-    return bool(np.linalg.eigvalsh(_information(bearings, rows, position_m).sum(axis=0))[0] * LOCATED_M**2 >= 1.0)
+        return np.eye(d)
+    w, v = np.linalg.eigh(_information(bearings, rows, position_m).sum(axis=0))
+    return np.asarray(v[:, w * LOCATED_M**2 < 1.0], dtype=float)
 
 
 def pivotal(bearings: Bearings, rows: list[int], position_m: FloatArray) -> list[int]:

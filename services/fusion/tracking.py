@@ -15,7 +15,7 @@ Driven by pushing data in: ``step(t_ns, bearings, need)`` takes one group's worl
    pause on bearings that fit no one place (``jump_sigmas``: ended before births, which get its bearings).
 
 Every confirmed track is reported every scan, ``coasting`` when it was not seen, so ids never flicker;
-``held`` marks one whose position is not known (``contest``, ``hold_unseen_ns``), which the fusion leaves out. Ids
+``held`` marks one whose position is not known (``contest``, ``drift``, ``hold_unseen_ns``), which the fusion leaves out. Ids
 count up from 1 in confirmation order; the same input gives the same ids.
 """
 
@@ -32,7 +32,8 @@ from doanet.services.fusion.bearing_filter import iterated_update, transition
 from doanet.services.fusion.bearing_model import predict_bearings
 from doanet.services.fusion.births import Birth, find_births, unclaimed
 from doanet.services.fusion.claims import ClaimModel, Claims, claim, measured_angles, scan_llr, sensor_arrays
-from doanet.services.fusion.contest import Contest, contested_points, locates, misfit_sigmas
+from doanet.services.fusion.contest import Contest, contested_points, locates, misfit_sigmas, unseen_directions
+from doanet.services.fusion.drift import Drift
 from doanet.services.fusion.observations import Bearings, FloatArray
 from doanet.services.fusion.reid import Reidentifier, Steady
 from doanet.services.fusion.sequential import update_sequentially
@@ -88,6 +89,8 @@ class TrackerSettings:
         coasting. 0: never.
     hold_contested : a confirmed track whose position rests on a bearing that another sensor's free bearing
         keeps crossing elsewhere is marked ``held`` (``contest``): the fusion does not publish it.
+    hold_adrift : a track that moved more than ``drift.DRIFT_M`` along directions its bearings leave loose,
+        since a scan last located it, is held until one does (``drift``).
     """
 
     dims: int = 2
@@ -115,6 +118,7 @@ class TrackerSettings:
     mixture_update: bool = False
     mixture_covariance: bool = True
     hold_contested: bool = True
+    hold_adrift: bool = True
     jump_sigmas: float = 3.0
     jump_after_ns: int = 1_000_000_000
     hold_unseen_ns: int = 1_000_000_000
@@ -146,6 +150,7 @@ class Track:
     unheard: int = 0
     trail: list[Steady] = field(default_factory=list)
     contest: Contest = field(default_factory=Contest)
+    drift: Drift = field(default_factory=Drift)
     ended: bool = False
     stale: bool = False
 
@@ -167,8 +172,8 @@ class Track:
 
     @property
     def held(self) -> bool:
-        """Whether its position is not known (``contest``, or ``stale``): the fusion does not publish it."""
-        return self.contest.held or self.stale
+        """Whether its position is not known (``contest``, ``drift`` or ``stale``): the fusion does not publish it."""
+        return self.contest.held or self.drift.held or self.stale
 
 
 class Tracker:
@@ -216,6 +221,10 @@ class Tracker:
             tr.stale = bool(hold_ns) and t_ns - tr.last_seen_ns >= hold_ns and len(bearings) > 0
         if self.settings.hold_contested:
             self._contest(bearings, claims.rows)
+        if self.settings.hold_adrift:
+            for tr, rows in zip(self.tracks, claims.rows, strict=True):
+                if rows and not tr.ended:
+                    tr.drift.update(tr.position_m, unseen_directions(bearings, sorted(rows), tr.position_m))
         kept = [rows for tr, rows in zip(self.tracks, claims.rows, strict=True) if not tr.ended]
         self._births(bearings, [r for rows in kept for r in rows], t_ns, need)
         self._prune(t_ns)
