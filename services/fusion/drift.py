@@ -25,7 +25,7 @@ import numpy as np
 
 from doanet.services.fusion.observations import FloatArray
 
-DRIFT_M = 1.0
+DRIFT_M = 0.5
 
 
 @dataclass

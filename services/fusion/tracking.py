@@ -15,8 +15,8 @@ Driven by pushing data in: ``step(t_ns, bearings, need)`` takes one group's worl
    pause on bearings that fit no one place (``jump_sigmas``: ended before births, which get its bearings).
 
 Every confirmed track is reported every scan, ``coasting`` when it was not seen, so ids never flicker;
-``held`` marks one whose position is not known (``contest``, ``drift``, ``hold_unseen_ns``), which the fusion leaves out. Ids
-count up from 1 in confirmation order; the same input gives the same ids.
+``held`` marks one whose position is not known (``contest``, ``drift``, ``hold_unseen_ns``), which the fusion
+leaves out. Ids count up from 1 in confirmation order; the same input gives the same ids.
 """
 
 from __future__ import annotations
