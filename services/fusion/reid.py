@@ -67,16 +67,28 @@ class Reidentifier:
 
         live_m : (L, d) positions of the live confirmed tracks (the newcomer not among them).
         """
-        self.lost = [g for g in self.lost if t_ns - g.lost_ns <= self.window_ns]
-        best, best_ratio = None, 1.0
-        for g in self.lost:
-            ratio = min((self._ratio(p, position_m, t_ns, live_m) for p in g.trail), default=np.inf)
-            if ratio <= best_ratio:
-                best, best_ratio = g, ratio
+        best = self._heir_of(position_m, t_ns, live_m)
         if best is None:
             return 0
         self.lost.remove(best)
         return best.track_id
+
+    def near_lost(self, position_m: FloatArray, t_ns: int, live_m: FloatArray) -> bool:
+        """Whether ``position_m`` (d,) is where a lost track was seen: within 3 sigma of a point of its trail
+        plus ``walk_m_s`` times the time since it was lost (not since that point: a newcomer anywhere a
+        person could have walked since is an heir, but only one this near is the same source's return)."""
+        return self._heir_of(position_m, t_ns, live_m, since_lost=True) is not None
+
+    def _heir_of(self, position_m: FloatArray, t_ns: int, live_m: FloatArray, since_lost: bool = False) -> \
+            Lost | None:
+        self.lost = [g for g in self.lost if t_ns - g.lost_ns <= self.window_ns]
+        best, best_ratio = None, 1.0
+        for g in self.lost:
+            ratio = min((self._ratio(p, position_m, t_ns - (g.lost_ns - p.t_ns if since_lost else 0), live_m)
+                         for p in g.trail), default=np.inf)
+            if ratio <= best_ratio:
+                best, best_ratio = g, ratio
+        return best
 
     def _ratio(self, point: Steady, position_m: FloatArray, t_ns: int, live_m: FloatArray) -> float:
         """Distance from ``point`` to the newcomer over its reach; inf where a live track is nearer."""

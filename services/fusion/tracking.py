@@ -119,6 +119,7 @@ class TrackerSettings:
     mixture_covariance: bool = True
     hold_contested: bool = True
     hold_adrift: bool = True
+    reacquire: bool = True
     jump_sigmas: float = 3.0
     jump_after_ns: int = 1_000_000_000
     hold_unseen_ns: int = 1_000_000_000
@@ -225,6 +226,9 @@ class Tracker:
             for tr, rows in zip(self.tracks, claims.rows, strict=True):
                 if rows and not tr.ended:
                     tr.drift.update(tr.position_m, unseen_directions(bearings, sorted(rows), tr.position_m))
+        for tr in self.tracks:
+            if tr.seen and tr.seen[-1] and not tr.held and self.settings.reid_window_ns:
+                tr.trail = self._reid.extend(tr.trail, Steady(tr.position_m.copy(), tr.covariance_m2.copy(), t_ns))
         kept = [rows for tr, rows in zip(self.tracks, claims.rows, strict=True) if not tr.ended]
         self._births(bearings, [r for rows in kept for r in rows], t_ns, need)
         self._prune(t_ns)
@@ -271,14 +275,13 @@ class Tracker:
 
     def _life(self, tr: Track, n_claimed: int, t_ns: int, need: int, llr: float, heard: bool) -> None:
         """Seen or not this scan; confirmation after ``confirm_hits`` of the last ``confirm_window`` scans."""
-        enough = need if not tr.track_id else min(need, self.settings.min_hit_sensors)
+        vouched = bool(tr.track_id) or self._reacquired(tr, t_ns)
+        enough = min(need, self.settings.min_hit_sensors) if vouched else need
         tr.seen.append(n_claimed >= enough and llr > 0)
         tr.seen = tr.seen[-self.settings.window:]
         if tr.seen[-1]:
             tr.last_seen_ns = t_ns
         tr.unheard = 0 if tr.seen[-1] or not heard else tr.unheard + 1
-        if tr.seen[-1] and self.settings.reid_window_ns:
-            tr.trail = self._reid.extend(tr.trail, Steady(tr.position_m.copy(), tr.covariance_m2.copy(), t_ns))
         if not tr.track_id and sum(tr.seen) >= self.settings.confirm_hits:
             self.confirmed += 1
             live = np.array([o.position_m for o in self.tracks if o.track_id]).reshape(-1, tr.dims)
@@ -286,6 +289,14 @@ class Tracker:
             if not inherited:
                 self._last_id += 1
             tr.track_id = inherited or self._last_id
+
+    def _reacquired(self, tr: Track, t_ns: int) -> bool:
+        """Whether tentative ``tr`` is where a confirmed track just lost could be (``reid``): a source already
+        tracked there, so its scans count as a confirmed track's do (``min_hit_sensors`` bearings)."""
+        if not self.settings.reacquire or not self.settings.reid_window_ns or not self._reid.lost:
+            return False
+        live = np.array([o.position_m for o in self.tracks if o.track_id]).reshape(-1, tr.dims)
+        return self._reid.near_lost(tr.position_m, t_ns, live)
 
     def _jumped(self, tr: Track, bearings: Bearings) -> bool:
         """Whether ``tr``'s claimed bearings miss its updated position by more than ``jump_sigmas`` (rms)."""
