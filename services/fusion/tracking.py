@@ -91,6 +91,8 @@ class TrackerSettings:
         keeps crossing elsewhere is marked ``held`` (``contest``): the fusion does not publish it.
     hold_adrift : a track that moved more than ``drift.DRIFT_M`` along directions its bearings leave loose,
         since a scan last located it, is held until one does (``drift``).
+    reacquire : a tentative track where a confirmed track was just lost (``reid.near_lost``) counts a scan whose
+        bearings locate it with ``min_hit_sensors`` of them towards confirmation, as a confirmed track does.
     """
 
     dims: int = 2
@@ -217,7 +219,7 @@ class Tracker:
                 self._update(tr, bearings, rows, beta if beta is None else beta[k])
             tr.ended = returning and self._jumped(tr, bearings)
             if not tr.ended:
-                self._life(tr, len(rows), t_ns, need, llr, heard)
+                self._life(tr, len(rows), t_ns, need, llr, heard, self._reacquired(tr, bearings, rows, t_ns))
             hold_ns = self.settings.hold_unseen_ns
             tr.stale = bool(hold_ns) and t_ns - tr.last_seen_ns >= hold_ns and len(bearings) > 0
         if self.settings.hold_contested:
@@ -273,9 +275,10 @@ class Tracker:
             tr.residual_rms_rad = float(np.sqrt(np.mean(res**2)))
             tr.height_m = float(np.mean(sensors[obs, 2]))
 
-    def _life(self, tr: Track, n_claimed: int, t_ns: int, need: int, llr: float, heard: bool) -> None:
+    def _life(self, tr: Track, n_claimed: int, t_ns: int, need: int, llr: float, heard: bool,
+              reacquired: bool = False) -> None:
         """Seen or not this scan; confirmation after ``confirm_hits`` of the last ``confirm_window`` scans."""
-        vouched = bool(tr.track_id) or self._reacquired(tr, t_ns)
+        vouched = bool(tr.track_id) or reacquired
         enough = min(need, self.settings.min_hit_sensors) if vouched else need
         tr.seen.append(n_claimed >= enough and llr > 0)
         tr.seen = tr.seen[-self.settings.window:]
@@ -290,13 +293,15 @@ class Tracker:
                 self._last_id += 1
             tr.track_id = inherited or self._last_id
 
-    def _reacquired(self, tr: Track, t_ns: int) -> bool:
-        """Whether tentative ``tr`` is where a confirmed track just lost could be (``reid``): a source already
-        tracked there, so its scans count as a confirmed track's do (``min_hit_sensors`` bearings)."""
-        if not self.settings.reacquire or not self.settings.reid_window_ns or not self._reid.lost:
+    def _reacquired(self, tr: Track, bearings: Bearings, rows: list[int], t_ns: int) -> bool:
+        """Whether tentative ``tr``, located by this scan's bearings ``rows``, is where a confirmed track was just
+        lost (``reid``): a source already tracked there, so its scans count as a confirmed track's do
+        (``min_hit_sensors`` bearings). Not on a pair of bearings that leaves it loose: at start-up the
+        walker's kinect-e / kinect-s pair, near-parallel, confirmed a track 1.4-2.3 m off (``--drop 0.3``)."""
+        if tr.track_id or not self.settings.reacquire or not self.settings.reid_window_ns or not self._reid.lost:
             return False
         live = np.array([o.position_m for o in self.tracks if o.track_id]).reshape(-1, tr.dims)
-        return self._reid.near_lost(tr.position_m, t_ns, live)
+        return self._reid.near_lost(tr.position_m, t_ns, live) and locates(bearings, sorted(rows), tr.position_m)
 
     def _jumped(self, tr: Track, bearings: Bearings) -> bool:
         """Whether ``tr``'s claimed bearings miss its updated position by more than ``jump_sigmas`` (rms)."""

@@ -25,8 +25,7 @@ from tests.fusion.scenario import T0_NS
 
 B = np.array([2.5, 3.6, 1.0])
 SIGMA = math.radians(4.0)
-SENSORS = {"w": Pose.from_xy_yaw(0.3, 2.5, 0.0, 1.0), "s": Pose.from_xy_yaw(4.0, 0.3, math.radians(90), 1.0),
-           "r": Pose.from_xy_yaw(5.0, 5.5, math.radians(-90), 1.0)}
+W_S = {"w": Pose.from_xy_yaw(0.3, 2.5, 0.0, 1.0), "s": Pose.from_xy_yaw(4.0, 0.3, math.radians(90), 1.0)}
 QUIET_S = (2.0, 4.3)
 
 
@@ -38,15 +37,17 @@ def _hears(name: str, k: int) -> bool:
     return name != "s" or t_s < QUIET_S[0] or k % 2 == 0
 
 
-def _run(settings: TrackerSettings, seed: int) -> list[SourceEstimates]:
+def _run(settings: TrackerSettings, seed: int, rover_x: float = 2.0) -> list[SourceEstimates]:
+    """The run with the rover at (``rover_x``, 5.5): at 2 its ray crosses kinect-w's at 63 deg at B, at 5 at 10."""
+    sensors = {**W_S, "r": Pose.from_xy_yaw(rover_x, 5.5, math.radians(-90), 1.0)}
     rng = np.random.default_rng(seed)
     fusion = Fusion(FusionSettings("lab", tracker=settings), Counters(logging.getLogger("test_reacquire")))
     out = []
     for k in range(70):
         t_ns = T0_NS + k * 100_000_000
-        for name, pose in SENSORS.items():
+        for name, pose in sensors.items():
             fusion.on_pose(SensorPose(name, k, t_ns, pose.position_m, pose.orientation_xyzw, 0.0, 0.0, "static"))
-        for name, pose in SENSORS.items():
+        for name, pose in sensors.items():
             az = world_point_to_bearing(pose, B)[0] + rng.normal(0.0, math.radians(2.0))
             dets = (Detection(float(wrap_angle(az))),) if _hears(name, k) else ()
             fusion.on_doa(DoaFrame(name, k, t_ns, dets, SIGMA), t_ns)
@@ -67,6 +68,8 @@ def test_a_source_back_where_its_track_was_lost_is_confirmed_on_two_sensors_unde
         assert len(back) > 15 and set(back) == first, f"seed {seed}: B back under ids {set(back)}"
         # without re-acquisition the new track never gets its three-sensor scans
         assert _ids_after(_run(TrackerSettings(reacquire=False), seed), QUIET_S[1]) == []
+        # nor on two near-parallel rays, which leave it loose along them
+        assert _ids_after(_run(TrackerSettings(), seed, rover_x=5.0), QUIET_S[1]) == []
 
 
 def test_near_lost_allows_only_the_walk_since_the_loss() -> None:
