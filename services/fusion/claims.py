@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
@@ -49,7 +50,14 @@ class ClaimModel:
 
     @property
     def gate(self) -> float:
-        return float(chi2.ppf(self.gate_probability, self.angles))
+        return chi2_gate(self.gate_probability, self.angles)
+
+
+@lru_cache(maxsize=1024)
+def chi2_gate(probability: float, dof: int) -> float:
+    """``chi2.ppf(probability, dof)``, remembered: scipy takes ~80 us a call, and the claims ask every scan
+    (the sequential update once per sensor)."""
+    return float(chi2.ppf(probability, dof))
 
 
 def measured_angles(bearings: Bearings, dims: int) -> FloatArray:
@@ -60,10 +68,8 @@ def measured_angles(bearings: Bearings, dims: int) -> FloatArray:
 
 
 def sensor_arrays(bearings: Bearings) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """(N, 3) positions, (N,) bearing sigmas and (N,) position sigmas of the group's observations."""
-    obs = bearings.observations
-    return (np.array([o.position_m for o in obs], dtype=float).reshape(-1, 3),
-            np.array([o.sigma_rad for o in obs], dtype=float), np.array([o.position_sigma_m for o in obs], dtype=float))
+    """(N, 3) positions, (N,) bearing sigmas and (N,) position sigmas of the group's observations (read-only)."""
+    return bearings.sensors
 
 
 def pair_costs(bearings: Bearings, positions_m: FloatArray, covariances_m2: FloatArray,
@@ -80,8 +86,12 @@ def pair_costs(bearings: Bearings, positions_m: FloatArray, covariances_m2: Floa
     rows = bearings.obs
     nu = residual(measured_angles(bearings, model.dims)[None, :, :], z_hat[:, rows])
     s_rows = s[:, rows]
-    d2 = np.einsum("tha,tha->th", nu, np.linalg.solve(s_rows, nu[..., None])[..., 0])
-    _, logdet = np.linalg.slogdet(2 * math.pi * s_rows)
+    if m == 1:  # (1, 1) systems: the division and log LAPACK's solve and slogdet come to, without a call per matrix
+        d2 = nu[..., 0] * (nu[..., 0] / s_rows[..., 0, 0])
+        logdet = np.log(2 * math.pi * s_rows[..., 0, 0])
+    else:
+        d2 = np.einsum("tha,tha->th", nu, np.linalg.solve(s_rows, nu[..., None])[..., 0])
+        _, logdet = np.linalg.slogdet(2 * math.pi * s_rows)
     cost = 0.5 * d2 + 0.5 * logdet + math.log(model.clutter_density * (1 - model.pd) / model.pd)
     return np.asarray(cost, dtype=float), np.asarray(d2, dtype=float)
 
@@ -141,8 +151,8 @@ def _claim_single(rows: IntArray, sensor: IntArray, worth: FloatArray, priority:
         order = np.lexsort((best, sensor))  # stable: per sensor its cheapest hypothesis, the first of ties
         heads = order[np.r_[True, np.diff(sensor[order]) != 0]]
         won = heads[best[heads] < 0]
-        for h in won:
-            claimed[tracks[int(best_track[h])]].append(int(rows[h]))
+        for k, row in zip(best_track[won].tolist(), rows[won].tolist(), strict=True):
+            claimed[tracks[k]].append(row)
         keep = ~np.isin(sensor, sensor[won])
         rows, sensor = rows[keep], sensor[keep]
 

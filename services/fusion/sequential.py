@@ -42,6 +42,17 @@ mixture adds is the width: between two likely bearings, or one doubtful one, the
 as the hypotheses are far apart, and the next sensors and scans tell them apart instead of a sharpened
 midpoint pulling two tracks together. CPU: every hypothesis' update is run besides the combined one.
 
+Where that sharpened midpoint does its harm, in an encounter, the mixture's mean is used after all
+(``TrackerSettings.encounter_m``: a track within 1 m of another confirmed track, ``mixture`` per track):
+there the bearings a track shares are another source's, and moving the whole way to their combined mean
+pulls both tracks together, where the mixture moves each only by the probability that a bearing is its
+own and keeps the rest of its motion. Measured (3 sources at 5 deg, 60 s, tuning seeds 0-8): OSPA 0.291 ->
+0.290, ID switches 2.2 -> 2.0 (seeds 0-2: 0.2820 / 1.3 -> 0.2825 / 0; the mid-run swaps of seeds 0 and
+1 are gone, a new one on seed 6); three sources the same for 0.8-1.2 m, but at 0.8 m four sources' seed 0
+drifted after a three-source encounter (60 s, 0.199 -> 0.273). Everywhere (the mixture's mean on every track,
+or on every sensor whose bearings two tracks share) it drifted: a track pulled off its source at an
+encounter's end finds its bearings doubtful, the prior keeps their weight, and the track runs on.
+
 The cost grows as sensors x tracks filter updates, so a large group (hundreds of sensors) is left to the
 joint update (``Tracker._update``); see ``TrackerSettings.sequential_max_sensors``.
 """
@@ -71,18 +82,21 @@ class State(Protocol):
 
 
 def update_sequentially(tracks: Sequence[State], update: Sequence[bool], bearings: Bearings, model: ClaimModel,
-                        iterations: int, mixture: bool = False, mixture_covariance: bool = False) -> None:
+                        iterations: int, mixture: bool | Sequence[bool] = False,
+                        mixture_covariance: bool = False) -> None:
     """Update ``tracks`` in place, sensor after sensor, from their JPDA-weighted bearings.
 
     Every track competes for each sensor's detections; only those with ``update[k]`` are updated (the
     others keep their prediction: too few bearings this scan). Each updated track's ``residual_rms_rad``
     (its combined bearings at its final state) and ``height_m`` (mean height of those sensors) are set.
-    ``mixture``: the PDA mixture's mean and covariance; else ``mixture_covariance``: the combined update's
-    mean with the mixture's covariance about it; neither: the combined update alone.
+    ``mixture`` (one flag, or one per track): the PDA mixture's mean and covariance; else
+    ``mixture_covariance``: the combined update's mean with the mixture's covariance about it; neither: the
+    combined update alone.
     """
     if not any(update) or not len(bearings):
         return
     d = model.dims
+    mixed = [mixture] * len(tracks) if isinstance(mixture, bool) else list(mixture)
     sensors, sigma, pos_sigma = sensor_arrays(bearings)
     measured = measured_angles(bearings, d)
     used: list[list[tuple[int, FloatArray]]] = [[] for _ in tracks]
@@ -96,19 +110,20 @@ def update_sequentially(tracks: Sequence[State], update: Sequence[bool], bearing
         if beta is None:  # too many joint events at this sensor: its bearings are not used
             continue
         # Front/back pairs keep the combined update: mirror posteriors would not mix.
-        mix = (mixture or mixture_covariance) and len(np.unique(one.det)) == len(rows)
+        no_twins = len(np.unique(one.det)) == len(rows)
         for k, tr in enumerate(tracks):
             if not update[k] or beta[k].sum() <= 1e-4:
                 continue
             predicted, _, _ = predict_bearings(tr.x[None, :d], sensors)
             obs, z, w, spread = combined(beta[k], one, measured[rows], predicted[0])
+            mix = (mixed[k] or mixture_covariance) and no_twins
             x_c, p_c = tr.x, tr.p
-            if not (mix and mixture):
+            if not (mix and mixed[k]):
                 x_c, p_c, _ = iterated_update(tr.x, tr.p, z, sensors[obs], sigma[obs], pos_sigma[obs], iterations,
                                               w, spread)
             if mix:
                 x_c, p_c = _mixture_update(tr.x, tr.p, beta[k], measured[rows], sensors[o:o + 1], sigma[o:o + 1],
-                                           pos_sigma[o:o + 1], iterations, None if mixture else x_c)
+                                           pos_sigma[o:o + 1], iterations, None if mixed[k] else x_c)
             tr.x, tr.p = x_c, p_c
             used[k].append((int(obs[0]), z[0]))
     for tr, pairs in zip(tracks, used, strict=True):

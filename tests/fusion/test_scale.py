@@ -20,7 +20,7 @@ from doanet.common.codec import encode
 from doanet.common.counters import Counters
 from doanet.common.geometry import Pose
 from doanet.common.messages import Detection, DoaFrame, SensorPose
-from doanet.services.fusion import claims, weights
+from doanet.services.fusion import births, claims, weights
 from doanet.services.fusion.bearing_filter import iterated_update
 from doanet.services.fusion.bearing_model import bearing_noise, predict_bearings, residual
 from doanet.services.fusion.clocks import Clocks, ClockSettings
@@ -28,7 +28,7 @@ from doanet.services.fusion.core import Fusion, FusionSettings
 from doanet.services.fusion.grouping import Grouper
 from doanet.services.fusion.intake import Intake, IntakeSettings
 from doanet.services.fusion.observations import Bearings, observe_all
-from doanet.services.fusion.poses import PoseAt
+from doanet.services.fusion.poses import PoseAt, PoseHistory
 from doanet.services.fusion.subscriptions import Subscriptions
 from doanet.services.runtime import Envelope, Inbox
 
@@ -203,3 +203,169 @@ def test_a_group_held_open_by_a_sensor_behind_is_not_rebuilt_at_every_poll(monke
         closed += grouper.pop_ready()
     assert [g.closed_by for g in closed[-3:]] == ["complete"] * 3 and len(closed[-1].frames) == 300
     assert members[0] < 5 * 400 + 40  # after the start-up: a few times per group, not once per input
+
+
+def test_a_clock_offset_is_measured_once_per_change_of_the_site_not_per_frame(monkeypatch: pytest.MonkeyPatch) -> None:
+    clocks = Clocks(ClockSettings(min_samples=3))
+    measured = _counting(monkeypatch, clocks, "_site")  # once per measurement
+    sensors = [f"s{i:03d}" for i in range(200)]
+    asked = 0
+    for k in range(30):  # 3 epochs of 10 frames per sensor, every frame asks for its offset (as the intake does)
+        t = T0 + k * 100_000_000
+        for i, s in enumerate(sensors):
+            clocks.observe(s, t, t + 2_000_000 + i * 10_000)
+            asked += clocks.offset_ns(s) is not None
+    assert asked > 1000  # the offsets asked for were measured ones
+    for s in ("s000", "s007", "s199"):
+        assert clocks.offset_ns(s) == _reference_offset(clocks, s)
+    # Measured when the site's figures changed (each sensor's epoch change, in the first two blocks of a
+    # second) or for the first time: about 5 times per sensor here, not at each of its 28 frames past probation.
+    assert measured[0] <= 5 * len(sensors)
+    calls = measured[0]
+    for s in sensors:
+        clocks.observe(s, T0 + 2_950_000_000, T0 + 2_952_000_000)  # still the third epoch
+        clocks.offset_ns(s)
+    assert measured[0] == calls  # no epoch changed: every offset read off its last measurement
+
+
+def test_a_group_s_sensor_arrays_are_made_once_and_read_only() -> None:
+    bearings = _group(50)
+    sensors, sigma, pos_sigma = claims.sensor_arrays(bearings)
+    np.testing.assert_array_equal(pos_sigma, [o.position_sigma_m for o in bearings.observations])
+    assert claims.sensor_arrays(bearings)[0] is sensors  # the claims, the update and the births share them
+    np.testing.assert_array_equal(sensors, [o.position_m for o in bearings.observations])
+    np.testing.assert_array_equal(sigma, [o.sigma_rad for o in bearings.observations])
+    with pytest.raises(ValueError):
+        sensors[0, 0] = 1.0
+
+
+def test_a_static_pose_s_position_array_serves_every_scan() -> None:
+    """Observations of one sensor at two scans share the position array of the one pose both looked up."""
+    poses = PoseHistory(1_500_000_000)
+    poses.add(SensorPose("s1", 1, T0, (1.0, 2.0, 0.5), (0.0, 0.0, 0.0, 1.0), 0.0, 0.0, "static"))
+    a, b = (observe_all([(DoaFrame("s1", k, T0 + k * 100_000_000, (Detection(0.1),), 0.05),
+                          poses.at("s1", T0 + k * 100_000_000))], 2) for k in (1, 2))  # type: ignore[list-item]
+    assert a.observations[0].position_m is b.observations[0].position_m
+    np.testing.assert_array_equal(a.observations[0].position_m, [1.0, 2.0, 0.5])
+
+
+def test_unclaimed_detections_match_the_definition() -> None:
+    """Rows of every detection none of whose hypotheses was claimed (mirror pairs: both rows or neither)."""
+    rng = np.random.default_rng(5)
+    obs = np.repeat(np.arange(40), 3)
+    det = np.tile([0, 0, 1], 40)  # per sensor a mirror pair (detection 0) and a single detection (1)
+    bearings = Bearings(_group(40).observations, obs, det, rng.uniform(-3, 3, len(obs)), None)
+    claimed = sorted(rng.choice(len(obs), 30, replace=False).tolist())
+    taken = {(int(obs[r]), int(det[r])) for r in claimed}
+    expected = [r for r in range(len(obs)) if (int(obs[r]), int(det[r])) not in taken]
+    assert births.unclaimed(bearings, claimed).tolist() == expected
+    assert births.unclaimed(bearings, []).tolist() == list(range(len(obs)))
+    assert 0 < len(expected) < len(obs) - 30
+
+
+def test_a_scan_lists_no_sensor_beyond_its_group(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Whether a group is complete, and how many sensors are live, are read off the sorted last frame
+    times: no scan sorts every live sensor's id (500 of them, ten times a second)."""
+    fusion = Fusion(FusionSettings("lab", pose_tolerance_ns=5 * S), Counters(logging.getLogger("test")))
+    listed = _counting(monkeypatch, fusion.grouper, "live_sensors")
+    rng = np.random.default_rng(3)
+    xy = rng.uniform(0, 20, (30, 2))
+    for i in range(30):
+        fusion.on_pose(SensorPose(f"s{i:02d}", 1, T0, (*xy[i], 0.0), (0.0, 0.0, 0.0, 1.0), 0.0, 0.0, "static"))
+    out = []
+    for k in range(20):
+        t = T0 + k * 100_000_000
+        for i in range(30):
+            az = math.atan2(SOURCE[1] - xy[i, 1], SOURCE[0] - xy[i, 0]) + rng.normal(0, 0.03)
+            fusion.on_doa(DoaFrame(f"s{i:02d}", k + 1, t, (Detection(az),), 0.05), t)
+        out += fusion.poll(None)
+    assert len(out) >= 10 and out[-1].closed_by == "complete" and out[-1].estimates.sources
+    assert listed[0] == 0
+
+
+def test_the_claims_gate_is_looked_up_once_not_computed_per_scan(monkeypatch: pytest.MonkeyPatch) -> None:
+    ppf = _counting(monkeypatch, claims.chi2, "ppf")
+    claims.chi2_gate.cache_clear()
+    bearings = _group(20)
+    model = claims.ClaimModel()
+    for _ in range(30):
+        claims.claim(bearings, SOURCE[None], np.eye(2)[None] * 0.3, model, [[0]])
+    assert ppf[0] == 1
+    assert model.gate == pytest.approx(10.827566, abs=1e-6)  # chi2.ppf(0.999, 1)
+
+
+def test_one_angle_costs_equal_the_general_solve() -> None:
+    """2-D pairs (1 x 1 innovation covariances) take a division and a log: the same numbers as the solve."""
+    bearings = _group(80, extra={3: 0.5}, seed=6)
+    tracks = SOURCE + np.array([[0.0, 0.0], [1.0, -0.5]])
+    covs = np.array([[[0.3, 0.1], [0.1, 0.2]], np.eye(2) * 0.6])
+    cost, d2 = claims.pair_costs(bearings, tracks, covs, claims.ClaimModel())
+    sensors, sigma, pos_sigma = claims.sensor_arrays(bearings)
+    z_hat, jac, rng = predict_bearings(tracks, sensors)
+    s = np.einsum("tnad,tde,tnbe->tnab", jac, covs, jac) + bearing_noise(sigma, pos_sigma, rng)[..., None, None]
+    nu = residual(bearings.azimuth_rad[None, :, None], z_hat[:, bearings.obs])
+    s_rows = s[:, bearings.obs]
+    expected = np.einsum("tha,tha->th", nu, np.linalg.solve(s_rows, nu[..., None])[..., 0])
+    np.testing.assert_array_equal(d2, expected)
+    model = claims.ClaimModel()
+    logdet = np.linalg.slogdet(2 * math.pi * s_rows)[1]
+    np.testing.assert_array_equal(cost, 0.5 * expected + 0.5 * logdet
+                                  + math.log(model.clutter_density * (1 - model.pd) / model.pd))
+
+
+def test_an_idle_poll_does_not_rebuild_a_group_that_cannot_close_yet(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The service polls with the wall clock whenever its inbox ran dry, after every sample or two while a
+    block's frames trickle in: as long as the idle timeout cannot have passed, such a poll is the same lookup
+    as one without a clock, not a pass over the group's frames (hundreds, at every sample)."""
+    timeout = 300_000_000
+    grouper = Grouper(60_000_000, 150_000_000, timeout)
+    members = _counting(monkeypatch, grouper, "_members")
+    period = 100_000_000
+    sensors = [f"s{i:03d}" for i in range(300)]
+    closed = []
+    for k in range(8):
+        t = T0 + k * period
+        calls = members[0]
+        for s in sensors:
+            grouper.add(DoaFrame(s, k + 1, t, (Detection(0.0),), 0.05), t + 1_000_000)
+            closed += grouper.pop_ready(t + 2_000_000)  # idle after every input: the wall clock is given
+        if k >= 5:  # (the start-up groups wait for the start-up latency, which the shortcut does not decide)
+            assert members[0] - calls <= 3  # the group built when its last frame came, not at every input
+    assert [g.closed_by for g in closed[-3:]] == ["complete"] * 3 and len(closed[-1].frames) == 300
+    late = T0 + 8 * period
+    grouper.add(DoaFrame(sensors[0], 9, late, (Detection(0.0),), 0.05), late)  # the last block: one sensor
+    assert grouper.pop_ready(late + 60_000_000 + 150_000_000 + timeout - 1) == []
+    [last] = grouper.pop_ready(late + 60_000_000 + 150_000_000 + timeout)
+    assert last.closed_by == "timeout" and len(last.frames) == 1
+
+
+def _reference_settled(poses: PoseHistory, sensor_id: str, t_ns: int) -> bool:
+    """``PoseHistory.settled``'s rule from the stored poses (what it computed at every call)."""
+    times, stored = poses._times.get(sensor_id), poses._poses.get(sensor_id)
+    if not times or not stored:
+        return False
+    if times[-1] >= t_ns:
+        return True
+    still = stored[-1].source == "static" or (len(stored) > 1 and stored[-2].position_m == stored[-1].position_m
+                                              and stored[-2].orientation_xyzw == stored[-1].orientation_xyzw)
+    return still and t_ns - times[-1] <= poses.tolerance_ns
+
+
+def test_settled_is_kept_as_a_time_per_sensor_and_matches_its_rule() -> None:
+    rng = np.random.default_rng(9)
+    poses = PoseHistory(200_000_000, horizon_ns=2 * S)
+    checked = 0
+    for step in range(600):
+        sensor = f"s{rng.integers(4)}"
+        t = T0 + int(rng.integers(0, 40)) * 100_000_000  # out of order, re-sent twins, cuts by the horizon
+        place = (float(rng.integers(2)), 0.0, 0.0)
+        source = str(rng.choice(["static", "slam", "checkerboard"]))
+        poses.add(SensorPose(sensor, step, t, place, (0.0, 0.0, 0.0, 1.0), 0.0, 0.0, source))  # type: ignore[arg-type]
+        if rng.random() < 0.02:
+            poses.forget(f"s{rng.integers(4)}")
+        for s in ("s0", "s1", "s2", "s3", "s9"):
+            for dt in (-50_000_000, 0, 150_000_000, 250_000_000):
+                probe = (poses._times[s][-1] if s in poses._times else T0) + dt
+                assert poses.settled(s, probe) == _reference_settled(poses, s, probe), (step, s, dt)
+                checked += poses.settled(s, probe)
+    assert checked > 2000
