@@ -15,8 +15,8 @@ Driven by pushing data in: ``step(t_ns, bearings, need)`` takes one group's worl
    pause on bearings that fit no one place (``jump_sigmas``: ended before births, which get its bearings).
 
 Every confirmed track is reported every scan, ``coasting`` when it was not seen, so ids never flicker;
-``held`` marks one whose position is not known (``contest``, ``hold_unseen_ns``), which the fusion leaves out. Ids
-count up from 1 in confirmation order; the same input gives the same ids.
+``held`` marks one whose position is not known (``contest``, ``drift``, ``hold_unseen_ns``), which the fusion
+leaves out. Ids count up from 1 in confirmation order; the same input gives the same ids.
 """
 
 from __future__ import annotations
@@ -32,7 +32,8 @@ from doanet.services.fusion.bearing_filter import iterated_update, transition
 from doanet.services.fusion.bearing_model import predict_bearings
 from doanet.services.fusion.births import Birth, find_births, unclaimed
 from doanet.services.fusion.claims import ClaimModel, Claims, claim, measured_angles, scan_llr, sensor_arrays
-from doanet.services.fusion.contest import Contest, contested_points, locates, misfit_sigmas
+from doanet.services.fusion.contest import Contest, contested_points, locates, misfit_sigmas, unseen_directions
+from doanet.services.fusion.drift import Drift
 from doanet.services.fusion.observations import Bearings, FloatArray
 from doanet.services.fusion.reid import Reidentifier, Steady
 from doanet.services.fusion.sequential import update_sequentially
@@ -91,6 +92,10 @@ class TrackerSettings:
         coasting. 0: never.
     hold_contested : a confirmed track whose position rests on a bearing that another sensor's free bearing
         keeps crossing elsewhere is marked ``held`` (``contest``): the fusion does not publish it.
+    hold_adrift : a track that moved more than ``drift.DRIFT_M`` along directions its bearings leave loose,
+        since a scan last located it, is held until one does (``drift``).
+    reacquire : a tentative track where a confirmed track was just lost (``reid.near_lost``) counts a scan whose
+        bearings locate it with ``min_hit_sensors`` of them towards confirmation, as a confirmed track does.
     """
 
     dims: int = 2
@@ -119,6 +124,8 @@ class TrackerSettings:
     mixture_covariance: bool = True
     encounter_m: float = 1.0
     hold_contested: bool = True
+    hold_adrift: bool = True
+    reacquire: bool = True
     jump_sigmas: float = 3.0
     jump_after_ns: int = 1_000_000_000
     hold_unseen_ns: int = 1_000_000_000
@@ -150,6 +157,7 @@ class Track:
     unheard: int = 0
     trail: list[Steady] = field(default_factory=list)
     contest: Contest = field(default_factory=Contest)
+    drift: Drift = field(default_factory=Drift)
     ended: bool = False
     stale: bool = False
 
@@ -171,8 +179,8 @@ class Track:
 
     @property
     def held(self) -> bool:
-        """Whether its position is not known (``contest``, or ``stale``): the fusion does not publish it."""
-        return self.contest.held or self.stale
+        """Whether its position is not known (``contest``, ``drift`` or ``stale``): the fusion does not publish it."""
+        return self.contest.held or self.drift.held or self.stale
 
 
 class Tracker:
@@ -215,11 +223,18 @@ class Tracker:
                 self._update(tr, bearings, rows, beta if beta is None else beta[k])
             tr.ended = returning and self._jumped(tr, bearings)
             if not tr.ended:
-                self._life(tr, len(rows), t_ns, need, llr, heard)
+                self._life(tr, len(rows), t_ns, need, llr, heard, self._reacquired(tr, bearings, rows, t_ns))
             hold_ns = self.settings.hold_unseen_ns
             tr.stale = bool(hold_ns) and t_ns - tr.last_seen_ns >= hold_ns and len(bearings) > 0
         if self.settings.hold_contested:
             self._contest(bearings, claims.rows)
+        if self.settings.hold_adrift:
+            for tr, rows in zip(self.tracks, claims.rows, strict=True):
+                if rows and not tr.ended:
+                    tr.drift.update(tr.position_m, unseen_directions(bearings, sorted(rows), tr.position_m))
+        for tr in self.tracks:
+            if tr.seen and tr.seen[-1] and not tr.held and self.settings.reid_window_ns:
+                tr.trail = self._reid.extend(tr.trail, Steady(tr.position_m.copy(), tr.covariance_m2.copy(), t_ns))
         kept = [rows for tr, rows in zip(self.tracks, claims.rows, strict=True) if not tr.ended]
         self._births(bearings, [r for rows in kept for r in rows], t_ns, need)
         self._prune(t_ns)
@@ -275,16 +290,16 @@ class Tracker:
             tr.residual_rms_rad = float(np.sqrt(np.mean(res**2)))
             tr.height_m = float(np.mean(sensors[obs, 2]))
 
-    def _life(self, tr: Track, n_claimed: int, t_ns: int, need: int, llr: float, heard: bool) -> None:
+    def _life(self, tr: Track, n_claimed: int, t_ns: int, need: int, llr: float, heard: bool,
+              reacquired: bool = False) -> None:
         """Seen or not this scan; confirmation after ``confirm_hits`` of the last ``confirm_window`` scans."""
-        enough = need if not tr.track_id else min(need, self.settings.min_hit_sensors)
+        vouched = bool(tr.track_id) or reacquired
+        enough = min(need, self.settings.min_hit_sensors) if vouched else need
         tr.seen.append(n_claimed >= enough and llr > 0)
         tr.seen = tr.seen[-self.settings.window:]
         if tr.seen[-1]:
             tr.last_seen_ns = t_ns
         tr.unheard = 0 if tr.seen[-1] or not heard else tr.unheard + 1
-        if tr.seen[-1] and self.settings.reid_window_ns:
-            tr.trail = self._reid.extend(tr.trail, Steady(tr.position_m.copy(), tr.covariance_m2.copy(), t_ns))
         if not tr.track_id and sum(tr.seen) >= self.settings.confirm_hits:
             self.confirmed += 1
             live = np.array([o.position_m for o in self.tracks if o.track_id]).reshape(-1, tr.dims)
@@ -292,6 +307,16 @@ class Tracker:
             if not inherited:
                 self._last_id += 1
             tr.track_id = inherited or self._last_id
+
+    def _reacquired(self, tr: Track, bearings: Bearings, rows: list[int], t_ns: int) -> bool:
+        """Whether tentative ``tr``, located by this scan's bearings ``rows``, is where a confirmed track was just
+        lost (``reid``): a source already tracked there, so its scans count as a confirmed track's do
+        (``min_hit_sensors`` bearings). Not on a pair of bearings that leaves it loose: at start-up the
+        walker's kinect-e / kinect-s pair, near-parallel, confirmed a track 1.4-2.3 m off (``--drop 0.3``)."""
+        if tr.track_id or not self.settings.reacquire or not self.settings.reid_window_ns or not self._reid.lost:
+            return False
+        live = np.array([o.position_m for o in self.tracks if o.track_id]).reshape(-1, tr.dims)
+        return self._reid.near_lost(tr.position_m, t_ns, live) and locates(bearings, sorted(rows), tr.position_m)
 
     def _jumped(self, tr: Track, bearings: Bearings) -> bool:
         """Whether ``tr``'s claimed bearings miss its updated position by more than ``jump_sigmas`` (rms)."""
