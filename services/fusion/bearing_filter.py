@@ -63,3 +63,41 @@ def iterated_update(x: FloatArray, p: FloatArray, measured_rad: FloatArray, sens
     p_post = joseph @ p @ joseph.T + (gain * r_diag) @ gain.T
     z_post, _, _ = predict_bearings(xi[None, :d], sensors_m)
     return xi, 0.5 * (p_post + p_post.T), residual(measured_rad, z_post[0])
+
+
+def iterated_updates(x: FloatArray, p: FloatArray, measured_rad: FloatArray, sensor_m: FloatArray, sigma_rad: float,
+                     position_sigma_m: float, iterations: int, weight: FloatArray,
+                     extra_var_rad2: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """B iterated EKF updates of one prior ``x`` (2d,), ``p`` from one bearing each, all from one sensor.
+
+    The arithmetic of ``iterated_update`` with K = 1, stacked over the B bearings (a PDA's hypotheses, and
+    its combined bearing), so one sensor's updates of a track cost one call instead of one per hypothesis.
+
+    Parameters
+    ----------
+    measured_rad : (B, m) world azimuth (and elevation); sensor_m : (3,); weight : (B,); extra_var_rad2 : (B, m).
+
+    Returns
+    -------
+    x, p : (B, 2d) and (B, 2d, 2d), the posteriors.
+    """
+    d = x.shape[0] // 2
+    b, m = measured_rad.shape
+    scale = np.repeat(np.maximum(weight, 1e-6), m).reshape(b, m)
+    xi = np.repeat(x[None, :], b, axis=0)
+    h = np.zeros((b, m, 2 * d))
+    r_diag = np.ones((b, m))
+    gain = np.zeros((b, 2 * d, m))
+    eye = np.eye(2 * d)
+    sigma, pos_sigma = np.array([sigma_rad]), np.array([position_sigma_m])
+    for _ in range(max(1, iterations)):
+        z_hat, jac, rng = predict_bearings(xi[:, :d], sensor_m[None, :])
+        h[:, :, :d] = jac[:, 0]
+        r_diag = (np.repeat(bearing_noise(sigma, pos_sigma, rng), m, axis=1) + extra_var_rad2) / scale
+        pht_rinv = (p @ h.transpose(0, 2, 1)) / r_diag[:, None, :]
+        gain = np.linalg.solve(eye + pht_rinv @ h, pht_rinv)
+        innovation = residual(measured_rad, z_hat[:, 0]) - np.einsum("bmj,bj->bm", h, x - xi)
+        xi = x + np.einsum("bjm,bm->bj", gain, innovation)
+    joseph = eye - gain @ h
+    p_post = joseph @ p @ joseph.transpose(0, 2, 1) + (gain * r_diag[:, None, :]) @ gain.transpose(0, 2, 1)
+    return xi, 0.5 * (p_post + p_post.transpose(0, 2, 1))

@@ -64,7 +64,7 @@ from typing import Protocol
 
 import numpy as np
 
-from doanet.services.fusion.bearing_filter import iterated_update
+from doanet.services.fusion.bearing_filter import iterated_update, iterated_updates
 from doanet.services.fusion.bearing_model import predict_bearings, residual
 from doanet.services.fusion.births import subset
 from doanet.services.fusion.claims import ClaimModel, measured_angles, pair_costs, sensor_arrays
@@ -116,15 +116,13 @@ def update_sequentially(tracks: Sequence[State], update: Sequence[bool], bearing
                 continue
             predicted, _, _ = predict_bearings(tr.x[None, :d], sensors)
             obs, z, w, spread = combined(beta[k], one, measured[rows], predicted[0])
-            mix = (mixed[k] or mixture_covariance) and no_twins
-            x_c, p_c = tr.x, tr.p
-            if not (mix and mixed[k]):
-                x_c, p_c, _ = iterated_update(tr.x, tr.p, z, sensors[obs], sigma[obs], pos_sigma[obs], iterations,
-                                              w, spread)
-            if mix:
-                x_c, p_c = _mixture_update(tr.x, tr.p, beta[k], measured[rows], sensors[o:o + 1], sigma[o:o + 1],
-                                           pos_sigma[o:o + 1], iterations, None if mixed[k] else x_c)
-            tr.x, tr.p = x_c, p_c
+            if (mixed[k] or mixture_covariance) and no_twins:
+                centre = None if mixed[k] else (z[0], w[0], spread[0])
+                tr.x, tr.p = _mixture_update(tr.x, tr.p, beta[k], measured[rows], sensors[o], float(sigma[o]),
+                                             float(pos_sigma[o]), iterations, centre)
+            else:
+                tr.x, tr.p, _ = iterated_update(tr.x, tr.p, z, sensors[obs], sigma[obs], pos_sigma[obs], iterations,
+                                                w, spread)
             used[k].append((int(obs[0]), z[0]))
     for tr, pairs in zip(tracks, used, strict=True):
         if pairs:
@@ -136,26 +134,30 @@ def update_sequentially(tracks: Sequence[State], update: Sequence[bool], bearing
 
 
 def _mixture_update(x: FloatArray, p: FloatArray, beta_t: FloatArray, measured_rad: FloatArray, sensor_m: FloatArray,
-                    sigma_rad: FloatArray, position_sigma_m: FloatArray,
-                    iterations: int, centre: FloatArray | None = None) -> tuple[FloatArray, FloatArray]:
+                    sigma_rad: float, position_sigma_m: float, iterations: int,
+                    centre: tuple[FloatArray, float, FloatArray] | None = None) -> tuple[FloatArray, FloatArray]:
     """PDA update of state ``x`` (2d,), covariance ``p`` from one sensor's hypotheses.
 
     Each hypothesis' iterated-EKF posterior, and the prior for "none is the track's", mixed by their
     probabilities (beta_t (H,); the prior takes ``1 - sum``) and reduced to one Gaussian: the mixture's mean
     and covariance (the members' covariances plus the spread of their means). measured_rad : (H, m);
-    sensor_m : (1, 3); sigma_rad, position_sigma_m : (1,). ``centre`` (2d,): the mean to use instead of the
-    mixture's (the spread is then taken about it).
+    sensor_m : (3,). ``centre``: the combined bearing (m,), its weight and spread (m,) (``weights.combined``),
+    whose update's mean is used instead of the mixture's (the spread is then taken about it). Every update,
+    the combined one included, is one stacked call (``iterated_updates``).
     """
     live = np.flatnonzero(beta_t > 1e-4)
     w = np.r_[max(0.0, 1.0 - beta_t[live].sum()), beta_t[live]]
-    xs, ps = [x], [p]
-    for h in live:
-        xh, ph, _ = iterated_update(x, p, measured_rad[h:h + 1], sensor_m, sigma_rad, position_sigma_m, iterations)
-        xs.append(xh)
-        ps.append(ph)
+    z, weight, extra = measured_rad[live], np.ones(len(live)), np.zeros((len(live), measured_rad.shape[1]))
+    if centre is not None:
+        z, weight, extra = np.r_[centre[0][None], z], np.r_[centre[1], weight], np.r_[centre[2][None], extra]
+    xs, ps = iterated_updates(x, p, z, sensor_m, sigma_rad, position_sigma_m, iterations, weight, extra)
+    mean = None
+    if centre is not None:
+        mean, xs, ps = xs[0], xs[1:], ps[1:]
+    xa, pa = np.r_[x[None], xs], np.r_[p[None], ps]
     w = w / w.sum()
-    xa = np.array(xs)
-    mean = w @ xa if centre is None else centre
+    if mean is None:
+        mean = w @ xa
     dev = xa - mean
-    cov = np.einsum("k,kij->ij", w, np.array(ps)) + np.einsum("k,ki,kj->ij", w, dev, dev)
+    cov = np.einsum("k,kij->ij", w, pa) + np.einsum("k,ki,kj->ij", w, dev, dev)
     return mean, 0.5 * (cov + cov.T)
