@@ -34,16 +34,22 @@ def predict_bearings(points_m: FloatArray, sensors_m: FloatArray) -> tuple[Float
     rel = points_m[:, None, :] - sensors_m[None, :, :d]
     dx, dy = rel[..., 0], rel[..., 1]
     rho2 = np.maximum(dx * dx + dy * dy, MIN_RANGE_M**2)
-    az = np.arctan2(dy, dx)
-    jac_az = np.stack([-dy / rho2, dx / rho2] + ([np.zeros_like(dx)] if d == 3 else []), axis=-1)
+    m = d - 1
+    angles = np.empty((*dx.shape, m))
+    jac = np.zeros((*dx.shape, m, d))  # filled in place: the filter makes many small calls, np.stack adds to each
+    angles[..., 0] = np.arctan2(dy, dx)
+    jac[..., 0, 0] = -dy / rho2
+    jac[..., 0, 1] = dx / rho2
     if d == 2:
-        return az[..., None], jac_az[..., None, :], np.sqrt(rho2)
+        return angles, jac, np.sqrt(rho2)
     dz = rel[..., 2]
     rho = np.sqrt(rho2)
     r2 = rho2 + dz * dz
-    el = np.arctan2(dz, rho)
-    jac_el = np.stack([-dx * dz / (rho * r2), -dy * dz / (rho * r2), rho / r2], axis=-1)
-    return (np.stack([az, el], axis=-1), np.stack([jac_az, jac_el], axis=-2), np.sqrt(r2))
+    angles[..., 1] = np.arctan2(dz, rho)
+    jac[..., 1, 0] = -dx * dz / (rho * r2)
+    jac[..., 1, 1] = -dy * dz / (rho * r2)
+    jac[..., 1, 2] = rho / r2
+    return angles, jac, np.sqrt(r2)
 
 
 def bearing_noise(sigma_rad: FloatArray, position_sigma_m: FloatArray, range_m: FloatArray) -> FloatArray:

@@ -146,15 +146,17 @@ def _mixture_update(x: FloatArray, p: FloatArray, beta_t: FloatArray, measured_r
     the combined one included, is one stacked call (``iterated_updates``).
     """
     live = np.flatnonzero(beta_t > 1e-4)
-    w = np.r_[max(0.0, 1.0 - beta_t[live].sum()), beta_t[live]]
+    w = np.concatenate(([max(0.0, 1.0 - beta_t[live].sum())], beta_t[live]))
     z, weight, extra = measured_rad[live], np.ones(len(live)), np.zeros((len(live), measured_rad.shape[1]))
     if centre is not None:
-        z, weight, extra = np.r_[centre[0][None], z], np.r_[centre[1], weight], np.r_[centre[2][None], extra]
+        z = np.concatenate((centre[0][None], z))
+        weight = np.concatenate(([centre[1]], weight))
+        extra = np.concatenate((centre[2][None], extra))
     xs, ps = iterated_updates(x, p, z, sensor_m, sigma_rad, position_sigma_m, iterations, weight, extra)
     mean = None
     if centre is not None:
         mean, xs, ps = xs[0], xs[1:], ps[1:]
-    xa, pa = np.r_[x[None], xs], np.r_[p[None], ps]
+    xa, pa = np.concatenate((x[None], xs)), np.concatenate((p[None], ps))
     w = w / w.sum()
     if mean is None:
         mean = w @ xa
