@@ -68,23 +68,24 @@ def iterated_update(x: FloatArray, p: FloatArray, measured_rad: FloatArray, sens
 def iterated_updates(x: FloatArray, p: FloatArray, measured_rad: FloatArray, sensor_m: FloatArray, sigma_rad: float,
                      position_sigma_m: float, iterations: int, weight: FloatArray,
                      extra_var_rad2: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """B iterated EKF updates of one prior ``x`` (2d,), ``p`` from one bearing each, all from one sensor.
+    """B iterated EKF updates, each of a prior ``x[b]``, ``p[b]`` from one bearing, all from one sensor.
 
-    The arithmetic of ``iterated_update`` with K = 1, stacked over the B bearings (a PDA's hypotheses, and
-    its combined bearing), so one sensor's updates of a track cost one call instead of one per hypothesis.
+    The arithmetic of ``iterated_update`` with K = 1, stacked over the B updates (every track's combined
+    bearing and PDA hypotheses at a sensor), so one sensor's updates cost one call instead of one each.
 
     Parameters
     ----------
-    measured_rad : (B, m) world azimuth (and elevation); sensor_m : (3,); weight : (B,); extra_var_rad2 : (B, m).
+    x : (B, 2d); p : (B, 2d, 2d); measured_rad : (B, m) world azimuth (and elevation); sensor_m : (3,);
+    weight : (B,) as ``iterated_update``'s; extra_var_rad2 : (B, m).
 
     Returns
     -------
     x, p : (B, 2d) and (B, 2d, 2d), the posteriors.
     """
-    d = x.shape[0] // 2
+    d = x.shape[1] // 2
     b, m = measured_rad.shape
     scale = np.repeat(np.maximum(weight, 1e-6), m).reshape(b, m)
-    xi = np.repeat(x[None, :], b, axis=0)
+    xi = x.copy()
     h = np.zeros((b, m, 2 * d))
     r_diag = np.ones((b, m))
     gain = np.zeros((b, 2 * d, m))

@@ -17,7 +17,7 @@ some sensors, and enforcing it pushes both tracks the wrong way.
 
 With ``mixture`` (``TrackerSettings.mixture_update``, off by default) each sensor's update is the mixture
 of every hypothesis' posterior (and the prior, for "none of
-these is the track's"), reduced to one Gaussian (``_mixture_update``), as the standard PDA filter has it.
+these is the track's"), reduced to one Gaussian (``_reduce``), as the standard PDA filter has it.
 The probability-weighted mean bearing (``weights.combined``), one update with the bearings' spread added to
 the noise, sharpened a track across two about equally likely bearings as if the sensor had told where it
 is; two tracks on close sources, each sharpened on the midpoint of both sources' bearings, were pulled
@@ -60,16 +60,17 @@ joint update (``Tracker._update``); see ``TrackerSettings.sequential_max_sensors
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 
-from doanet.services.fusion.bearing_filter import iterated_update, iterated_updates
+from doanet.services.fusion.bearing_filter import iterated_updates
 from doanet.services.fusion.bearing_model import predict_bearings, residual
 from doanet.services.fusion.births import subset
 from doanet.services.fusion.claims import ClaimModel, measured_angles, pair_costs, sensor_arrays
-from doanet.services.fusion.observations import Bearings, FloatArray
-from doanet.services.fusion.weights import combined, marginals
+from doanet.services.fusion.observations import Bearings, FloatArray, IntArray
+from doanet.services.fusion.weights import combined_at_sensor, marginals
 
 
 class State(Protocol):
@@ -111,19 +112,17 @@ def update_sequentially(tracks: Sequence[State], update: Sequence[bool], bearing
             continue
         # Front/back pairs keep the combined update: mirror posteriors would not mix.
         no_twins = len(np.unique(one.det)) == len(rows)
-        for k, tr in enumerate(tracks):
-            if not update[k] or beta[k].sum() <= 1e-4:
-                continue
-            predicted, _, _ = predict_bearings(tr.x[None, :d], sensors)
-            obs, z, w, spread = combined(beta[k], one, measured[rows], predicted[0])
-            if (mixed[k] or mixture_covariance) and no_twins:
-                centre = None if mixed[k] else (z[0], w[0], spread[0])
-                tr.x, tr.p = _mixture_update(tr.x, tr.p, beta[k], measured[rows], sensors[o], float(sigma[o]),
-                                             float(pos_sigma[o]), iterations, centre)
-            else:
-                tr.x, tr.p, _ = iterated_update(tr.x, tr.p, z, sensors[obs], sigma[obs], pos_sigma[obs], iterations,
-                                                w, spread)
-            used[k].append((int(obs[0]), z[0]))
+        ks = [k for k in range(len(tracks)) if update[k] and beta[k].sum() > 1e-4]
+        if not ks:
+            continue
+        predicted = predict_bearings(positions[ks], sensors[o:o + 1])[0][:, 0]
+        z, w, spread = combined_at_sensor(beta[ks], measured[rows], predicted)
+        plans = [_Plan(k, (mixed[k] or mixture_covariance) and no_twins, mixed[k], beta[k]) for k in ks]
+        xs, ps = _updates(tracks, plans, z, w, spread, measured[rows], sensors[o], float(sigma[o]),
+                          float(pos_sigma[o]), iterations)
+        for i, plan in enumerate(plans):
+            tracks[plan.k].x, tracks[plan.k].p = _reduce(tracks[plan.k], plan, xs[i], ps[i])
+            used[plan.k].append((int(o), z[i]))
     for tr, pairs in zip(tracks, used, strict=True):
         if pairs:
             obs = np.array([o for o, _ in pairs], dtype=np.intp)
@@ -133,30 +132,72 @@ def update_sequentially(tracks: Sequence[State], update: Sequence[bool], bearing
             tr.height_m = float(np.mean(sensors[obs, 2]))
 
 
-def _mixture_update(x: FloatArray, p: FloatArray, beta_t: FloatArray, measured_rad: FloatArray, sensor_m: FloatArray,
-                    sigma_rad: float, position_sigma_m: float, iterations: int,
-                    centre: tuple[FloatArray, float, FloatArray] | None = None) -> tuple[FloatArray, FloatArray]:
-    """PDA update of state ``x`` (2d,), covariance ``p`` from one sensor's hypotheses.
+@dataclass(frozen=True)
+class _Plan:
+    """One track's update at a sensor: the combined update alone (not ``mix``), the mixture's covariance
+    about its mean (``mix``), or the mixture's mean and covariance (``mix`` and ``mean``)."""
 
-    Each hypothesis' iterated-EKF posterior, and the prior for "none is the track's", mixed by their
-    probabilities (beta_t (H,); the prior takes ``1 - sum``) and reduced to one Gaussian: the mixture's mean
-    and covariance (the members' covariances plus the spread of their means). measured_rad : (H, m);
-    sensor_m : (3,). ``centre``: the combined bearing (m,), its weight and spread (m,) (``weights.combined``),
-    whose update's mean is used instead of the mixture's (the spread is then taken about it). Every update,
-    the combined one included, is one stacked call (``iterated_updates``).
+    k: int
+    mix: bool
+    mean: bool
+    beta: FloatArray  # (H,) the track's marginals at the sensor
+
+    @property
+    def live(self) -> IntArray:
+        """The hypotheses the mixture keeps."""
+        return np.flatnonzero(self.beta > 1e-4) if self.mix else np.zeros(0, dtype=np.intp)
+
+    @property
+    def combined(self) -> bool:
+        """Whether the combined bearing's update is needed (its mean is kept, or it is the update)."""
+        return not (self.mix and self.mean)
+
+
+def _updates(tracks: Sequence[State], plans: list[_Plan], z: FloatArray, w: FloatArray, spread: FloatArray,
+             measured_rad: FloatArray, sensor_m: FloatArray, sigma_rad: float, position_sigma_m: float,
+             iterations: int) -> tuple[list[FloatArray], list[FloatArray]]:
+    """Every update the plans need at one sensor in one stacked ``iterated_updates`` call; per plan, its
+    posteriors (n, 2d) and (n, 2d, 2d): the combined bearing's first (if needed), then each live hypothesis'.
+
+    z, spread : (T, m), w : (T,): each planned track's combined bearing (``combined_at_sensor``)."""
+    m = measured_rad.shape[1]
+    owner, zs, weight, extra = [], [], [], []
+    for i, plan in enumerate(plans):
+        live = plan.live
+        n = int(plan.combined) + len(live)
+        owner.append(np.full(n, i))
+        if plan.combined:
+            zs.append(z[i:i + 1])
+            weight.append(w[i:i + 1])
+            extra.append(spread[i:i + 1])
+        zs.append(measured_rad[live])
+        weight.append(np.ones(len(live)))
+        extra.append(np.zeros((len(live), m)))
+    who = np.concatenate(owner)
+    x0 = np.array([tracks[plan.k].x for plan in plans])[who]
+    p0 = np.array([tracks[plan.k].p for plan in plans])[who]
+    xs, ps = iterated_updates(x0, p0, np.concatenate(zs), sensor_m, sigma_rad, position_sigma_m, iterations,
+                              np.concatenate(weight), np.concatenate(extra))
+    ends = np.cumsum([len(o) for o in owner])
+    return np.split(xs, ends[:-1]), np.split(ps, ends[:-1])
+
+
+def _reduce(track: State, plan: _Plan, xs: FloatArray, ps: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """A track's posterior at a sensor from its planned updates ``xs`` (n, 2d), ``ps`` (``_updates``).
+
+    With ``plan.mix``, the PDA update: each hypothesis' posterior, and the prior for "none is the track's",
+    mixed by their probabilities (the prior takes ``1 - sum``) and reduced to one Gaussian, the mixture's
+    mean and covariance (the members' covariances plus the spread of their means); the combined update's
+    mean instead of the mixture's unless ``plan.mean`` (the spread is then taken about it).
     """
-    live = np.flatnonzero(beta_t > 1e-4)
-    w = np.concatenate(([max(0.0, 1.0 - beta_t[live].sum())], beta_t[live]))
-    z, weight, extra = measured_rad[live], np.ones(len(live)), np.zeros((len(live), measured_rad.shape[1]))
-    if centre is not None:
-        z = np.concatenate((centre[0][None], z))
-        weight = np.concatenate(([centre[1]], weight))
-        extra = np.concatenate((centre[2][None], extra))
-    xs, ps = iterated_updates(x, p, z, sensor_m, sigma_rad, position_sigma_m, iterations, weight, extra)
+    if not plan.mix:
+        return xs[0], ps[0]
+    b = plan.beta[plan.live]
+    w = np.concatenate(([max(0.0, 1.0 - b.sum())], b))
     mean = None
-    if centre is not None:
+    if plan.combined:
         mean, xs, ps = xs[0], xs[1:], ps[1:]
-    xa, pa = np.concatenate((x[None], xs)), np.concatenate((p[None], ps))
+    xa, pa = np.concatenate((track.x[None], xs)), np.concatenate((track.p[None], ps))
     w = w / w.sum()
     if mean is None:
         mean = w @ xa

@@ -124,6 +124,24 @@ def combined(beta_t: FloatArray, bearings: Bearings, measured_rad: FloatArray, p
             spread.reshape(-1, m))
 
 
+def combined_at_sensor(beta: FloatArray, measured_rad: FloatArray, predicted_rad: FloatArray,
+                       ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """``combined`` for T tracks at once, at one sensor: each track's bearings there combined by their
+    probabilities (hypotheses of ``beta`` at most 1e-4 left out, as there).
+
+    beta : (T, H) the tracks' marginals over the sensor's hypotheses; measured_rad : (H, m); predicted_rad
+    (T, m): each track's predicted bearing from the sensor. Returns the combined bearings (T, m), their
+    total probability (T,) and their spread about the mean (T, m), rad^2. A track needs a hypothesis above
+    1e-4.
+    """
+    b = np.where(beta > 1e-4, beta, 0.0)
+    nu = residual(np.broadcast_to(measured_rad, (*beta.shape, measured_rad.shape[1])), predicted_rad[:, None, :])
+    total = b.sum(axis=1)
+    mean = np.einsum("th,thm->tm", b, nu) / total[:, None]
+    spread = np.einsum("th,thm->tm", b, (nu - mean[:, None, :]) ** 2) / total[:, None]
+    return predicted_rad + mean, np.minimum(1.0, total), spread
+
+
 def resplit_twins(beta_t: FloatArray, bearings: Bearings, measured_rad: FloatArray, predicted_rad: FloatArray,
                   x: FloatArray, p: FloatArray, sensors_m: FloatArray, sigma_rad: FloatArray,
                   position_sigma_m: FloatArray) -> FloatArray:
