@@ -71,8 +71,11 @@ def _sensor(rows: IntArray, dets: IntArray, ratio: FloatArray, beta: FloatArray)
     options = [np.flatnonzero(lik[t] > 0) for t in tracks]
     if np.prod([len(o) + 1 for o in options], dtype=float) > MAX_EVENTS:
         return False
-    acc = np.zeros((len(tracks), len(columns)))
-    total = _enumerate(tracks, options, lik, 0, 1.0, set(), [], acc)
+    # Plain floats and lists: the walk visits every event, and numpy's per-element indexing costs most of it.
+    acc_rows = [[0.0] * len(columns) for _ in tracks]
+    total = _enumerate([lik[t].tolist() for t in tracks], [o.tolist() for o in options], 0, 1.0, set(), [],
+                       acc_rows)
+    acc = np.array(acc_rows)
     for i, t in enumerate(tracks):
         for j, c in enumerate(columns):
             if acc[i, j] > 0:
@@ -81,20 +84,22 @@ def _sensor(rows: IntArray, dets: IntArray, ratio: FloatArray, beta: FloatArray)
     return True
 
 
-def _enumerate(tracks: list[int], options: list[IntArray], lik: FloatArray, i: int, weight: float, used: set[int],
-               picks: list[int], acc: FloatArray) -> float:
-    """Sum of the weights of every joint event from track ``i`` on; adds each event's weight to its pairs."""
-    if i == len(tracks):
+def _enumerate(lik: list[list[float]], options: list[list[int]], i: int, weight: float, used: set[int],
+               picks: list[int], acc: list[list[float]]) -> float:
+    """Sum of the weights of every joint event from track ``i`` on; adds each event's weight to its pairs.
+
+    lik[i][j]: track i's likelihood ratio for column j; options[i]: the columns it may take."""
+    if i == len(lik):
         for k, j in enumerate(picks):
             if j >= 0:
-                acc[k, j] += weight
+                acc[k][j] += weight
         return weight
-    total = _enumerate(tracks, options, lik, i + 1, weight, used, [*picks, -1], acc)
+    total = _enumerate(lik, options, i + 1, weight, used, [*picks, -1], acc)
     for j in options[i]:
-        if int(j) not in used:
-            used.add(int(j))
-            total += _enumerate(tracks, options, lik, i + 1, weight * lik[tracks[i], j], used, [*picks, int(j)], acc)
-            used.discard(int(j))
+        if j not in used:
+            used.add(j)
+            total += _enumerate(lik, options, i + 1, weight * lik[i][j], used, [*picks, j], acc)
+            used.discard(j)
     return total
 
 
