@@ -20,7 +20,7 @@ from doanet.common.codec import encode
 from doanet.common.counters import Counters
 from doanet.common.geometry import Pose
 from doanet.common.messages import Detection, DoaFrame, SensorPose
-from doanet.services.fusion import births, claims, weights
+from doanet.services.fusion import bearing_filter, births, claims, sequential, weights
 from doanet.services.fusion.bearing_filter import iterated_update
 from doanet.services.fusion.bearing_model import bearing_noise, predict_bearings, residual
 from doanet.services.fusion.clocks import Clocks, ClockSettings
@@ -158,6 +158,59 @@ def test_linear_cost_update_equals_the_innovation_form() -> None:
     x_new, p_new, _ = iterated_update(x, p, z, sensors, sigma, pos_sigma, 3, weight)
     np.testing.assert_allclose(x_new, xi, rtol=1e-10)
     np.testing.assert_allclose(p_new, 0.5 * (p_post + p_post.T), rtol=1e-9, atol=1e-14)
+
+
+@pytest.mark.parametrize("dims", [2, 3])
+def test_stacked_updates_equal_one_update_each(dims: int) -> None:
+    """``iterated_updates`` (one call for every track and hypothesis at a sensor) is ``iterated_update``'s
+    arithmetic, member by member: different priors, weights and spreads."""
+    rng = np.random.default_rng(4)
+    b, m = 6, dims - 1
+    sensor = np.array([1.0, 2.0, 0.5])
+    x = np.c_[rng.uniform(4, 9, (b, dims)), rng.normal(0, 1, (b, dims))]
+    p = np.array([np.diag(rng.uniform(0.05, 1.0, 2 * dims)) for _ in range(b)])
+    z = predict_bearings(x[:, :dims] + rng.normal(0, 0.3, (b, dims)), sensor[None])[0][:, 0]
+    weight, extra = rng.uniform(0.1, 1.0, b), rng.uniform(0, 1e-3, (b, m))
+    xs, ps = bearing_filter.iterated_updates(x, p, z, sensor, 0.05, 0.02, 3, weight, extra)
+    for i in range(b):
+        x1, p1, _ = iterated_update(x[i], p[i], z[i:i + 1], sensor[None], np.array([0.05]), np.array([0.02]), 3,
+                                    weight[i:i + 1], extra[i:i + 1])
+        np.testing.assert_allclose(xs[i], x1, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(ps[i], p1, rtol=0, atol=1e-12)
+
+
+def test_the_combined_bearings_of_every_track_at_once_equal_each_tracks() -> None:
+    rng = np.random.default_rng(5)
+    bearings = _group(1, extra={0: 0.4})
+    bearings = Bearings(bearings.observations, np.zeros(4, dtype=np.intp), np.arange(4),
+                        rng.uniform(-1, 1, 4), None)
+    beta = np.array([[0.5, 0.3, 0.0, 5e-5], [0.1, 0.0, 0.7, 0.2]])
+    predicted = rng.uniform(-1, 1, (2, 1))
+    z, w, spread = weights.combined_at_sensor(beta, bearings.azimuth_rad[:, None], predicted)
+    for t in range(2):
+        obs, z1, w1, spread1 = weights.combined(beta[t], bearings, bearings.azimuth_rad[:, None], predicted[t:t + 1])
+        np.testing.assert_array_equal(obs, [0])
+        np.testing.assert_allclose(z[t], z1[0], rtol=0, atol=1e-15)
+        np.testing.assert_allclose([w[t], *spread[t]], [w1[0], *spread1[0]], rtol=1e-14, atol=1e-18)
+
+
+def test_the_sequential_update_makes_one_stacked_filter_call_per_sensor(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Each sensor's updates of every track (its combined bearing and every PDA hypothesis) are one call,
+    not one per track and hypothesis."""
+    stacked = _counting(monkeypatch, sequential, "iterated_updates")
+    single = _counting(monkeypatch, bearing_filter, "iterated_update")
+    bearings = _group(6, extra={i: 0.3 * i - 1.0 for i in range(6)})  # two hypotheses at every sensor
+
+    class State:
+        def __init__(self, xy: np.ndarray) -> None:
+            self.x, self.p = np.r_[xy, 0.0, 0.0], np.diag([1.0, 1.0, 0.2, 0.2])
+            self.residual_rms_rad, self.height_m = 0.0, 0.0
+
+    tracks = [State(SOURCE + 0.3), State(SOURCE - 0.4), State(SOURCE + np.array([0.5, -0.5]))]
+    sequential.update_sequentially(tracks, [True] * 3, bearings, claims.ClaimModel(), 3, [False, True, False],
+                                   mixture_covariance=True)
+    assert all(np.linalg.norm(t.x[:2] - SOURCE) < 1.0 for t in tracks), "the updates did run"
+    assert stacked[0] == 6 and single[0] == 0
 
 
 def test_a_full_site_swaps_its_subscriptions_once_not_at_every_pass(client: zenoh.Session) -> None:
