@@ -94,9 +94,10 @@ def iterated_updates(x: FloatArray, p: FloatArray, measured_rad: FloatArray, sen
     for _ in range(max(1, iterations)):
         z_hat, jac, rng = predict_bearings(xi[:, :d], sensor_m[None, :])
         h[:, :, :d] = jac[:, 0]
-        r_diag = (np.repeat(bearing_noise(sigma, pos_sigma, rng), m, axis=1) + extra_var_rad2) / scale
+        r_diag = (bearing_noise(sigma, pos_sigma, rng) + extra_var_rad2) / scale  # (B, 1) noise, per angle
         pht_rinv = (p @ h.transpose(0, 2, 1)) / r_diag[:, None, :]
-        gain = np.linalg.solve(eye + pht_rinv @ h, pht_rinv)
+        # One angle (2-D): (I + a h)^-1 a = a / (1 + h a) for the column a, no (2d, 2d) solve per update.
+        gain = pht_rinv / (1.0 + h @ pht_rinv) if m == 1 else np.linalg.solve(eye + pht_rinv @ h, pht_rinv)
         innovation = residual(measured_rad, z_hat[:, 0]) - np.einsum("bmj,bj->bm", h, x - xi)
         xi = x + np.einsum("bjm,bm->bj", gain, innovation)
     joseph = eye - gain @ h
