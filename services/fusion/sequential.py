@@ -40,7 +40,8 @@ scan the mixture's mean was no nearer the sources than the combined one (4 sourc
 per update on average, most where one doubtful bearing was all the track had, as guessed above); what the
 mixture adds is the width: between two likely bearings, or one doubtful one, the track stays as uncertain
 as the hypotheses are far apart, and the next sensors and scans tell them apart instead of a sharpened
-midpoint pulling two tracks together. CPU: every hypothesis' update is run besides the combined one.
+midpoint pulling two tracks together. CPU: every hypothesis' update is run besides the combined one, all of
+a sensor's in one stacked call (``iterated_updates``).
 
 Where that sharpened midpoint does its harm, in an encounter, the mixture's mean is used after all
 (``TrackerSettings.encounter_m``: a track within 1 m of another confirmed track, ``mixture`` per track):
