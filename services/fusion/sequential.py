@@ -62,6 +62,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from itertools import pairwise
 from typing import Protocol
 
 import numpy as np
@@ -179,8 +180,8 @@ def _updates(tracks: Sequence[State], plans: list[_Plan], z: FloatArray, w: Floa
     p0 = np.array([tracks[plan.k].p for plan in plans])[who]
     xs, ps = iterated_updates(x0, p0, np.concatenate(zs), sensor_m, sigma_rad, position_sigma_m, iterations,
                               np.concatenate(weight), np.concatenate(extra))
-    ends = np.cumsum([len(o) for o in owner])
-    return np.split(xs, ends[:-1]), np.split(ps, ends[:-1])
+    ends = list(pairwise(np.cumsum([0] + [len(o) for o in owner]).tolist()))
+    return [xs[a:b] for a, b in ends], [ps[a:b] for a, b in ends]
 
 
 def _reduce(track: State, plan: _Plan, xs: FloatArray, ps: FloatArray) -> tuple[FloatArray, FloatArray]:

@@ -36,14 +36,15 @@ def marginals(bearings: Bearings, cost: FloatArray, gated: np.ndarray) -> FloatA
         return beta
     ratio = np.where(gated, np.exp(-np.clip(cost, -50.0, 50.0)), 0.0)
     obs, det = bearings.obs, bearings.det
-    heads = np.flatnonzero(np.r_[True, (np.diff(obs) != 0) | (np.diff(det) != 0)])  # first row of each detection
+    # first row of each detection, then first detection of each sensor
+    heads = np.flatnonzero(np.concatenate(([True], (np.diff(obs) != 0) | (np.diff(det) != 0))))
     lik = np.add.reduceat(ratio, heads, axis=1)  # (T, C) per detection: its hypotheses' ratios summed
-    sensor_heads = np.flatnonzero(np.r_[True, np.diff(obs[heads]) != 0])  # first detection of each sensor
+    sensor_heads = np.flatnonzero(np.concatenate(([True], np.diff(obs[heads]) != 0)))
     options = np.add.reduceat((lik > 0).astype(float), sensor_heads, axis=1)  # (T, S) detections each could take
     if np.any(np.prod(options + 1, axis=0) > MAX_EVENTS):
         return None
     # One detection, or one track that wants any: the events are "nobody" and one pair each, in closed form.
-    n_columns = np.diff(np.r_[sensor_heads, len(heads)])
+    n_columns = np.diff(np.append(sensor_heads, len(heads)))
     simple = (n_columns == 1) | ((options > 0).sum(axis=0) <= 1)
     total = 1.0 + np.add.reduceat(lik.sum(axis=0), sensor_heads)  # (S,)
     sensors = obs[heads[sensor_heads]]
