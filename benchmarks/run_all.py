@@ -40,6 +40,7 @@ FULL: list[list[str]] = [
     ["fusion_loop", "--duration", "10", "--warmup", "4", "--repeat", "2", "--no-freeze", "--feeder", "both"],
     ["hostile"],
     ["tracking", "--seeds", "100", "101", "102", "--duration", "60"],
+    ["tracking_cpu", "--against", "61638aa", "--seeds", "0", "1"],  # the code before the stacked update, in turns
     ["demos", "--in-process"],
     ["demo_startup"],
     ["cli_startup"],
@@ -60,6 +61,7 @@ QUICK: dict[str, list[str]] = {
     "fusion_loop": ["--sensors", "50", "--duration", "5", "--warmup", "2", "--repeat", "1"],
     "hostile": ["--scale", "0.25"],
     "tracking": ["--quick"],
+    "tracking_cpu": ["--only", "1", "--duration", "3", "--repeat", "1"],
     "demos": ["--duration-s", "8", "--no-real"],
     "demo_startup": ["--seeds", "0"],
     "cli_startup": ["--rounds", "2"],
