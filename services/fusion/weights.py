@@ -36,14 +36,15 @@ def marginals(bearings: Bearings, cost: FloatArray, gated: np.ndarray) -> FloatA
         return beta
     ratio = np.where(gated, np.exp(-np.clip(cost, -50.0, 50.0)), 0.0)
     obs, det = bearings.obs, bearings.det
-    heads = np.flatnonzero(np.r_[True, (np.diff(obs) != 0) | (np.diff(det) != 0)])  # first row of each detection
+    # first row of each detection, then first detection of each sensor
+    heads = np.flatnonzero(np.concatenate(([True], (np.diff(obs) != 0) | (np.diff(det) != 0))))
     lik = np.add.reduceat(ratio, heads, axis=1)  # (T, C) per detection: its hypotheses' ratios summed
-    sensor_heads = np.flatnonzero(np.r_[True, np.diff(obs[heads]) != 0])  # first detection of each sensor
+    sensor_heads = np.flatnonzero(np.concatenate(([True], np.diff(obs[heads]) != 0)))
     options = np.add.reduceat((lik > 0).astype(float), sensor_heads, axis=1)  # (T, S) detections each could take
     if np.any(np.prod(options + 1, axis=0) > MAX_EVENTS):
         return None
     # One detection, or one track that wants any: the events are "nobody" and one pair each, in closed form.
-    n_columns = np.diff(np.r_[sensor_heads, len(heads)])
+    n_columns = np.diff(np.append(sensor_heads, len(heads)))
     simple = (n_columns == 1) | ((options > 0).sum(axis=0) <= 1)
     total = 1.0 + np.add.reduceat(lik.sum(axis=0), sensor_heads)  # (S,)
     sensors = obs[heads[sensor_heads]]
@@ -71,8 +72,11 @@ def _sensor(rows: IntArray, dets: IntArray, ratio: FloatArray, beta: FloatArray)
     options = [np.flatnonzero(lik[t] > 0) for t in tracks]
     if np.prod([len(o) + 1 for o in options], dtype=float) > MAX_EVENTS:
         return False
-    acc = np.zeros((len(tracks), len(columns)))
-    total = _enumerate(tracks, options, lik, 0, 1.0, set(), [], acc)
+    # Plain floats and lists: the walk visits every event, and numpy's per-element indexing costs most of it.
+    acc_rows = [[0.0] * len(columns) for _ in tracks]
+    total = _enumerate([lik[t].tolist() for t in tracks], [o.tolist() for o in options], 0, 1.0, set(), [],
+                       acc_rows)
+    acc = np.array(acc_rows)
     for i, t in enumerate(tracks):
         for j, c in enumerate(columns):
             if acc[i, j] > 0:
@@ -81,20 +85,22 @@ def _sensor(rows: IntArray, dets: IntArray, ratio: FloatArray, beta: FloatArray)
     return True
 
 
-def _enumerate(tracks: list[int], options: list[IntArray], lik: FloatArray, i: int, weight: float, used: set[int],
-               picks: list[int], acc: FloatArray) -> float:
-    """Sum of the weights of every joint event from track ``i`` on; adds each event's weight to its pairs."""
-    if i == len(tracks):
+def _enumerate(lik: list[list[float]], options: list[list[int]], i: int, weight: float, used: set[int],
+               picks: list[int], acc: list[list[float]]) -> float:
+    """Sum of the weights of every joint event from track ``i`` on; adds each event's weight to its pairs.
+
+    lik[i][j]: track i's likelihood ratio for column j; options[i]: the columns it may take."""
+    if i == len(lik):
         for k, j in enumerate(picks):
             if j >= 0:
-                acc[k, j] += weight
+                acc[k][j] += weight
         return weight
-    total = _enumerate(tracks, options, lik, i + 1, weight, used, [*picks, -1], acc)
+    total = _enumerate(lik, options, i + 1, weight, used, [*picks, -1], acc)
     for j in options[i]:
-        if int(j) not in used:
-            used.add(int(j))
-            total += _enumerate(tracks, options, lik, i + 1, weight * lik[tracks[i], j], used, [*picks, int(j)], acc)
-            used.discard(int(j))
+        if j not in used:
+            used.add(j)
+            total += _enumerate(lik, options, i + 1, weight * lik[i][j], used, [*picks, j], acc)
+            used.discard(j)
     return total
 
 
@@ -122,6 +128,24 @@ def combined(beta_t: FloatArray, bearings: Bearings, measured_rad: FloatArray, p
     spread = per_sensor((nu - mean[sensor]) ** 2)
     return (obs.astype(np.intp), (predicted_rad[obs] + mean).reshape(-1, m), np.minimum(1.0, total),
             spread.reshape(-1, m))
+
+
+def combined_at_sensor(beta: FloatArray, measured_rad: FloatArray, predicted_rad: FloatArray,
+                       ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """``combined`` for T tracks at once, at one sensor: each track's bearings there combined by their
+    probabilities (hypotheses of ``beta`` at most 1e-4 left out, as there).
+
+    beta : (T, H) the tracks' marginals over the sensor's hypotheses; measured_rad : (H, m); predicted_rad
+    (T, m): each track's predicted bearing from the sensor. Returns the combined bearings (T, m), their
+    total probability (T,) and their spread about the mean (T, m), rad^2. A track needs a hypothesis above
+    1e-4.
+    """
+    b = np.where(beta > 1e-4, beta, 0.0)
+    nu = residual(np.broadcast_to(measured_rad, (*beta.shape, measured_rad.shape[1])), predicted_rad[:, None, :])
+    total = b.sum(axis=1)
+    mean = np.einsum("th,thm->tm", b, nu) / total[:, None]
+    spread = np.einsum("th,thm->tm", b, (nu - mean[:, None, :]) ** 2) / total[:, None]
+    return predicted_rad + mean, np.minimum(1.0, total), spread
 
 
 def resplit_twins(beta_t: FloatArray, bearings: Bearings, measured_rad: FloatArray, predicted_rad: FloatArray,
