@@ -20,17 +20,13 @@ from __future__ import annotations
 
 import argparse
 import cProfile
-import io
 import json
 import logging
 import math
 import os
 import pstats
-import shutil
 import subprocess
 import sys
-import tarfile
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from benchmarks.pipeline_load import SITE, Layout, sensor_id
-from benchmarks.provenance import stamp
+from benchmarks.provenance import revision_tree, stamp
 from doanet.common import keys
 from doanet.common.codec import encode
 from doanet.common.counters import Counters
@@ -170,14 +166,9 @@ def alternate(revision: str, args: argparse.Namespace) -> tuple[list[dict[str, A
     ``revision`` is extracted with ``git archive``; this benchmark's own files run on both."""
     root = Path(__file__).resolve().parents[1]
     runs: dict[str, list[list[dict[str, Any]]]] = {"before": [], "now": []}
-    with tempfile.TemporaryDirectory(prefix="fusion-scale-") as tmp:
-        archive = subprocess.run(["git", "-C", str(root), "archive", revision], capture_output=True, check=True)
-        with tarfile.open(fileobj=io.BytesIO(archive.stdout)) as tar:
-            tar.extractall(tmp, filter="data")
-        for name in ("fusion_scale.py", "pipeline_load.py", "provenance.py"):
-            shutil.copy(root / "benchmarks" / name, Path(tmp) / "benchmarks" / name)
+    with revision_tree(revision, ("fusion_scale.py", "pipeline_load.py"), "fusion-scale-") as tmp:
         for _ in range(args.repeat):
-            runs["before"].append(_rows_in(Path(tmp), args))
+            runs["before"].append(_rows_in(tmp, args))
             runs["now"].append(_rows_in(root, args))
     best = {k: [min((r[i] for r in v), key=lambda row: row["cpu_ms_per_scan"]) for i in range(len(args.sensors))]
             for k, v in runs.items()}

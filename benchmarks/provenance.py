@@ -3,10 +3,16 @@ and how busy the shared machine was. Every benchmark stamps what it saves with :
 
 from __future__ import annotations
 
+import contextlib
 import datetime
+import io
 import os
+import shutil
 import subprocess
 import sys
+import tarfile
+import tempfile
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -44,3 +50,16 @@ def provenance() -> dict[str, Any]:
 def stamp(result: dict[str, Any]) -> dict[str, Any]:
     """``result`` with its ``provenance`` (a merged file keeps its parts' under ``parts``)."""
     return {**result, "provenance": provenance()}
+
+
+@contextlib.contextmanager
+def revision_tree(revision: str, benchmarks: Sequence[str], prefix: str) -> Iterator[Path]:
+    """A temporary copy of the code at ``revision`` (``git archive``), with this tree's ``benchmarks/`` files
+    named in ``benchmarks`` over its own, so a benchmark can run the older code beside this tree's."""
+    with tempfile.TemporaryDirectory(prefix=prefix) as tmp:
+        archive = subprocess.run(["git", "-C", str(ROOT), "archive", revision], capture_output=True, check=True)
+        with tarfile.open(fileobj=io.BytesIO(archive.stdout)) as tar:
+            tar.extractall(tmp, filter="data")
+        for name in (*benchmarks, "provenance.py"):
+            shutil.copy(ROOT / "benchmarks" / name, Path(tmp) / "benchmarks" / name)
+        yield Path(tmp)

@@ -13,21 +13,17 @@ saves ``results/tracking_cpu.json``.
 from __future__ import annotations
 
 import argparse
-import io
 import json
 import os
-import shutil
 import subprocess
 import sys
-import tarfile
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from benchmarks.localization_common import RESULTS
-from benchmarks.provenance import stamp
+from benchmarks.provenance import revision_tree, stamp
 
 
 def rows(only: list[int], seeds: list[int], duration_s: float) -> list[dict[str, Any]]:
@@ -69,13 +65,9 @@ def difference_m(before: list[Any], now: list[Any]) -> float:
 def alternate(revision: str, args: argparse.Namespace) -> dict[str, Any]:
     root = Path(__file__).resolve().parents[1]
     turns: dict[str, list[list[dict[str, Any]]]] = {"before": [], "now": []}
-    with tempfile.TemporaryDirectory(prefix="tracking-cpu-") as tmp:
-        archive = subprocess.run(["git", "-C", str(root), "archive", revision], capture_output=True, check=True)
-        with tarfile.open(fileobj=io.BytesIO(archive.stdout)) as tar:
-            tar.extractall(tmp, filter="data")
-        shutil.copy(root / "benchmarks" / "tracking_cpu.py", Path(tmp) / "benchmarks" / "tracking_cpu.py")
+    with revision_tree(revision, ("tracking_cpu.py",), "tracking-cpu-") as tmp:
         for _ in range(args.repeat):
-            turns["before"].append(_rows_in(Path(tmp), args))
+            turns["before"].append(_rows_in(tmp, args))
             turns["now"].append(_rows_in(root, args))
     out: dict[str, Any] = {}
     for i, name in enumerate(r["scenario"] for r in turns["now"][0]):
