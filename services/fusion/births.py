@@ -93,12 +93,7 @@ def blind_witnesses(free: Bearings, members: IntArray, position_m: FloatArray) -
     A full-azimuth sensor near a source still witnesses it (one hypothesis, pointing at it).
     """
     d = len(position_m)
-    sensors, sigma, pos_sigma = sensor_arrays(free)
-    obs = free.obs[members]
-    z_hat, jac, rng = predict_bearings(position_m[None, :d], sensors[obs])
-    noise = bearing_noise(sigma[obs], pos_sigma[obs], rng)[0]  # (K,) rad^2
-    j = jac[0]  # (K, m, d)
-    each = np.einsum("kad,kae->kde", j, j / noise[:, None, None])  # (K, d, d) Fisher information
+    z_hat, j, noise, each = bearing_information(free, members, position_m)
     others = each.sum(axis=0)[None] - each
     measured = measured_angles(free, d)
     blind = np.zeros(len(members), dtype=bool)
@@ -110,10 +105,22 @@ def blind_witnesses(free: Bearings, members: IntArray, position_m: FloatArray) -
         pred = j[k] @ np.linalg.inv(others[k]) @ j[k].T + noise[k] * np.eye(d - 1)  # (m, m) rad^2
         if float(np.max(np.linalg.eigvalsh(pred))) <= (1 + WITNESS_SIGMAS**2) * noise[k]:
             continue
-        nu = residual(measured[twins], z_hat[0, k][None, :])
+        nu = residual(measured[twins], z_hat[k][None, :])
         d2 = np.einsum("ha,ha->h", nu, np.linalg.solve(pred, nu.T).T)
         blind[k] = bool(np.all(d2 <= GATE_SIGMAS**2))
     return blind
+
+
+def bearing_information(bearings: Bearings, rows: IntArray | list[int], position_m: FloatArray) -> \
+        tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """What ``rows``' bearings (K) say about a point ``position_m`` (d,): their predicted angles (K, m), Jacobians
+    (K, m, d), noise variances (K,) rad^2 and Fisher information (K, d, d)."""
+    sensors, sigma, pos_sigma = sensor_arrays(bearings)
+    obs = bearings.obs[rows]
+    z_hat, jac, rng = predict_bearings(position_m[None, :], sensors[obs])
+    noise = bearing_noise(sigma[obs], pos_sigma[obs], rng)[0]
+    info = np.einsum("kad,kae->kde", jac[0], jac[0] / noise[:, None, None])
+    return z_hat[0], jac[0], noise, np.asarray(info, dtype=float)
 
 
 def _away(free: Bearings, members: IntArray, position_m: FloatArray) -> NDArray[np.bool_]:

@@ -32,11 +32,10 @@ import numpy as np
 
 from doanet.common.geometry import direction_from_angles
 from doanet.services.fusion.bearing_model import bearing_noise, predict_bearings, residual
-from doanet.services.fusion.births import WITNESS_RANGE_M
+from doanet.services.fusion.births import LOCATED_M, WITNESS_RANGE_M, bearing_information
 from doanet.services.fusion.claims import measured_angles, sensor_arrays
 from doanet.services.fusion.observations import Bearings, FloatArray
 
-LOCATED_M = 1.0
 CROSS_DEG = 20.0
 APART_M = 1.0
 SAME_POINT_M = 0.5
@@ -78,13 +77,9 @@ def _information(bearings: Bearings, rows: list[int], position_m: FloatArray) ->
     sensor within ``WITNESS_RANGE_M`` of it (every bearing of a sensor fits a point on the sensor: a track
     that slid onto a kinect would otherwise count as located there)."""
     d = len(position_m)
-    sensors, sigma, pos_sigma = sensor_arrays(bearings)
-    obs = bearings.obs[rows]
-    _, jac, rng = predict_bearings(position_m[None, :], sensors[obs])
-    noise = bearing_noise(sigma[obs], pos_sigma[obs], rng)[0]
-    away = np.linalg.norm(sensors[obs, :d] - position_m[None, :], axis=1) > WITNESS_RANGE_M
-    info = np.einsum("kad,kae->kde", jac[0], jac[0] / noise[:, None, None]) * away[:, None, None]
-    return np.asarray(info, dtype=float)
+    sensors, _, _ = sensor_arrays(bearings)
+    away = np.linalg.norm(sensors[bearings.obs[rows], :d] - position_m[None, :], axis=1) > WITNESS_RANGE_M
+    return bearing_information(bearings, rows, position_m)[3] * away[:, None, None]
 
 
 def locates(bearings: Bearings, rows: list[int], position_m: FloatArray) -> bool:

@@ -246,10 +246,14 @@ class Tracker:
         if self.settings.mixture_update or not self.settings.encounter_m:
             return [self.settings.mixture_update] * len(self.tracks)
         confirmed = [tr for tr in self.tracks if tr.track_id]
-        pos = np.array([tr.position_m for tr in confirmed]).reshape(len(confirmed), self.settings.dims)
+        pos = self._confirmed_m()
         near = np.linalg.norm(pos[:, None] - pos[None], axis=-1) < self.settings.encounter_m
         met = {id(tr) for tr, row in zip(confirmed, near, strict=True) if row.sum() > 1}  # itself, and another
         return [id(tr) in met for tr in self.tracks]
+
+    def _confirmed_m(self) -> FloatArray:
+        """(L, d) positions of the confirmed tracks, in track order."""
+        return np.array([tr.position_m for tr in self.tracks if tr.track_id]).reshape(-1, self.settings.dims)
 
     def _predict(self, tr: Track, t_ns: int) -> None:
         dt_s = (t_ns - tr.t_ns) / 1e9
@@ -302,8 +306,8 @@ class Tracker:
         tr.unheard = 0 if tr.seen[-1] or not heard else tr.unheard + 1
         if not tr.track_id and sum(tr.seen) >= self.settings.confirm_hits:
             self.confirmed += 1
-            live = np.array([o.position_m for o in self.tracks if o.track_id]).reshape(-1, tr.dims)
-            inherited = self._reid.inherit(tr.position_m, t_ns, live) if self.settings.reid_window_ns else 0
+            inherited = self._reid.inherit(tr.position_m, t_ns, self._confirmed_m()) if self.settings.reid_window_ns \
+                else 0
             if not inherited:
                 self._last_id += 1
             tr.track_id = inherited or self._last_id
@@ -315,8 +319,8 @@ class Tracker:
         walker's kinect-e / kinect-s pair, near-parallel, confirmed a track 1.4-2.3 m off (``--drop 0.3``)."""
         if tr.track_id or not self.settings.reacquire or not self.settings.reid_window_ns or not self._reid.lost:
             return False
-        live = np.array([o.position_m for o in self.tracks if o.track_id]).reshape(-1, tr.dims)
-        return self._reid.near_lost(tr.position_m, t_ns, live) and locates(bearings, sorted(rows), tr.position_m)
+        return self._reid.near_lost(tr.position_m, t_ns, self._confirmed_m()) and \
+            locates(bearings, sorted(rows), tr.position_m)
 
     def _jumped(self, tr: Track, bearings: Bearings) -> bool:
         """Whether ``tr``'s claimed bearings miss its updated position by more than ``jump_sigmas`` (rms)."""
