@@ -126,12 +126,16 @@ class Grouper:
         self._last_t[sensor_id] = t_ns
         bisect.insort(self._by_last, (t_ns, sensor_id))
 
+    def _live_start(self) -> int:
+        """Index in the sorted last times of the first sensor heard within ``sensor_timeout`` of the watermark."""
+        assert self.watermark_ns is not None
+        return bisect.bisect_left(self._by_last, (self.watermark_ns - self.sensor_timeout_ns, ""))
+
     def _someone_behind(self, t_ns: int) -> bool:
         """Whether a live sensor has sent nothing at or after ``t_ns``: such a sensor is in no group that
         starts at ``t_ns`` and holds it open. A lookup in the sorted last times, not a pass over every sensor
         (the service asks after every batch of input, hundreds of times a second)."""
-        assert self.watermark_ns is not None
-        lo = bisect.bisect_left(self._by_last, (self.watermark_ns - self.sensor_timeout_ns, ""))
+        lo = self._live_start()
         hi = bisect.bisect_left(self._by_last, (t_ns, ""))
         if not self._gone:  # the usual case: no departures, nothing to skip (and no slice of hundreds)
             return hi > lo
@@ -150,7 +154,7 @@ class Grouper:
         """``len(live_sensors())`` without listing them: the fusion asks at every scan."""
         if self.watermark_ns is None:
             return 0
-        lo = bisect.bisect_left(self._by_last, (self.watermark_ns - self.sensor_timeout_ns, ""))
+        lo = self._live_start()
         gone = sum(1 for s in self._gone if self._last_t[s] >= self.watermark_ns - self.sensor_timeout_ns)
         return len(self._by_last) - lo - gone
 
@@ -222,8 +226,7 @@ class Grouper:
     def _behind(self, t_ns: int) -> list[str]:
         """Live sensors whose latest frame is older than ``t_ns`` (a slice of the sorted last times, not a
         pass over every sensor)."""
-        assert self.watermark_ns is not None
-        lo = bisect.bisect_left(self._by_last, (self.watermark_ns - self.sensor_timeout_ns, ""))
+        lo = self._live_start()
         hi = bisect.bisect_left(self._by_last, (t_ns, ""))
         return [sensor_id for _, sensor_id in self._by_last[lo:hi] if sensor_id not in self._gone]
 

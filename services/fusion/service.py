@@ -97,7 +97,7 @@ class Loop:
         return {**self.fusion.counters.snapshot(), "latency_ms": self.latency_ms.summary(),
                 "age_ms": self.age_ms.summary(),
                 **({"gc": self.collections.summary()} if self.collections is not None else {}),
-                "live_sensors": len(self.fusion.grouper.live_sensors()),
+                "live_sensors": self.fusion.grouper.live_count(),
                 "pending": len(self.fusion.grouper), "tracks": len(self.fusion.tracker.tracks),
                 "silent_because": self.silence.reason, "inbox_bytes": self.inbox.queued_bytes,
                 **self.intake.status(), "seq": self.seqs.per_sensor(),
@@ -105,7 +105,7 @@ class Loop:
 
     def look_at_silence(self) -> None:
         """Log once why nothing is published, when that is the case (see :mod:`.silence`)."""
-        reason = self.silence.update(self.fusion.counters.snapshot(), len(self.fusion.grouper.live_sensors()))
+        reason = self.silence.update(self.fusion.counters.snapshot(), self.fusion.grouper.live_count())
         if reason is not None:
             log.warning("publishing nothing: %s", reason)
 
