@@ -23,10 +23,7 @@ import cProfile
 import json
 import logging
 import math
-import os
 import pstats
-import subprocess
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from benchmarks.pipeline_load import SITE, Layout, sensor_id
-from benchmarks.provenance import revision_tree, stamp
+from benchmarks.provenance import revision_tree, rows_in, stamp
 from doanet.common import keys
 from doanet.common.codec import encode
 from doanet.common.counters import Counters
@@ -152,11 +149,9 @@ def profile(n_sensors: int, duration_s: float, top: int = 30) -> None:
 
 def _rows_in(tree: Path, args: argparse.Namespace) -> list[dict[str, Any]]:
     """One run per size of this benchmark on the code of ``tree`` (a fresh process), its rows."""
-    cmd = [sys.executable, "-m", "benchmarks.fusion_scale", "--rows", "--sensors", *map(str, args.sensors),
-           "--duration", str(args.duration), "--warmup", str(args.warmup), "--poll-every", str(args.poll_every)]
-    out = subprocess.run(cmd, cwd=tree, env={**os.environ, "PYTHONPATH": str(tree)}, capture_output=True,
-                         text=True, check=True)
-    rows: list[dict[str, Any]] = json.loads(out.stdout)
+    rows: list[dict[str, Any]] = rows_in(tree, "benchmarks.fusion_scale", [
+        "--sensors", *map(str, args.sensors), "--duration", str(args.duration), "--warmup", str(args.warmup),
+        "--poll-every", str(args.poll_every)])
     return rows
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import contextlib
 import datetime
 import io
+import json
 import os
 import shutil
 import subprocess
@@ -63,3 +64,10 @@ def revision_tree(revision: str, benchmarks: Sequence[str], prefix: str) -> Iter
         for name in (*benchmarks, "provenance.py"):
             shutil.copy(ROOT / "benchmarks" / name, Path(tmp) / "benchmarks" / name)
         yield Path(tmp)
+
+
+def rows_in(tree: Path, module: str, args: Sequence[str]) -> Any:
+    """What ``python -m module --rows args`` prints (JSON), run in a fresh process on the code of ``tree``."""
+    out = subprocess.run([sys.executable, "-m", module, "--rows", *args], cwd=tree,
+                         env={**os.environ, "PYTHONPATH": str(tree)}, capture_output=True, text=True, check=True)
+    return json.loads(out.stdout)

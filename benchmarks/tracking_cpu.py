@@ -14,16 +14,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from benchmarks.localization_common import RESULTS
-from benchmarks.provenance import revision_tree, stamp
+from benchmarks.provenance import revision_tree, rows_in, stamp
 
 
 def rows(only: list[int], seeds: list[int], duration_s: float) -> list[dict[str, Any]]:
@@ -43,11 +40,8 @@ def rows(only: list[int], seeds: list[int], duration_s: float) -> list[dict[str,
 
 
 def _rows_in(tree: Path, args: argparse.Namespace) -> list[dict[str, Any]]:
-    cmd = [sys.executable, "-m", "benchmarks.tracking_cpu", "--rows", "--only", *map(str, args.only),
-           "--seeds", *map(str, args.seeds), "--duration", str(args.duration)]
-    out = subprocess.run(cmd, cwd=tree, env={**os.environ, "PYTHONPATH": str(tree)}, capture_output=True,
-                         text=True, check=True)
-    result: list[dict[str, Any]] = json.loads(out.stdout)
+    result: list[dict[str, Any]] = rows_in(tree, "benchmarks.tracking_cpu", [
+        "--only", *map(str, args.only), "--seeds", *map(str, args.seeds), "--duration", str(args.duration)])
     return result
 
 
