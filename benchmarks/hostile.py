@@ -219,8 +219,7 @@ def main() -> None:
                         help="every phase this many times its length (the figures: 1; a check that it runs: 0.25)")
     parser.add_argument("--out", type=Path, default=RESULTS)
     args = parser.parse_args()
-    for phase in PHASE_S:
-        PHASE_S[phase] *= args.scale
+    phase_s = {phase: seconds * args.scale for phase, seconds in PHASE_S.items()}
     group = ProcessGroup(Path(tempfile.mkdtemp(prefix="doanet-hostile-")))
     load_start = os.getloadavg()[0]  # the machine is shared: its load is part of every figure here
     epoch = time.time_ns()
@@ -241,9 +240,9 @@ def main() -> None:
             time.sleep(3.0)  # tracks confirmed before the clean reference starts
             ctx = multiprocessing.get_context("spawn")  # zenoh breaks after fork
             results = ctx.Queue()
-            hostile = ctx.Process(target=attack_process, args=(endpoint, victim, victim_pose, dict(PHASE_S), results))
+            hostile = ctx.Process(target=attack_process, args=(endpoint, victim, victim_pose, phase_s, results))
             hostile.start()
-            spans, sent = results.get(timeout=sum(PHASE_S.values()) + 120)
+            spans, sent = results.get(timeout=sum(phase_s.values()) + 120)
             hostile.join(30)
             time.sleep(3.0)  # the fusion's backlog, if any, drains before its counters are read
             status = next(iter(query_status(session, SITE, "fusion")), {})
@@ -255,10 +254,10 @@ def main() -> None:
     phases = {name: summarize(scene, observer.items, a, b, real, victim) for name, a, b in spans}
     clean_end = spans[0][2]
     rss_clean = max(r for t, r in observer.rss_mb if t <= time.monotonic()) if observer.rss_mb else float("nan")
-    rss_at_clean = [r for t, r in observer.rss_mb][: max(1, int(PHASE_S["clean"] / 0.2))]
+    rss_at_clean = [r for t, r in observer.rss_mb][: max(1, int(phase_s["clean"] / 0.2))]
     base = float(np.nanmax(rss_at_clean)) if rss_at_clean else float("nan")
     growth = round(rss_clean - base, 1)
-    result = {"scene": SCENE.name, "victim": victim, "phase_s": PHASE_S, "phases": phases,
+    result = {"scene": SCENE.name, "victim": victim, "phase_s": phase_s, "phases": phases,
               "fusion_rss_mb": {"end_of_clean": round(base, 1), "max": round(rss_clean, 1), "growth": growth},
               "stop_after_sigterm_s": exits, "died_during_run": dead, "clean_end_s": clean_end,
               "attacker_sent": sent, "fusion_received": status.get("received"),
